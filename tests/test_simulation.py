@@ -67,10 +67,16 @@ def test_mission_completes_without_nan(reference_runs):
     for result in reference_runs.values():
         assert result.events_of("mission_complete")
         for name, values in result.signals.items():
-            if name in ("binding", "front_share", "measured_flange_temperature_front_c",
-                        "measured_flange_temperature_rear_c"):
+            if name in ("binding", "front_share", "servo_front_share",
+                        "measured_flange_temperature_front_c", "measured_flange_temperature_rear_c"):
                 continue
             assert np.all(np.isfinite(values)), name
+        # the two shares are NaN exactly outside their own mode (λ: brake; split: servo)
+        s = result.signals
+        moving_servo = (s["mode_code"] == 1) & (s["speed_m_per_s"] > 0.0)
+        assert np.all(np.isfinite(s["servo_front_share"][moving_servo]))
+        assert np.all(np.isnan(s["servo_front_share"][s["mode_code"] != 1]))
+        assert np.all(np.isfinite(s["front_share"][s["mode_code"] == 0]))
 
 
 # --------------------------------------------------------------------------- convergence

@@ -36,6 +36,9 @@ class Command:
     rear_duty: float = 0.0  # BRAKE: chopper duty u in [0, 1]
     speed_setpoint_m_per_s: float = 0.0  # SERVO: speed-loop setpoint
     front_share: float = float("nan")  # λ the controller intended (for the record)
+    # SERVO: the front wheel's share of the total wheel force; NaN lets the amplifiers split
+    # it in proportion to the wheels' normal loads (the plant's default)
+    servo_front_share: float = float("nan")
     binding: str = ""  # which limit shaped this command ("" if none); recorded as a signal
 
 

@@ -353,7 +353,10 @@ class SimulatedPlant:
         normal_front, normal_rear = normal_loads_n(
             self._m, slope, force - rolling, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
         )
-        share = normal_front / (normal_front + normal_rear)
+        commanded = command.servo_front_share
+        split = math.isfinite(commanded)
+        share = (min(max(commanded, 0.0), 1.0) if split
+                 else normal_front / (normal_front + normal_rear))
         ocv = self._battery_ocv()
         v_bus = ocv  # amplifier supply; its internal drop is small beside the margin below
         forces = []
@@ -363,6 +366,17 @@ class SimulatedPlant:
             i, achieved = self._servo_current(unit, r_w, wheel_force, v_mid, v_bus, moving)
             forces.append(achieved)
             currents.append(i)
+        if split:
+            # a commanded split is a torque distribution behind one speed loop: what a
+            # saturated drive cannot deliver the other one takes, within its own limits
+            wanted = (force * share, force * (1.0 - share))
+            missing = force - forces[0] - forces[1]
+            if abs(missing) > 1e-9:
+                for idx, (unit, r_w) in enumerate(((self.dt.front, r_front), (self.dt.rear, r_rear))):
+                    if abs(forces[idx] - wanted[idx]) <= 1e-9:  # not saturated: take the rest
+                        currents[idx], forces[idx] = self._servo_current(
+                            unit, r_w, wanted[idx] + missing, v_mid, v_bus, moving)
+                        break
         total = forces[0] + forces[1]
         accel = (total - resist) / self._m_eff
         # saturated so far that the drives cannot even hold the speed (not just accelerate)

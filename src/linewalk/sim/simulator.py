@@ -26,7 +26,7 @@ from linewalk.drivetrain import Drivetrain
 from linewalk.interface import MODE_CODES, Command, Estimator, Mode
 from linewalk.mission import ESTIMATORS, STRATEGIES, Mission
 from linewalk.params.base import ParameterError, unknown_name
-from linewalk.plant.simulated import EnergyFlows, SimulatedPlant
+from linewalk.plant.simulated import EnergyFlows, SimulatedPlant, StepFlows
 from linewalk.sim.result import EnergyAudit, Event, SimulationResult
 
 SAFETY_CODES = {SafetyState.RUN: 0, SafetyState.STOPPING: 1, SafetyState.HOLDING: 2}
@@ -57,7 +57,8 @@ def build_controller(strategy: str, mission: Mission, drivetrain: Drivetrain,
         from linewalk.planning.offline import build_offline_controller
 
         return build_offline_controller(mission, drivetrain, ambient_c,
-                                        cfg.optimal.temperature_difference_bound_k)
+                                        cfg.optimal.temperature_difference_bound_k,
+                                        params=cfg.optimal)
     policy: BrakingPolicy | None
     if strategy == "servo":
         policy = None
@@ -75,7 +76,7 @@ SIGNAL_UNITS = {
     "slope_angle_deg": "°", "span_index": "-", "mode_code": "0 brake, 1 servo, 2 hold",
     "safety_code": "0 run, 1 stopping, 2 holding", "speed_m_per_s": "m/s",
     "current_front_a": "A", "current_rear_a": "A", "current_rms_front_a": "A",
-    "current_rms_rear_a": "A", "rear_duty": "-", "front_share": "-",
+    "current_rms_rear_a": "A", "rear_duty": "-", "front_share": "-", "servo_front_share": "-",
     "commanded_front_current_a": "A",
     "winding_temperature_front_c": "°C", "winding_temperature_rear_c": "°C",
     "housing_temperature_front_c": "°C", "housing_temperature_rear_c": "°C",
@@ -84,6 +85,14 @@ SIGNAL_UNITS = {
     "winding_temperature_difference_k": "K", "state_of_charge": "-", "battery_voltage_v": "V",
     "power_to_battery_w": "W", "power_brake_resistor_w": "W", "binding": "text",
 }
+
+
+def _servo_share(last: StepFlows) -> float:
+    """The front wheel's share of the total wheel force in servo mode (NaN otherwise)."""
+    if last.mode is not Mode.SERVO:
+        return math.nan
+    total = last.wheel_force_front_n + last.wheel_force_rear_n
+    return last.wheel_force_front_n / total if abs(total) > 1e-9 else math.nan
 
 
 class _EventLog:
@@ -186,6 +195,7 @@ def simulate(
             last.current_rms_rear_a,
             last.rear_duty,
             cmd.front_share,
+            _servo_share(last),
             cmd.front_current_a,
             st.winding_front_c,
             st.winding_rear_c,
