@@ -6,6 +6,7 @@ are :class:`Measurement` and :class:`WindingEstimate`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol
 
 from linewalk.control.braking import BrakingModel
@@ -55,6 +56,12 @@ class MissionController:
         self.period_s = control_period_s
         self.safety = SafetySupervisor(limits, drivetrain.robot.clamp.max_engage_speed_m_per_s)
         self._braking = False
+        #: optional split of the driving torque in servo mode: (measurement, speed setpoint) →
+        #: (front share of the wheel force, binding); None keeps the amplifiers' default split
+        self.servo_share: Callable[[Measurement, float], tuple[float, str]] | None = None
+        #: optional choice of the descent speed: (measurement, the robot's descent speed) →
+        #: the speed reference on a descent [m/s]; None keeps the robot's descent speed
+        self.descent_speed: Callable[[Measurement, float], float] | None = None
 
     @property
     def safety_state(self) -> SafetyState:
@@ -71,6 +78,8 @@ class MissionController:
             return Command(Mode.HOLD, binding="thermal_stop")
         slope = m.slope_angle_rad
         reference = self.model.reference_speed_m_per_s(slope)
+        if self.descent_speed is not None and slope < 0.0:
+            reference = self.descent_speed(m, reference)
         if self.policy is None:
             return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
         demand = self.model.braking_demand_n(slope, m.speed_m_per_s, reference)
@@ -82,7 +91,11 @@ class MissionController:
             self._braking = True
             self.policy.reset()
         if not self._braking:
-            return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
+            if self.servo_share is None:
+                return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
+            share, why = self.servo_share(m, reference)
+            return Command(Mode.SERVO, speed_setpoint_m_per_s=reference, servo_front_share=share,
+                           binding=why)
         target, reason = self.policy.front_target_a(t_s, self.period_s, m, est, self.model, demand)
         # Below the reference (e.g. starting from rest) the channels are sized for the speed
         # the robot is about to reach: at standstill the EMF is zero and a duty computed for it
