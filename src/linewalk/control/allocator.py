@@ -12,7 +12,7 @@ Every control step (the plan is cheap) it
 1. advances its own two-node thermal model of both motors with the measured currents (the rear
    RMS from the measured mean and the commanded duty), nudged toward the flange samples;
 2. predicts both windings along the ledger ahead: the rest of the current braking stretch and
-   the climb or flat that follows it (servo mode, where the torque split is not ours to choose),
+   the climb or flat that follows it (servo mode, with the torque split described below),
    on segments of :attr:`AllocatorParams.segment_m`, at the reference speed (or the speed at
    which the channels' full capacity balances gravity, where they cannot hold the reference);
 3. applies I_1 = clip(I_mpp + δ, lower, upper) on the braking segments up to the worst point
@@ -24,15 +24,20 @@ Every control step (the plan is cheap) it
    an interval found by bisection; the allocator takes the point of it nearest 0;
 4. if no δ holds the bound it takes the extreme δ that fights the violation without breaking
    the other side (or balances two-sided violations) and reports ``bound_infeasible:<reason>``;
-5. brakes for the ledger's slope at the end of the coming step when it is steeper (preview).
+5. brakes for the ledger's slope at the end of the coming step when it is steeper (preview,
+   ``MissionController.preview_line``).
 
-The driving-torque split on climbs is fixed by the plant's servo model (normal-load share):
-the command interface has no field for it. ``docs/control.md`` proposes the hook; until it
-exists the allocator budgets for the climbs it cannot influence.
+On climbs and flats (servo mode) it splits the driving torque (``Command.servo_front_share``):
+each servo segment takes the front share that brings T_w1 − T_w2 toward zero with the time
+constant :attr:`AllocatorParams.servo_balance_time_s`, inside the window that adhesion, the
+amplifiers and the derated rated currents leave (:func:`servo_split`, :func:`balancing_share`).
+The plans of step 2 predict the servo segments with the same law, so a descent may end with a
+difference the following climb removes.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, replace
@@ -49,13 +54,15 @@ from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.line.section import LineSection
 from linewalk.models.battery import open_circuit_voltage_v
 from linewalk.models.channels import chopper_waveform
-from linewalk.models.gearhead import motor_shaft_torque_n_m
 from linewalk.models.robot import normal_loads_n
 from linewalk.params.base import Record
 from linewalk.units import GRAVITY_M_PER_S2
 
 #: the first (partly travelled) segment is predicted in multiples of 1/FRACTION_STEPS of it
 FRACTION_STEPS = 16
+#: winding temperature above ambient [K] at which the route judges the channels' capacity
+#: (allocator and offline optimum alike)
+NOMINAL_WINDING_RISE_K = 0.0
 #: most offset blocks in the look-ahead QP
 MAX_BLOCKS = 7
 #: weight of the worst-case bound violation in the QP [J per K] (dominates the energy terms)
@@ -100,13 +107,19 @@ class AllocatorParams(Record):
     adhesion_coefficient: float = Field(default=0.6, gt=0.0, allow_inf_nan=False)
     """wheel-on-wire friction coefficient μ (ESTIMATE: polyurethane V-groove on stranded steel)"""
     segment_m: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
-    horizon_m: float = Field(default=1500.0, gt=0.0, allow_inf_nan=False)
+    horizon_m: float = Field(default=150.0, gt=0.0, allow_inf_nan=False)
+    """how far ahead a plan predicts (the rest of the braking run and the run after it, at
+    most this far) [m]; a single offset cannot serve much more than a few winding time
+    constants, and the plan is re-solved every ``replan_period_s``"""
     observer_gain: float = Field(default=0.05, ge=0.0, le=1.0, allow_inf_nan=False)
     """fraction of the flange-sample innovation fed back to the model per sample"""
     winding_margin_k: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
+    """plans keep the windings this far below the winding stop temperature [K]"""
+    housing_margin_k: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
+    """plans keep the housings (flange, encoder) this far below the flange stop [K]"""
     current_tolerance_a: float = Field(default=0.01, gt=0.0, allow_inf_nan=False)
     """resolution of the δ search [A]"""
-    episode_m: float = Field(default=1500.0, gt=0.0, allow_inf_nan=False)
+    episode_m: float = Field(default=150.0, gt=0.0, allow_inf_nan=False)
     """the offset is budgeted up to the worst point of the first predicted violation, at most
     this far beyond its start [m]"""
     recovery_m: float = Field(default=0.0, ge=0.0, allow_inf_nan=False)
@@ -117,6 +130,20 @@ class AllocatorParams(Record):
     blocks of the horizon, OSQP (experimental, slower, not better on the benchmark yet)"""
     replan_period_s: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
     """the plan is re-solved at this period (and on entering a descent); δ is held between"""
+    max_descent_speed_m_per_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
+    """highest descent speed the allocator may choose where the channels run out of spare
+    capacity at the robot's descent speed (None: it keeps the robot's descent speed) [m/s]"""
+    speed_headroom: float = Field(default=0.25, ge=0.0, allow_inf_nan=False)
+    """spare braking capacity, as a fraction of the demand, that a faster descent buys"""
+    near_window_m: float = Field(default=60.0, ge=0.0, allow_inf_nan=False)
+    """the bound is held first over this look-ahead, cut at the next tower: a plan that would
+    pre-position the difference beyond the bound for what comes later is clipped to it
+    (0: off) [m]"""
+    servo_split: bool = True
+    """split the driving torque on climbs and flats to balance the windings (False: the
+    amplifiers' default split in proportion to the normal loads)"""
+    servo_balance_time_s: float = Field(default=60.0, gt=0.0, allow_inf_nan=False)
+    """on servo segments the split aims to shrink T_w1 − T_w2 by exp(−Δt/τ) per segment [s]"""
 
 
 # --------------------------------------------------------------------------- route (ledger ahead)
@@ -134,21 +161,58 @@ class Route:
     speed_m_per_s: np.ndarray
     duration_s: np.ndarray
     demand_n: np.ndarray  # braking force at that speed (> 0 on braking segments)
-    servo_current_front_a: np.ndarray
+    servo_current_front_a: np.ndarray  # at the plant's default (normal-load) split
     servo_current_rear_a: np.ndarray
+    servo_share_nominal: np.ndarray  # the normal-load split of the wheel force
+    servo_share_min: np.ndarray  # the front share's window (adhesion, amplifier, rated current)
+    servo_share_max: np.ndarray
+    servo_front_a0: np.ndarray  # I_front = a0 + a1·s, I_rear = b0 + b1·s for front share s [A]
+    servo_front_a1: np.ndarray
+    servo_rear_a0: np.ndarray
+    servo_rear_a1: np.ndarray
     no_load_loss_front_w: np.ndarray
     no_load_loss_rear_w: np.ndarray
     emf_v: np.ndarray
     stretch_end: np.ndarray  # int: index one past the end of the braking/servo run + next run
+    next_tower: np.ndarray  # int: index of the first segment of the next span
 
     def index_at(self, position_m: float) -> int:
         k = int(np.searchsorted(self.start_m, position_m, side="right")) - 1
         return min(max(k, 0), len(self.start_m) - 1)
 
 
-def servo_currents_a(dt: Drivetrain, slope: float, speed: float) -> tuple[float, float]:
-    """Quasi-static servo currents (front, rear) [A] at constant speed: the plant's split of the
-    wheel force in proportion to the normal loads (``plant/simulated.py``)."""
+@dataclass(frozen=True, slots=True)
+class ServoSplit:
+    """Quasi-static servo load on a segment as a function of the front wheel's share s of the
+    total wheel force: I_front = front_a0 + front_a1·s, I_rear = rear_a0 + rear_a1·s [A] (signed,
+    > 0 driving), and the window of s within adhesion μ·N and the amplifier's current limit
+    (empty window: lower > upper, the plant's default split applies). The derated rated
+    current is a continuous rating: climbs exceed it with the default split too, and the
+    temperatures it protects are what the split balances and the supervisor limits."""
+
+    nominal: float
+    lower: float
+    upper: float
+    front_a0: float
+    front_a1: float
+    rear_a0: float
+    rear_a1: float
+
+    def currents_a(self, share: float) -> tuple[float, float]:
+        return self.front_a0 + self.front_a1 * share, self.rear_a0 + self.rear_a1 * share
+
+
+def _share_window(a0: float, a1: float, limit: float) -> tuple[float, float]:
+    """The s with |a0 + a1·s| ≤ limit (a1 ≠ 0), as an interval."""
+    lo, hi = (-limit - a0) / a1, (limit - a0) / a1
+    return (lo, hi) if a1 > 0.0 else (hi, lo)
+
+
+def servo_split(dt: Drivetrain, slope: float, speed: float, adhesion_coefficient: float,
+                rated_front_a: float, rated_rear_a: float) -> ServoSplit:
+    """The servo load at constant ``speed`` on ``slope`` split by the front share s (see
+    :class:`ServoSplit`); the nominal share is the plant's default, in proportion to the
+    normal loads (``plant/simulated.py``)."""
     robot = dt.robot
     weight = robot.mass_kg * GRAVITY_M_PER_S2
     rolling = robot.rolling_resistance_coefficient * weight * math.cos(slope)
@@ -156,28 +220,91 @@ def servo_currents_a(dt: Drivetrain, slope: float, speed: float) -> tuple[float,
     force = weight * math.sin(slope) + rolling + drag
     nf, nr = normal_loads_n(robot.mass_kg, slope, force - rolling, robot.wheelbase_m,
                             robot.centre_of_mass_below_wire_m)
-    share = nf / (nf + nr)
     g = dt.gearhead
-    out = []
-    for unit, part in ((dt.front, share), (dt.rear, 1.0 - share)):
-        shaft = motor_shaft_torque_n_m(force * part * robot.wheel_radius_m, g.ratio, g.efficiency,
-                                       g.back_driving_efficiency)
-        current = (shaft + unit.friction_torque_n_m) / unit.torque_constant_n_m_per_a
-        amp = robot.servo_amplifier.max_current_a
-        out.append(min(max(current, -amp), amp))
-    return out[0], out[1]
+    # shaft torque per wheel force: through the gear forward when driving, backward when braking
+    per_n = robot.wheel_radius_m * (1.0 / (g.ratio * g.efficiency) if force >= 0.0
+                                    else g.back_driving_efficiency / g.ratio)
+    k1, k2 = dt.front.torque_constant_n_m_per_a, dt.rear.torque_constant_n_m_per_a
+    a0, a1 = dt.front.friction_torque_n_m / k1, per_n * force / k1
+    b0, b1 = (per_n * force + dt.rear.friction_torque_n_m) / k2, -per_n * force / k2
+    amp = robot.servo_amplifier.max_current_a
+    lo, hi = 0.0, 1.0
+    if abs(force) > 1e-9:
+        lo = max(lo, 1.0 - adhesion_coefficient * max(nr, 0.0) / abs(force))
+        hi = min(hi, adhesion_coefficient * max(nf, 0.0) / abs(force))
+        for c0, c1, limit in ((a0, a1, amp), (b0, b1, amp)):
+            w_lo, w_hi = _share_window(c0, c1, limit)
+            lo, hi = max(lo, w_lo), min(hi, w_hi)
+    return ServoSplit(nf / (nf + nr), lo, hi, a0, a1, b0, b1)
+
+
+def servo_currents_a(dt: Drivetrain, slope: float, speed: float) -> tuple[float, float]:
+    """Quasi-static servo currents (front, rear) [A] at constant speed with the plant's default
+    split of the wheel force, in proportion to the normal loads, clipped to the amplifier."""
+    split = servo_split(dt, slope, speed, 1.0, math.inf, math.inf)
+    amp = dt.robot.servo_amplifier.max_current_a
+    i1, i2 = split.currents_a(split.nominal)
+    return min(max(i1, -amp), amp), min(max(i2, -amp), amp)
+
+
+def balancing_share(d_free: float, gf: float, gr: float, r1: float, r2: float, p0f: float,
+                    p0r: float, goal: float, split_lo: float, split_hi: float, a0: float,
+                    a1: float, b0: float, b1: float, nominal: float) -> float:
+    """The front share s in [split_lo, split_hi] whose segment ends with T_w1 − T_w2 nearest
+    ``goal``: the difference is d_free + gf·(r1·I_f(s)² + p0f) − gr·(r2·I_r(s)² + p0r), a
+    quadratic in s (I linear in s); roots in the window, else the better end. Of two roots the
+    one nearer the nominal share."""
+    qa = gf * r1 * a1 * a1 - gr * r2 * b1 * b1
+    qb = 2.0 * (gf * r1 * a0 * a1 - gr * r2 * b0 * b1)
+    qc = d_free + gf * (r1 * a0 * a0 + p0f) - gr * (r2 * b0 * b0 + p0r) - goal
+    roots: list[float] = []
+    if abs(qa) > 1e-15:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            roots = [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)]
+    elif abs(qb) > 1e-15:
+        roots = [-qc / qb]
+    inside = [x for x in roots if split_lo <= x <= split_hi]
+    if inside:
+        return min(inside, key=lambda x: abs(x - nominal))
+    candidates = [split_lo, split_hi]
+    if abs(qa) > 1e-15 and split_lo < -qb / (2.0 * qa) < split_hi:
+        candidates.append(-qb / (2.0 * qa))
+    return min(candidates, key=lambda x: abs((qa * x + qb) * x + qc))
 
 
 def build_route(line: LineSection, model: BrakingModel, segment_m: float,
-                horizon_m: float, nominal_winding_c: float) -> Route:
-    """Cut ``line`` into segments of about ``segment_m`` and predict mode, speed and load."""
+                horizon_m: float, nominal_winding_c: float,
+                adhesion_coefficient: float = 0.6,
+                max_descent_speed_m_per_s: float | None = None,
+                speed_headroom: float = 0.25) -> Route:
+    """Cut ``line`` into segments of about ``segment_m`` and predict mode, speed and load
+    (servo segments with their split model, :func:`servo_split`, at ``adhesion_coefficient``).
+
+    Braking segments run at the robot's descent speed; with ``max_descent_speed_m_per_s``
+    above it, a segment where both channels together have less than ``speed_headroom`` spare
+    capacity at that speed runs at the lowest speed up to the maximum that gives it (the
+    channels' capacity grows with the back-EMF), else at the speed with the most spare."""
     dt = model.dt
     robot = dt.robot
     total = line.total_arc_length_m
-    n = max(math.ceil(total / segment_m), 1)
-    edges = np.linspace(0.0, total, n + 1)
+    # each span cut into equal segments of at most segment_m: a tower (where the wire's slope
+    # jumps) is always a segment edge
+    towers = list(line.tower_arc_positions_m)
+    pieces = [np.linspace(a, b, max(math.ceil((b - a) / segment_m - 1e-9), 1) + 1)[:-1]
+              for a, b in itertools.pairwise(towers)]
+    edges = np.concatenate([*pieces, [total]])
+    n = len(edges) - 1
     mids = 0.5 * (edges[:-1] + edges[1:])
-    slopes = line.profile(mids).slope_angle_rad
+    prof = line.profile(mids)
+    slopes = prof.slope_angle_rad
+    spans = np.asarray(prof.span_index, dtype=int)
+    change = np.flatnonzero(np.diff(spans)) + 1
+    next_tower = np.full(n, n, dtype=int)
+    for j in range(n):
+        after = change[change > j]
+        next_tower[j] = int(after[0]) if after.size else n
     friction = model.friction_force_n()
     threshold = friction + 0.5 * (BRAKE_ENTER_MARGIN_N + BRAKE_EXIT_MARGIN_N)
     braking = np.zeros(n, dtype=bool)
@@ -185,13 +312,28 @@ def build_route(line: LineSection, model: BrakingModel, segment_m: float,
     demand = np.zeros(n)
     sf = np.zeros(n)
     sr = np.zeros(n)
+    split = np.zeros((n, 7))  # ServoSplit fields per segment (zeros on braking segments)
     for k, slope in enumerate(slopes):
         ref = model.reference_speed_m_per_s(float(slope))
         need = -model.required_force_n(float(slope), ref)
         if need > threshold:
             braking[k] = True
             v = ref
-            if _capacity_n(model, ref, nominal_winding_c) < need:
+            top = max_descent_speed_m_per_s or ref
+            if top > ref and _capacity_n(model, ref, nominal_winding_c) < need * (1.0 + speed_headroom):
+                best_v, best_gap = ref, -math.inf
+                v = ref
+                while v <= top + 1e-9:
+                    spare = (_capacity_n(model, v, nominal_winding_c)
+                             + model.required_force_n(float(slope), v) * (1.0 + speed_headroom))
+                    if spare >= 0.0:
+                        best_v = v
+                        break
+                    if spare > best_gap:
+                        best_v, best_gap = v, spare
+                    v += 0.01
+                v = ref = best_v
+            if _capacity_n(model, ref, nominal_winding_c) < -model.required_force_n(float(slope), ref):
                 # capacity is not monotone in speed (the rated-current caps bite at high EMF):
                 # the lowest speed at which it holds the slope, else the least-short speed
                 best_v, best_gap = ref, -math.inf
@@ -210,6 +352,10 @@ def build_route(line: LineSection, model: BrakingModel, segment_m: float,
         else:
             speed[k] = ref
             sf[k], sr[k] = servo_currents_a(dt, float(slope), ref)
+            sp = servo_split(dt, float(slope), ref, adhesion_coefficient, model.rated_front_a,
+                             model.rated_rear_a)
+            split[k] = (sp.nominal, sp.lower, sp.upper, sp.front_a0, sp.front_a1, sp.rear_a0,
+                        sp.rear_a1)
     length = np.diff(edges)
     omega = dt.motor_speed_per_speed_rad_per_m * speed
     end = np.zeros(n, dtype=int)
@@ -225,10 +371,35 @@ def build_route(line: LineSection, model: BrakingModel, segment_m: float,
         start_m=edges[:-1], length_m=length, slope_angle_rad=slopes, braking=braking,
         speed_m_per_s=speed, duration_s=length / speed, demand_n=demand,
         servo_current_front_a=sf, servo_current_rear_a=sr,
+        servo_share_nominal=split[:, 0], servo_share_min=split[:, 1], servo_share_max=split[:, 2],
+        servo_front_a0=split[:, 3], servo_front_a1=split[:, 4], servo_rear_a0=split[:, 5],
+        servo_rear_a1=split[:, 6],
         no_load_loss_front_w=dt.front.friction_torque_n_m * omega,
         no_load_loss_rear_w=dt.rear.friction_torque_n_m * omega,
-        emf_v=dt.front.torque_constant_n_m_per_a * omega, stretch_end=end,
+        emf_v=dt.front.torque_constant_n_m_per_a * omega, stretch_end=end, next_tower=next_tower,
     )
+
+
+#: how fast a chosen descent speed above the robot's own is approached [m/s²]: a step in the
+#: reference from rest or from the inspection speed would overshoot, and above the speed at
+#: which the channels' capacity peaks (the rated-current caps) an overshoot runs away
+DESCENT_SPEED_RAMP_M_PER_S2 = 0.02
+
+
+def route_speed_at(route: Route, m: Measurement, lead_s: float, reference: float, top: float,
+                   period_s: float) -> float:
+    """The speed to command on a descent: the route's on the braking segment a speed-loop
+    time constant ``lead_s`` ahead, within [``reference``, ``top``], approached from the
+    measured speed at :data:`DESCENT_SPEED_RAMP_M_PER_S2` (servo segments: ``reference``)
+    [m/s]. Where the route expects the robot to run faster than ``top`` (the channels cannot
+    hold it), physics does that, not the command."""
+    end = float(route.start_m[-1] + route.length_m[-1])
+    k = route.index_at(min(m.position_m + max(m.speed_m_per_s, 0.0) * lead_s, end))
+    if not route.braking[k]:
+        return reference
+    want = min(max(float(route.speed_m_per_s[k]), reference), max(top, reference))
+    ramp = max(m.speed_m_per_s, reference) + DESCENT_SPEED_RAMP_M_PER_S2 * period_s
+    return min(want, ramp)
 
 
 def _capacity_n(model: BrakingModel, speed: float, winding_c: float) -> float:
@@ -271,10 +442,14 @@ class Prediction:
     min_difference_k: float
     worst_upper_index: int  # segment where T_w1 − T_w2 is largest
     worst_lower_index: int
-    max_winding_c: float
+    max_winding_c: float  # the hotter of the two windings' predicted peaks [°C]
     max_housing_c: float
     max_before_k: float  # the same two over the segments where the offset acts
     min_before_k: float
+    #: each motor's predicted peak excess over its thermal limits (winding and housing, the
+    #: larger of the two) [K]; < 0 while both stay below them
+    thermal_excess_front_k: float = -math.inf
+    thermal_excess_rear_k: float = -math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -295,7 +470,9 @@ class OptimalAllocator:
         self.model = model
         self.ambient_c = ambient_c
         robot = drivetrain.robot
-        self.route = build_route(line, model, params.segment_m, params.horizon_m, ambient_c)
+        self.route = build_route(line, model, params.segment_m, params.horizon_m,
+                                 ambient_c + NOMINAL_WINDING_RISE_K, params.adhesion_coefficient,
+                                 params.max_descent_speed_m_per_s, params.speed_headroom)
         self._prop_f = _Propagator(drivetrain.front)
         self._prop_r = _Propagator(drivetrain.rear)
         g = drivetrain.gearhead
@@ -319,6 +496,13 @@ class OptimalAllocator:
         self.rated_rear_a = model.rated_rear_a
         self.bound = params.temperature_difference_bound_k
         self.mu = params.adhesion_coefficient
+        # what the plans keep the windings and housings below (the supervisor's stop levels,
+        # the motors' and the encoder's ratings, less margins) [°C]
+        self._winding_limit_c = min(drivetrain.front.max_winding_temperature_c,
+                                    drivetrain.rear.max_winding_temperature_c,
+                                    limits.winding_stop_c) - params.winding_margin_k
+        self._housing_limit_c = (min(limits.flange_stop_c, robot.encoder_max_temperature_c)
+                                 - params.housing_margin_k)
         self._weight = robot.mass_kg * GRAVITY_M_PER_S2
         self._shift = robot.centre_of_mass_below_wire_m / robot.wheelbase_m
         # model state (T_w1, T_s1, T_w2, T_s2) and the flange-sensor lag it is compared through
@@ -406,6 +590,10 @@ class OptimalAllocator:
         self._l_slope = r.slope_angle_rad.tolist()
         self._l_sf = r.servo_current_front_a.tolist()
         self._l_sr = r.servo_current_rear_a.tolist()
+        self._l_snom = r.servo_share_nominal.tolist()
+        self._l_slo, self._l_shi = r.servo_share_min.tolist(), r.servo_share_max.tolist()
+        self._l_sa0, self._l_sa1 = r.servo_front_a0.tolist(), r.servo_front_a1.tolist()
+        self._l_sb0, self._l_sb1 = r.servo_rear_a0.tolist(), r.servo_rear_a1.tolist()
         self._l_p0f = r.no_load_loss_front_w.tolist()
         self._l_p0r = r.no_load_loss_rear_w.tolist()
         # adhesion limits do not depend on temperature: precompute per segment
@@ -449,6 +637,9 @@ class OptimalAllocator:
         dmax, dmin, imax, imin = d0 - e_up, d0 + e_lo, index, index
         wmax = max(tw1, tw2)
         hmax = max(ts1, ts2)
+        wl, hl = self._winding_limit_c, self._housing_limit_c
+        xf = max(tw1 - wl, ts1 - hl)
+        xr = max(tw2 - wl, ts2 - hl)
         front, rear = self.dt.front, self.dt.rear
         rf0, af = front.resistance_ref_ohm, front.temperature_coefficient_per_k
         rr0, ar = rear.resistance_ref_ohm, rear.temperature_coefficient_per_k
@@ -465,6 +656,7 @@ class OptimalAllocator:
         rms_of_mean, mean_of_rms, ntab = self._rms_of_mean, self._mean_of_rms, self._n_tab - 1
         coef_f, coef_r = self._prop_f.coefficients, self._prop_r.coefficients
         braking, durs, emfs, demands = self._l_braking, self._l_dur, self._l_emf, self._l_demand
+        split_on, tau_bal = self.p.servo_split, self.p.servo_balance_time_s
         end = int(self.route.stretch_end[index])
         bmax, bmin = dmax, dmin
         for k in range(index, end):
@@ -525,8 +717,19 @@ class OptimalAllocator:
                 else:
                     p2 = self._l_p0r[k]
             else:
-                i1 = self._l_sf[k]
-                i2 = self._l_sr[k]
+                lo_s, hi_s = self._l_slo[k], self._l_shi[k]
+                if split_on and lo_s <= hi_s:
+                    f11, f12, _, _, fg1, _ = coef_f(dur)
+                    q11, q12, _, _, qg1, _ = coef_r(dur)
+                    d_free = f11 * (tw1 - ta) + f12 * (ts1 - ta) - q11 * (tw2 - ta) - q12 * (ts2 - ta)
+                    a0, a1, b0, b1 = self._l_sa0[k], self._l_sa1[k], self._l_sb0[k], self._l_sb1[k]
+                    sh = balancing_share(d_free, fg1, qg1, r1, r2, self._l_p0f[k], self._l_p0r[k],
+                                         (tw1 - tw2) * math.exp(-dur / tau_bal), lo_s, hi_s,
+                                         a0, a1, b0, b1, self._l_snom[k])
+                    i1, i2 = a0 + a1 * sh, b0 + b1 * sh
+                else:
+                    i1 = self._l_sf[k]
+                    i2 = self._l_sr[k]
                 p1 = r1 * i1 * i1 + self._l_p0f[k]
                 p2 = r2 * i2 * i2 + self._l_p0r[k]
             a11, a12, a21, a22, g1, g2 = coef_f(dur)
@@ -552,9 +755,11 @@ class OptimalAllocator:
                 wmax = max(tw2, tw1)
             if ts1 > hmax or ts2 > hmax:
                 hmax = max(ts2, ts1)
+            xf = max(xf, tw1 - wl, ts1 - hl)
+            xr = max(xr, tw2 - wl, ts2 - hl)
         if until >= end:
             bmax, bmin = dmax, dmin
-        return Prediction(dmax, dmin, imax, imin, wmax, hmax, bmax, bmin)
+        return Prediction(dmax, dmin, imax, imin, wmax, hmax, bmax, bmin, xf, xr)
 
     def plan(self, position_m: float, previous_a: float = 0.0) -> Plan:
         """Choose δ for the braking stretch at ``position_m``.
@@ -576,9 +781,88 @@ class OptimalAllocator:
         n_rec = int(self.p.recovery_m / self.p.segment_m)
         self._funnel = (max(d0 - target, 0.0), max(-target - d0, 0.0), n_rec)
         try:
-            return self._plan(k, frac, target, span, previous_a)
+            plan = self._near_clip(k, frac, target, span, self._plan(k, frac, target, span, previous_a))
+            return self._thermal_guard(k, frac, span, plan)
         finally:
             self._funnel = (0.0, 0.0, 0)
+
+    def _thermal_guard(self, k: int, frac: float, span: float, plan: Plan) -> Plan:
+        """If the plan lets a winding or housing reach its limit within the horizon, spread
+        the heat instead: toward the δ that equalises the two motors' predicted peak excess
+        over their limits (the least hot peak the split can give), as far as the ΔT bound
+        allows. Beyond that only a thermal stop helps, which stays with the supervisor."""
+        pred = self.predict(k, plan.offset_a, frac)
+        if max(pred.thermal_excess_front_k, pred.thermal_excess_rear_k) <= 0.0:
+            return plan
+        lo, hi = -span, span  # front excess rises with δ, the rear's falls
+        while hi - lo > self.p.current_tolerance_a:
+            mid = 0.5 * (lo + hi)
+            p = self.predict(k, mid, frac)
+            if p.thermal_excess_front_k > p.thermal_excess_rear_k:
+                hi = mid
+            else:
+                lo = mid
+        d = 0.5 * (lo + hi)
+        # ... but not beyond the ΔT bound: toward d from the plan only as far as it holds
+        target = max(self.bound - self.p.bound_margin_k, 0.5 * self.bound)
+
+        def holds(p: Prediction) -> bool:
+            return p.max_difference_k <= target and p.min_difference_k >= -target
+        if not holds(self.predict(k, d, frac)):
+            if not holds(pred):
+                return plan
+            a, b = plan.offset_a, d  # holds at a, not at b
+            while abs(b - a) > self.p.current_tolerance_a:
+                mid = 0.5 * (a + b)
+                if holds(self.predict(k, mid, frac)):
+                    a = mid
+                else:
+                    b = mid
+            d = a
+        return Plan(d, "thermal_limit_ahead", self.predict(k, d, frac))
+
+    def _near_clip(self, k: int, frac: float, target: float, span: float, plan: Plan) -> Plan:
+        """Hold the bound over the near window first (see :attr:`AllocatorParams.near_window_m`):
+        the far plan's δ, moved as little as needed to keep the near segments within it."""
+        if self.p.near_window_m <= 0.0:
+            return plan
+        r = self.route
+        end = min(int(r.next_tower[k]), k + max(int(self.p.near_window_m / self.p.segment_m), 1),
+                  int(r.stretch_end[k]))
+        end = max(end, k + 1)
+        d = plan.offset_a
+        near = self.predict(k, d, frac, end)
+        if near.max_before_k > target:  # front too hot soon: less front current
+            if self.predict(k, -span, frac, end).max_before_k > target:
+                return plan  # the near bound cannot be held either: the plan's compromise
+
+            def ok(p: Prediction) -> bool:
+                return p.max_before_k <= target
+            lo, hi = -span, d
+            while hi - lo > self.p.current_tolerance_a:
+                mid = 0.5 * (lo + hi)
+                if ok(self.predict(k, mid, frac, end)):
+                    lo = mid
+                else:
+                    hi = mid
+            new = lo
+        elif near.min_before_k < -target:  # rear too hot soon: more front current
+            if self.predict(k, span, frac, end).min_before_k < -target:
+                return plan
+            lo, hi = d, span
+            while hi - lo > self.p.current_tolerance_a:
+                mid = 0.5 * (lo + hi)
+                if self.predict(k, mid, frac, end).min_before_k >= -target:
+                    hi = mid
+                else:
+                    lo = mid
+            new = hi
+        else:
+            return plan
+        pred = self.predict(k, new, frac, end)
+        if pred.max_before_k > target or pred.min_before_k < -target:
+            return plan  # two-sided near the robot: keep the plan's balance
+        return Plan(new, "temperature_difference", plan.prediction)
 
     def _plan(self, k: int, frac: float, target: float, span: float, previous_a: float) -> Plan:
         traj: list[float] = []
@@ -610,9 +894,8 @@ class OptimalAllocator:
         if not fixed(ext):
             if other(ext):
                 return Plan(sign * span, self._reason(ext, side), ext)
-            d = self._search(k, frac, until, sign, 0.0, span, other, True)
-            pred = self.predict(k, sign * d, frac, until)
-            return Plan(sign * d, self._reason(pred, side), pred)
+            # neither side holds at the extreme: the least worst violation of the two
+            return self._balance(k, frac, span, until)
         d = self._search(k, frac, until, sign, 0.0, span, fixed, False, sign * previous_a)
         pred = self.predict(k, sign * d, frac, until)
         if not other(pred):
@@ -716,7 +999,7 @@ class OptimalAllocator:
     def _reason(self, p: Prediction, side: str) -> str:
         worst = p.worst_lower_index if side == "rear_hotter" else p.worst_upper_index
         if not self.route.braking[worst]:
-            return "bound_infeasible:servo_split_fixed"
+            return "bound_infeasible:servo_split_limited"
         return "bound_infeasible:" + ("front_saturated" if side == "rear_hotter" else "rear_saturated")
 
     def _balance(self, k: int, frac: float, span: float, until: int | None) -> Plan:
@@ -733,6 +1016,37 @@ class OptimalAllocator:
         p = self.predict(k, d, frac, until)
         lower_worse = -p.min_difference_k > p.max_difference_k
         return Plan(d, self._reason(p, "rear_hotter" if lower_worse else "front_hotter"), p)
+
+    # ---------------------------------------------------------------- servo split now
+    def servo_share(self, slope_angle_rad: float, speed_m_per_s: float) -> tuple[float, str]:
+        """The front share of the wheel force for the servo step now, by the law the plans
+        assume on servo segments (:func:`balancing_share` over one segment's duration), and the
+        binding: ``servo_split`` when it departs from the default split, ``bound_infeasible:
+        servo_split_limited`` when the window's edge stops it from holding the bound."""
+        tw1, ts1, tw2, ts2 = self.state
+        d = tw1 - tw2
+        over = abs(d) > self.bound
+        if not self.p.servo_split:
+            return math.nan, "bound_infeasible:servo_split_limited" if over else ""
+        sp = servo_split(self.dt, slope_angle_rad, speed_m_per_s, self.mu, self.rated_front_a,
+                         self.rated_rear_a)
+        if sp.lower > sp.upper:
+            return math.nan, "bound_infeasible:servo_split_limited" if over else "servo_overloaded"
+        ta = self.ambient_c
+        dur = round(self.p.segment_m / max(speed_m_per_s, 0.05), 1)
+        f11, f12, _, _, fg1, _ = self._prop_f.coefficients(dur)
+        q11, q12, _, _, qg1, _ = self._prop_r.coefficients(dur)
+        omega = self.dt.motor_speed_per_speed_rad_per_m * speed_m_per_s
+        front, rear = self.dt.front, self.dt.rear
+        share = balancing_share(
+            f11 * (tw1 - ta) + f12 * (ts1 - ta) - q11 * (tw2 - ta) - q12 * (ts2 - ta), fg1, qg1,
+            front.resistance_ohm(tw1), rear.resistance_ohm(tw2), front.friction_torque_n_m * omega,
+            rear.friction_torque_n_m * omega, d * math.exp(-dur / self.p.servo_balance_time_s),
+            sp.lower, sp.upper, sp.front_a0, sp.front_a1, sp.rear_a0, sp.rear_a1, sp.nominal)
+        at_edge = min(share - sp.lower, sp.upper - share) < 1e-6
+        if over and at_edge:
+            return share, "bound_infeasible:servo_split_limited"
+        return share, "servo_split" if abs(share - sp.nominal) > 0.01 else ""
 
     # ---------------------------------------------------------------- model update
     def update(self, dt_s: float, m: Measurement, last: Command, speed_prev: float) -> None:
@@ -859,12 +1173,20 @@ class OptimalController:
                                        control_period_s)
         self.allocator = OptimalAllocator(drivetrain, line, ambient_c, params, self.inner.model, limits)
         self.params = params
-        self._line = line
+        self.inner.preview_line = line
+        if params.max_descent_speed_m_per_s is not None:
+            self.inner.descent_speed = self._descent_speed
         self._line_end_m = line.total_arc_length_m
         self.last_plan: Plan | None = None
         self._last = Command(Mode.HOLD)
         self._speed_prev = 0.0
         self.compute_times_s: list[float] = []
+
+    def _descent_speed(self, m: Measurement, reference: float) -> float:
+        """The route's descent speed (:func:`route_speed_at`)."""
+        return route_speed_at(self.allocator.route, m, self.inner.model.speed_time_constant_s,
+                              reference, self.params.max_descent_speed_m_per_s or reference,
+                              self.period_s)
 
     @property
     def period_s(self) -> float:
@@ -886,22 +1208,16 @@ class OptimalController:
         start = time.perf_counter()
         self.allocator.update(self.period_s, m, self._last, self._speed_prev)
         self._policy.reason = ""
-        # preview: brake for the slope at the end of the coming step when it is steeper (the
-        # ledger is known; at a tower the wire's slope changes abruptly)
-        ahead = min(m.position_m + max(m.speed_m_per_s, 0.0) * self.period_s, self._line_end_m)
-        slope_ahead = self._line.geometry_at(max(ahead, 0.0))[2]
-        if slope_ahead < m.slope_angle_rad - 1e-3:
-            m = replace(m, slope_angle_rad=slope_ahead)
         cmd = self.inner.step(t_s, m, est)
+        m = self.inner.previewed(m)
         if cmd.mode is Mode.BRAKE:
             mine = self._policy.reason
             # a capacity shortfall outranks everything (the simulator makes it an event)
             if mine and cmd.binding not in ("capacity_shortfall", "accelerating"):
                 cmd = replace(cmd, binding=mine)
-        elif cmd.binding != "thermal_stop":
-            s = self.allocator.state
-            if abs(s[0] - s[2]) > self.params.temperature_difference_bound_k:
-                cmd = replace(cmd, binding="bound_infeasible:servo_split_fixed")
+        elif cmd.mode is Mode.SERVO and cmd.binding != "thermal_stop":
+            share, why = self.allocator.servo_share(m.slope_angle_rad, cmd.speed_setpoint_m_per_s)
+            cmd = replace(cmd, servo_front_share=share, binding=why or cmd.binding)
         self._last = cmd
         self._speed_prev = m.speed_m_per_s
         self.compute_times_s.append(time.perf_counter() - start)
@@ -912,8 +1228,9 @@ def build_optimal_controller(mission, drivetrain: Drivetrain, ambient_c: float, 
                              bound_k: float | None = None,
                              params: AllocatorParams | None = None,
                              name: str = "optimal") -> OptimalController:
-    """The ``optimal`` strategy's controller for a :class:`linewalk.mission.Mission`."""
-    params = params or AllocatorParams()
+    """The ``optimal`` strategy's controller for a :class:`linewalk.mission.Mission` (its
+    ``[optimal]`` settings unless ``params`` are given; ``bound_k`` overrides the bound)."""
+    params = params or mission.config.optimal
     if bound_k is not None:
         params = params.model_copy(update={"temperature_difference_bound_k": bound_k})
     cfg = mission.config

@@ -291,6 +291,9 @@ def plot_compare(
                 label="ΔT front − rear")
         _difference_limits(ax, temperature_difference_limit_k if name == "paper" else None, None)
         grid[2, j].plot(t, s["front_share"], color=FRONT_COLOUR, lw=0.9, label="front share λ")
+        if "servo_front_share" in s and np.any(np.isfinite(s["servo_front_share"])):
+            grid[2, j].plot(t, s["servo_front_share"], color=FRONT_COLOUR, lw=0.7, ls=":",
+                            label="front share of the driving force (servo)")
         if not np.any(np.isfinite(s["front_share"])):
             grid[2, j].text(0.5, 0.5, "no unpowered braking (λ undefined)", ha="center", va="center",
                             transform=grid[2, j].transAxes, fontsize=9, color="0.4")

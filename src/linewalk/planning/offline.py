@@ -5,6 +5,10 @@ Transcription (direct, multiple shooting on a position grid, :func:`linewalk.con
 - segments of ``grid_m`` along the wire; on each the mode, speed and braking demand are the
   route's (reference speed; where the channels cannot hold it, the speed at which their full
   capacity balances gravity); servo segments carry the servo model's fixed currents;
+- on servo segments the front share of the driving force is a control too, within the window
+  adhesion, the amplifiers and the derated rated currents leave
+  (:func:`linewalk.control.allocator.servo_split`; ``AllocatorParams.servo_split = False``
+  fixes it at the amplifiers' default normal-load split);
 - states at the segment boundaries: winding and housing temperature of both motors;
 - controls on braking segments: the rear mean current i_2 and the rear duty u (one equality
   ties them through the chopper waveform); the front current follows from the force balance
@@ -35,7 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from linewalk.control.allocator import AllocatorParams, Route, _Propagator, build_route
+from linewalk.control.allocator import (
+    NOMINAL_WINDING_RISE_K,
+    AllocatorParams,
+    Route,
+    _Propagator,
+    build_route,
+    route_speed_at,
+)
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import MissionController
 from linewalk.interface import Measurement, WindingEstimate
@@ -46,6 +57,9 @@ from linewalk.units import GRAVITY_M_PER_S2, joules_to_wh
 #: penalty [J per K·segment] on the ΔT-bound slack, and [J per N·segment] on a force shortfall
 BOUND_PENALTY_J_PER_K = 1.0e4
 SHORTFALL_PENALTY_J_PER_N = 1.0e4
+#: weight of the servo copper loss [J/J] in the objective: a tie-break between torque splits
+#: (the objective is the recovered energy; driving losses are not part of it)
+SERVO_COPPER_WEIGHT = 1.0e-3
 
 
 @dataclass(frozen=True)
@@ -62,6 +76,7 @@ class OfflineResult:
     front_current_a: np.ndarray  # per segment (servo: servo current)
     rear_mean_current_a: np.ndarray
     rear_duty: np.ndarray
+    servo_front_share: np.ndarray  # per segment: front share of the wheel force (NaN braking)
     winding_temperature_front_c: np.ndarray  # per boundary (N + 1)
     winding_temperature_rear_c: np.ndarray
     housing_temperature_front_c: np.ndarray
@@ -73,15 +88,23 @@ class OfflineResult:
     solver_status: str
     solve_time_s: float
     grid_m: float
+    route: Route  # the segments, modes and speeds the optimum was planned on
 
     @property
     def max_abs_winding_temperature_difference_k(self) -> float:
         return float(np.max(np.abs(self.winding_temperature_front_c - self.winding_temperature_rear_c)))
 
+    def _segment(self, position_m: float) -> int:
+        return int(np.clip(np.searchsorted(self.position_m, position_m, side="right") - 1, 0,
+                           len(self.position_m) - 1))
+
     def front_current_at(self, position_m: float) -> float:
-        k = int(np.clip(np.searchsorted(self.position_m, position_m, side="right") - 1, 0,
-                        len(self.position_m) - 1))
-        return float(self.front_current_a[k])
+        return float(self.front_current_a[self._segment(position_m)])
+
+
+    def servo_front_share_at(self, position_m: float) -> float:
+        """The planned servo split at ``position_m`` (NaN: the amplifiers' default split)."""
+        return float(self.servo_front_share[self._segment(position_m)])
 
     def to_columns(self) -> dict[str, np.ndarray]:
         """The trajectory as unit-suffixed columns, one row per segment (boundary values at
@@ -94,6 +117,7 @@ class OfflineResult:
             "front_current_a": self.front_current_a,
             "rear_mean_current_a": self.rear_mean_current_a,
             "rear_duty": self.rear_duty,
+            "servo_front_share": self.servo_front_share,
             "winding_temperature_front_c": self.winding_temperature_front_c[1:],
             "winding_temperature_rear_c": self.winding_temperature_rear_c[1:],
             "housing_temperature_front_c": self.housing_temperature_front_c[1:],
@@ -132,11 +156,13 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
 
     cfg = mission.config
     ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
-    params = params or AllocatorParams()
+    params = params or cfg.optimal
     dt = mission.drivetrain()
     robot = dt.robot
     model = BrakingModel(dt, ambient)
-    route: Route = build_route(mission.line, model, grid_m, 1e9, ambient + 30.0)
+    route: Route = build_route(mission.line, model, grid_m, 1e9, ambient + NOMINAL_WINDING_RISE_K,
+                               params.adhesion_coefficient, params.max_descent_speed_m_per_s,
+                               params.speed_headroom)
     n = len(route.start_m)
     front, rear = dt.front, dt.rear
     k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
@@ -184,6 +210,8 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
     def r_rear(tw):  # type: ignore[no-untyped-def]
         return rear.resistance_ref_ohm * (1 + alpha_r * (tw - rear.reference_temperature_c))
 
+    servo_split = params.servo_split
+    shares: dict[int, Any] = {}
     init_i2 = np.zeros(nb)
     init_u = np.zeros(nb)
     for k in range(n):
@@ -241,6 +269,20 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
                     hi_u = mid
             init_u[j] = hi_u
             init_i2[j] = pk * chopper_waveform(hi_u, tau, 1 / chop.pwm_frequency_hz).mean_per_peak
+        elif servo_split and route.servo_share_min[k] <= route.servo_share_max[k]:
+            # the driving-torque split is a decision too (currents linear in the front share)
+            share = opti.variable()
+            lo, hi = float(route.servo_share_min[k]), float(route.servo_share_max[k])
+            opti.subject_to(opti.bounded(lo, share, hi))
+            opti.set_initial(share, min(max(float(route.servo_share_nominal[k]), lo), hi))
+            cf = float(route.servo_front_a0[k]) + float(route.servo_front_a1[k]) * share
+            cr = float(route.servo_rear_a0[k]) + float(route.servo_rear_a1[k]) * share
+            p1 = r1 * cf * cf + p0f
+            p2 = r2 * cr * cr + p0r
+            i1_expr.append(cf)
+            shares[k] = share
+            # tie-break among splits that keep the bound: the least driving copper loss
+            penalty = penalty + SERVO_COPPER_WEIGHT * (r1 * cf * cf + r2 * cr * cr) * dur
         else:
             sf = float(route.servo_current_front_a[k])
             sr = float(route.servo_current_rear_a[k])
@@ -295,20 +337,25 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
         ss = np.atleast_1d(np.asarray(value(short)).ravel())
         for k, j in bpos.items():
             i2v[k], uv[k], sh[k] = i2s[j], us[j], ss[j]
+    share_v = np.full(n, np.nan)
     for k in range(n):
         if not route.braking[k]:
             i2v[k] = route.servo_current_rear_a[k]
+            if k in shares:
+                share_v[k] = float(value(shares[k]))
+                i2v[k] = route.servo_rear_a0[k] + route.servo_rear_a1[k] * share_v[k]
     energy_j = float(value(energy)) if nb else 0.0
     return OfflineResult(
         energy_to_battery_wh=joules_to_wh(energy_j), bound_k=bound_k, ambient_c=ambient,
         position_m=route.start_m, segment_length_m=route.length_m, braking=route.braking,
         speed_m_per_s=route.speed_m_per_s, front_current_a=i1v, rear_mean_current_a=i2v,
-        rear_duty=uv, winding_temperature_front_c=xs[0], winding_temperature_rear_c=xs[2],
+        rear_duty=uv, servo_front_share=share_v, winding_temperature_front_c=xs[0],
+        winding_temperature_rear_c=xs[2],
         housing_temperature_front_c=xs[1], housing_temperature_rear_c=xs[3],
         bound_slack_k=np.maximum(np.asarray(value(slack)).ravel(), 0.0), shortfall_n=sh,
         thermal_limit_slack_k=np.maximum(np.asarray(value(heat)).ravel(), 0.0),
         mission_time_s=float(np.sum(route.duration_s)), solver_status=status,
-        solve_time_s=elapsed, grid_m=grid_m,
+        solve_time_s=elapsed, grid_m=grid_m, route=route,
     )
 
 
@@ -330,12 +377,23 @@ class OfflineSchedulePolicy:
 
 
 def build_offline_controller(mission, drivetrain, ambient_c: float, bound_k: float = 2.0,  # type: ignore[no-untyped-def]
-                             grid_m: float = 10.0,
-                             result: OfflineResult | None = None) -> MissionController:
-    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay."""
-    result = result or offline_optimum(mission, ambient_c, bound_k, grid_m)
+                             grid_m: float = 10.0, result: OfflineResult | None = None,
+                             params: AllocatorParams | None = None) -> MissionController:
+    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay its
+    front-current schedule, its servo split and (when ``params`` let it choose one) its
+    descent speed."""
+    params = params or mission.config.optimal
+    result = result or offline_optimum(mission, ambient_c, bound_k, grid_m, params)
     cfg = mission.config
     controller = MissionController("offline-optimum", drivetrain, ambient_c,
                                    OfflineSchedulePolicy(result), cfg.safety, cfg.simulation.step_s)
     controller.offline_result = result  # type: ignore[attr-defined]
+    controller.preview_line = mission.line  # the schedule knows the ledger, like `optimal`
+    controller.servo_share = lambda m, _speed: (result.servo_front_share_at(m.position_m),
+                                                "offline_schedule")
+    top = params.max_descent_speed_m_per_s
+    if top is not None:
+        lead_s = controller.model.speed_time_constant_s
+        controller.descent_speed = lambda m, ref: route_speed_at(
+            result.route, m, lead_s, ref, top, controller.period_s)
     return controller
