@@ -47,6 +47,9 @@ AMBIENTS_C = (0.0, 25.0, 40.0)
 OFFLINE_GRID_M = 20.0  # coarser than the 10 m default to keep the suite within ~10 min
 ROW_STRATEGIES = (("baseline", None), ("paper", 8.0), ("optimal", 2.0), ("optimal", 8.0),
                   ("offline-optimum", 2.0), ("offline-optimum", 8.0))
+#: the allocator once more at 2 K without the descent-speed choice the missions configure (the
+#: robot's inspection speed throughout): what the speed choice buys, shown, not targeted
+FIXED_SPEED_ROW = ("optimal", 2.0)
 
 
 def load(mission_key: str, robot_key: str) -> Mission:
@@ -146,26 +149,34 @@ def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
         offline[bound] = res
         offline_wh[bound] = res.energy_to_battery_wh
         solve_s[bound] = res.solve_time_s
-    results: dict[tuple[str, float | None], tuple[SimulationResult, Any]] = {}
-    for strategy, bound in ROW_STRATEGIES:
+    results: dict[tuple[str, float | None, bool], tuple[SimulationResult, Any]] = {}
+    fixed = mission.config.optimal.model_copy(update={"max_descent_speed_m_per_s": None})
+    for strategy, bound, speed_choice in (*((s, b, True) for s, b in ROW_STRATEGIES),
+                                          (*FIXED_SPEED_ROW, False)):
         drivetrain = mission.drivetrain()
         controller: Any = None
         if strategy == "optimal":
-            controller = build_optimal_controller(mission, drivetrain, ambient, bound_k=bound)
+            controller = build_optimal_controller(
+                mission, drivetrain, ambient, bound_k=bound,
+                params=None if speed_choice else fixed)
         elif strategy == "offline-optimum":
             assert bound is not None
             controller = build_offline_controller(mission, drivetrain, ambient, bound,
                                                   result=offline[bound])
         result = simulate(mission, strategy, ambient_c=ambient, controller=controller)
-        results[(strategy, bound)] = (result, controller)
-    replay_wh = {b: results[("offline-optimum", b)][0].summary()["energy_to_battery_wh"] for b in (2.0, 8.0)}
-    for (strategy, bound), (result, controller) in results.items():
+        results[(strategy, bound, speed_choice)] = (result, controller)
+    replay_wh = {b: results[("offline-optimum", b, True)][0].summary()["energy_to_battery_wh"]
+                 for b in (2.0, 8.0)}
+    for (strategy, bound, speed_choice), (result, controller) in results.items():
         compute = None
         if strategy == "optimal":
             times = np.asarray(controller.compute_times_s) * 1e3
             compute = (float(np.median(times)), float(np.percentile(times, 95)), float(times.max()))
         r = row(mission_key, ambient, robot_key, strategy, bound, result, mission, offline_wh,
                 replay_wh, compute)
+        r["max_descent_speed_m_per_s"] = (mission.config.optimal.max_descent_speed_m_per_s
+                                          if speed_choice and strategy in ("optimal", "offline-optimum")
+                                          else None)
         if strategy == "offline-optimum":
             r["offline_solver_status"] = offline[bound].solver_status
             r["offline_solve_time_s"] = solve_s[bound]
@@ -184,6 +195,8 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         name = r["strategy"] + (f"@{r['temperature_difference_bound_k']:g}K"
                                 if r["strategy"] in ("optimal", "offline-optimum") else "")
+        if r["strategy"] == "optimal" and r["max_descent_speed_m_per_s"] is None:
+            name += " fixed-v"
         share = r["share_of_offline_optimum"]
         lines.append(
             f"{r['mission']:<13}{r['ambient_c']:>4.0f} {r['robot']:<6}{name:<17}"
@@ -196,22 +209,26 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def targets(rows: list[dict[str, Any]]) -> list[str]:
-    """The issue's targets, checked row by row; returns the misses (empty: all met)."""
+def targets(rows: list[dict[str, Any]], speed_choice: bool = True) -> list[str]:
+    """The issue's targets, checked row by row; returns the misses (empty: all met).
+    ``speed_choice``: check the allocator rows with the missions' descent-speed choice (the
+    configured strategy), or the fixed-speed rows (2 K only)."""
     misses = []
     by = {(r["mission"], r["ambient_c"], r["robot"], r["strategy"], r["temperature_difference_bound_k"]): r
           for r in rows}
     for r in rows:
-        if r["strategy"] != "optimal":
+        if r["strategy"] != "optimal" or (r["max_descent_speed_m_per_s"] is not None) != speed_choice:
             continue
-        key = f"{r['mission']} {r['ambient_c']:g} °C {r['robot']} optimal@{r['temperature_difference_bound_k']:g}K"
+        key = (f"{r['mission']} {r['ambient_c']:g} °C {r['robot']} optimal@{r['temperature_difference_bound_k']:g}K"
+               + ("" if speed_choice else " fixed-v"))
         if r["limit_violation_count"]:
             misses.append(f"{key}: {r['limit_violation_count']} limit violations {r['limit_violations']}")
         if r["temperature_difference_bound_k"] == 2.0:
             if r["max_abs_winding_temperature_difference_k"] > 2.0:
                 misses.append(f"{key}: |dT| max {r['max_abs_winding_temperature_difference_k']:.2f} K "
                               f"({r['bound_infeasible_event_count']} bound_infeasible events)")
-            if r["share_of_offline_optimum"] is not None and r["share_of_offline_optimum"] < 0.95:
+            # (the fixed-speed rows are not measured against an optimum of their own)
+            if speed_choice and r["share_of_offline_optimum"] is not None and r["share_of_offline_optimum"] < 0.95:
                 misses.append(f"{key}: {100 * r['share_of_offline_optimum']:.1f} % of the offline optimum")
         else:
             paper = by[(r["mission"], r["ambient_c"], r["robot"], "paper", 8.0)]
@@ -250,12 +267,18 @@ def main() -> int:
     print(f"targets: {'all met' if not misses else f'{len(misses)} missed'}")
     for miss in misses:
         print("  -", miss)
+    fixed_misses = targets(rows, speed_choice=False)
+    print(f"without the descent-speed choice (optimal@2K fixed-v rows, not a target): "
+          f"{len(fixed_misses)} misses")
+    for miss in fixed_misses:
+        print("  -", miss)
     print(f"suite wall time {elapsed:.0f} s on {args.workers} worker(s); offline grid {OFFLINE_GRID_M:g} m")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1))
     out.with_suffix(".meta.json").write_text(json.dumps(
         {"wall_time_s": elapsed, "workers": args.workers, "offline_grid_m": OFFLINE_GRID_M,
+         "fixed_speed_misses": targets(rows, speed_choice=False),
          "target_misses": misses}, indent=1))
     print(f"written {out} and {out.with_suffix('.meta.json')}")
     return 0
