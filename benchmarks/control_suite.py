@@ -15,6 +15,16 @@ rising edges of a braking-mode channel RMS current above its derated rated curre
 of a braking wheel force above μ·N (adhesion, μ of :class:`AllocatorParams`). Capacity
 shortfalls (the drives cannot hold the speed) and ``bound_infeasible`` signals are counted
 separately: they are physics, reported, not violations.
+
+A mission × robot that no strategy can do (``linewalk.planning.offline.beyond_the_robot``: the
+braking channels cannot hold a slope at any speed up to the robot's maximum, or a climb needs
+more than the servo amplifiers can give with any split) is listed with its stretches and left
+out of the target check; its rows stay in the table and the JSON (``beyond_robot``).
+
+The missions let the allocator (and the offline optimum) descend at up to 0.5 m/s where the
+channels run short of spare capacity (``[optimal] max_descent_speed_m_per_s``); the
+``optimal@2K fixed-v`` rows run it at the robot's 0.3 m/s throughout and are checked against
+the bound and the limits only (printed, not a target).
 """
 
 from __future__ import annotations
@@ -174,6 +184,7 @@ def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
             compute = (float(np.median(times)), float(np.percentile(times, 95)), float(times.max()))
         r = row(mission_key, ambient, robot_key, strategy, bound, result, mission, offline_wh,
                 replay_wh, compute)
+        r["beyond_robot"] = list(offline[2.0].beyond_robot)
         r["max_descent_speed_m_per_s"] = (mission.config.optimal.max_descent_speed_m_per_s
                                           if speed_choice and strategy in ("optimal", "offline-optimum")
                                           else None)
@@ -219,6 +230,8 @@ def targets(rows: list[dict[str, Any]], speed_choice: bool = True) -> list[str]:
     for r in rows:
         if r["strategy"] != "optimal" or (r["max_descent_speed_m_per_s"] is not None) != speed_choice:
             continue
+        if r["beyond_robot"]:  # no strategy can do it: reported by beyond_robot(), not a target
+            continue
         key = (f"{r['mission']} {r['ambient_c']:g} °C {r['robot']} optimal@{r['temperature_difference_bound_k']:g}K"
                + ("" if speed_choice else " fixed-v"))
         if r["limit_violation_count"]:
@@ -263,6 +276,11 @@ def main() -> int:
     p95 = [r["compute_per_step_p95_ms"] for r in opt]
     print(f"\nallocator compute per control step: median {np.median(med):.3f} ms (worst row "
           f"{max(med):.3f} ms), p95 up to {max(p95):.3f} ms, max {max(r['compute_per_step_max_ms'] for r in opt):.1f} ms")
+    beyond = sorted({(r["mission"], r["ambient_c"], r["robot"], tuple(r["beyond_robot"]))
+                     for r in rows if r["beyond_robot"]})
+    for mission_key, ambient, robot_key, where in beyond:
+        print(f"beyond the robot (every strategy alike; no target): {mission_key} {ambient:g} °C "
+              f"{robot_key}: {len(where)} stretches, first {where[0]}")
     misses = targets(rows)
     print(f"targets: {'all met' if not misses else f'{len(misses)} missed'}")
     for miss in misses:

@@ -144,6 +144,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     for key, value in summary.items():
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"  {key:<{width}}  {shown}")
+    for line in result.beyond_robot:
+        print(f"  beyond this robot at {line}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     columns = result.to_columns()
@@ -153,7 +155,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         writer.writerow(list(columns))
         for i in range(length):
             writer.writerow([f"{v[i]:.6g}" if i < len(v) else "" for v in columns.values()])
-    (out / "plan.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    (out / "plan.json").write_text(json.dumps({**summary, "beyond_robot": list(result.beyond_robot)},
+                                              indent=2) + "\n", encoding="utf-8")
     print(f"written to {out}")
     return EXIT_OK
 

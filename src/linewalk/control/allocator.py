@@ -135,6 +135,8 @@ class AllocatorParams(Record):
     capacity at the robot's descent speed (None: it keeps the robot's descent speed) [m/s]"""
     speed_headroom: float = Field(default=0.25, ge=0.0, allow_inf_nan=False)
     """spare braking capacity, as a fraction of the demand, that a faster descent buys"""
+    latest_start: bool = True
+    """an offset may wait: start it later when that holds the same excursion more cheaply"""
     near_window_m: float = Field(default=60.0, ge=0.0, allow_inf_nan=False)
     """the bound is held first over this look-ahead, cut at the next tower: a plan that would
     pre-position the difference beyond the bound for what comes later is clipped to it
@@ -900,7 +902,49 @@ class OptimalAllocator:
         pred = self.predict(k, sign * d, frac, until)
         if not other(pred):
             return self._balance(k, frac, span, until)
+        if self.p.latest_start and until - k > 2:
+            later = self._latest_start(k, frac, until, sign, span, d, fixed, other)
+            if later is not None:
+                return later
         return Plan(sign * d, "temperature_difference", pred)
+
+    def _latest_start(self, k: int, frac: float, until: int, sign: float, span: float,
+                      d_now: float, fixed, other) -> Plan | None:  # type: ignore[no-untyped-def]
+        """Heat put in long before the worst point has partly flowed away by then: the same
+        excursion may be held more cheaply by an offset that starts later. Candidate starts
+        between now and the worst point, each with its least offset (bisection); the cost of an
+        offset δ over the braking segments it acts on is ∝ δ²·Δt (the recovered power's
+        parabola). Returns a zero-offset plan ("wait") when a later start is cheaper, None when
+        starting now is."""
+        dur, braking = self._l_dur, self._l_braking
+
+        def cost(start: int, delta: float) -> float:
+            return delta * delta * sum(dur[j] * (frac if j == k else 1.0)
+                                       for j in range(start, until) if braking[j])
+
+        best_cost, best_start = cost(k, d_now), k
+        stride = max((until - k) // 8, 1)
+        tol = self.p.current_tolerance_a
+        for start in range(k + stride, until, stride):
+            def at(delta: float, start: int = start) -> Prediction:
+                return self.rollout(k, [k, start, until], [0.0, sign * delta, 0.0], frac)
+            if not fixed(at(span)):
+                break  # later starts only need more
+            lo, hi = 0.0, span
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if fixed(at(mid)):
+                    hi = mid
+                else:
+                    lo = mid
+            if not other(at(hi)):
+                continue
+            c = cost(start, hi)
+            if c < best_cost:
+                best_cost, best_start = c, start
+        if best_start == k:
+            return None
+        return Plan(0.0, "temperature_difference", self.predict(k, 0.0, frac, until))
 
     def plan_qp(self, position_m: float) -> Plan:
         """Choose the front offset by a small QP over blocks of the horizon (the default).

@@ -7,12 +7,14 @@ are :class:`Measurement` and :class:`WindingEstimate`.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Protocol
 
 from linewalk.control.braking import BrakingModel
 from linewalk.control.safety import SafetyLimits, SafetyState, SafetySupervisor
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
+from linewalk.line.section import LineSection
 
 #: Braking demand [N], beyond the motors' own friction, above which the controller enters
 #: unpowered braking and below which it returns to servo drive (hysteresis against chattering
@@ -62,6 +64,21 @@ class MissionController:
         #: optional choice of the descent speed: (measurement, the robot's descent speed) →
         #: the speed reference on a descent [m/s]; None keeps the robot's descent speed
         self.descent_speed: Callable[[Measurement, float], float] | None = None
+        #: optional ledger for a slope preview: brake for the slope at the end of the coming
+        #: step when it is steeper (at a tower the wire's slope changes abruptly; a strategy
+        #: that knows the ledger sets it)
+        self.preview_line: LineSection | None = None
+
+    def previewed(self, m: Measurement) -> Measurement:
+        """``m`` with the slope the coming step will see, if steeper downhill (preview)."""
+        line = self.preview_line
+        if line is None:
+            return m
+        ahead = min(m.position_m + max(m.speed_m_per_s, 0.0) * self.period_s, line.total_arc_length_m)
+        slope_ahead = line.geometry_at(max(ahead, 0.0))[2]
+        if slope_ahead < m.slope_angle_rad - 1e-3:
+            return replace(m, slope_angle_rad=slope_ahead)
+        return m
 
     @property
     def safety_state(self) -> SafetyState:
@@ -69,6 +86,7 @@ class MissionController:
 
     def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
         state = self.safety.update(m, est)
+        m = self.previewed(m)
         if state is SafetyState.STOPPING:
             self._braking = False
             if m.clamped or abs(m.speed_m_per_s) <= 0.8 * self.safety.clamp_speed_m_per_s:

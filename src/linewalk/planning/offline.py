@@ -50,6 +50,7 @@ from linewalk.control.allocator import (
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import MissionController
 from linewalk.interface import Measurement, WindingEstimate
+from linewalk.line.section import LineSection
 from linewalk.models.battery import open_circuit_voltage_v
 from linewalk.models.channels import chopper_waveform
 from linewalk.units import GRAVITY_M_PER_S2, joules_to_wh
@@ -89,6 +90,7 @@ class OfflineResult:
     solve_time_s: float
     grid_m: float
     route: Route  # the segments, modes and speeds the optimum was planned on
+    beyond_robot: tuple[str, ...] = ()  # stretches no strategy can do (beyond_the_robot)
 
     @property
     def max_abs_winding_temperature_difference_k(self) -> float:
@@ -144,6 +146,7 @@ class OfflineResult:
             "solver_status": self.solver_status,
             "solve_time_s": self.solve_time_s,
             "grid_m": self.grid_m,
+            "beyond_robot_count": len(self.beyond_robot),
         }
 
 
@@ -356,7 +359,42 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
         thermal_limit_slack_k=np.maximum(np.asarray(value(heat)).ravel(), 0.0),
         mission_time_s=float(np.sum(route.duration_s)), solver_status=status,
         solve_time_s=elapsed, grid_m=grid_m, route=route,
+        beyond_robot=beyond_the_robot(route, model, mission.line, ambient + NOMINAL_WINDING_RISE_K),
     )
+
+
+def beyond_the_robot(route: Route, model: BrakingModel, line: LineSection,
+                     nominal_winding_c: float) -> tuple[str, ...]:
+    """Stretches of the route that no strategy can do with this robot, one line each (start,
+    span, reason): where the braking channels' full capacity cannot hold the slope at any
+    speed up to the robot's maximum (an overspeed follows), or a climb needs more than the
+    servo amplifiers' current with any split of the driving force."""
+    from linewalk.control.allocator import _capacity_n
+
+    dt = model.dt
+    amp = dt.robot.servo_amplifier.max_current_a
+    ids = line.tower_ids
+    found: list[str] = []
+    previous = ""
+    for k in range(len(route.start_m)):
+        slope = math.degrees(float(route.slope_angle_rad[k]))
+        v = float(route.speed_m_per_s[k])
+        if route.braking[k]:
+            short = _capacity_n(model, v, nominal_winding_c) < float(route.demand_n[k]) * (1.0 - 1e-6)
+            kind, reason = "braking", (f"the channels cannot hold {slope:.1f}° at any speed up "
+                                       f"to {dt.robot.max_speed_m_per_s:g} m/s")
+        else:
+            i1, i2 = float(route.servo_current_front_a[k]), float(route.servo_current_rear_a[k])
+            short = (max(abs(i1), abs(i2)) >= amp - 1e-9
+                     and route.servo_share_min[k] > route.servo_share_max[k])
+            kind, reason = "climb", (f"{slope:.1f}° at {v:g} m/s needs more than the amplifiers' "
+                                     f"{amp:g} A with any split of the driving force")
+        if short and kind != previous:
+            start = float(route.start_m[k])
+            span = line.geometry_at(start)[0]
+            found.append(f"{start:.0f} m (#{ids[span]}-#{ids[span + 1]}), {kind}: {reason}")
+        previous = kind if short else ""
+    return tuple(found)
 
 
 class OfflineSchedulePolicy:
