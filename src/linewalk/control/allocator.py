@@ -865,7 +865,21 @@ class OptimalAllocator:
             return plan
         pred = self.predict(k, new, frac, end)
         if pred.max_before_k > target or pred.min_before_k < -target:
-            return plan  # two-sided near the robot: keep the plan's balance
+            # two-sided even near the robot (the windings' fast node makes ΔT very sensitive
+            # to δ): the δ that balances the two near violations
+            lo, hi = -span, span
+            while hi - lo > self.p.current_tolerance_a:
+                mid = 0.5 * (lo + hi)
+                p = self.predict(k, mid, frac, end)
+                if p.max_before_k + p.min_before_k > 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            new = 0.5 * (lo + hi)
+            p = self.predict(k, new, frac, end)
+            side = "rear_hotter" if -p.min_before_k > p.max_before_k else "front_hotter"
+            if max(p.max_before_k, -p.min_before_k) > target:
+                return Plan(new, self._reason(p, side), plan.prediction)
         return Plan(new, "temperature_difference", plan.prediction)
 
     def _plan(self, k: int, frac: float, target: float, span: float, previous_a: float) -> Plan:
