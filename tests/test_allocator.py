@@ -190,3 +190,27 @@ def test_descent_speed_choice_buys_capacity_and_time(tmp_path):
     assert fast_run.summary()["mission_time_s"] < fixed_run.summary()["mission_time_s"]
     assert not fast_run.events_of("overspeed")
     assert np.abs(s["winding_temperature_difference_k"]).max() <= 2.0
+
+
+def test_two_offsets_across_a_tower_on_the_long_descent():
+    """The heavy robot's long descent (benchmark mission, 0 °C, 0.5 m/s allowed): one offset
+    cannot hold the bound across a tower (gentle foot, steep top of the next span), so the
+    single-offset plan balances two violations and pre-heats the front at every foot. Two
+    offsets, before and after the tower, hold the bound for more energy."""
+    from pathlib import Path
+
+    from linewalk.mission import mission_from_dict
+    from linewalk.params import presets
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "missions" / "long-descent.toml"
+    data = presets.read_toml(path)
+    data["robot"] = "robot-heavy.toml"
+    mission = mission_from_dict(data, path.parent, str(path))
+    runs = {}
+    for split in (False, True):
+        params = mission.config.optimal.model_copy(update={"split_at_towers": split})
+        c = build_optimal_controller(mission, mission.drivetrain(), 0.0, params=params)
+        runs[split] = simulate(mission, "optimal", ambient_c=0.0, controller=c).summary()
+    for summary in runs.values():
+        assert summary["max_abs_winding_temperature_difference_k"] <= 2.0
+    assert runs[True]["energy_to_battery_wh"] > 1.02 * runs[False]["energy_to_battery_wh"]

@@ -137,6 +137,9 @@ class AllocatorParams(Record):
     capacity at the robot's descent speed (None: it keeps the robot's descent speed) [m/s]"""
     speed_headroom: float = Field(default=0.25, ge=0.0, allow_inf_nan=False)
     """spare braking capacity, as a fraction of the demand, that a faster descent buys"""
+    split_at_towers: bool = True
+    """where one offset cannot hold the bound across the next tower, plan one before and one
+    after it"""
     latest_start: bool = True
     """an offset may wait: start it later when that holds the same excursion more cheaply"""
     near_window_m: float = Field(default=60.0, ge=0.0, allow_inf_nan=False)
@@ -785,7 +788,10 @@ class OptimalAllocator:
         n_rec = int(self.p.recovery_m / self.p.segment_m)
         self._funnel = (max(d0 - target, 0.0), max(-target - d0, 0.0), n_rec)
         try:
-            plan = self._near_clip(k, frac, target, span, self._plan(k, frac, target, span, previous_a))
+            plan = self._plan(k, frac, target, span, previous_a)
+            if plan.binding.startswith("bound_infeasible") and self.p.split_at_towers:
+                plan = self._tower_split(k, frac, target, span, plan)
+            plan = self._near_clip(k, frac, target, span, plan)
             return self._thermal_guard(k, frac, span, plan)
         finally:
             self._funnel = (0.0, 0.0, 0)
@@ -824,6 +830,70 @@ class OptimalAllocator:
                     b = mid
             d = a
         return Plan(d, "thermal_limit_ahead", self.predict(k, d, frac))
+
+    def _tower_split(self, k: int, frac: float, target: float, span: float, plan: Plan) -> Plan:
+        """One offset cannot hold the bound across the next tower (the slope, and with it the
+        channels' heat, jumps there): plan two, δ_a up to the tower and δ_b after it. δ_a is the
+        offset nearest 0 that holds the bound up to the tower, moved toward what the stretch
+        after the tower needs only as far as that needs (pre-positioning), never beyond the
+        bound before the tower. Returns ``plan`` unchanged when no tower is ahead within the
+        horizon or the stretch before it cannot be held either."""
+        r = self.route
+        tower, end = int(r.next_tower[k]), int(r.stretch_end[k])
+        if not k < tower < end:
+            return plan
+        tol = self.p.current_tolerance_a
+
+        def pre(da: float) -> Prediction:
+            return self.rollout(k, [k, tower], [da, 0.0], frac)
+
+        def post(da: float, db: float) -> Prediction:
+            return self.rollout(k, [k, tower, end], [da, db, 0.0], frac)
+
+        def bisect(lo: float, hi: float, good_at_hi, f) -> float:  # type: ignore[no-untyped-def]
+            """Boundary of a monotone predicate f on [lo, hi] (good at hi if good_at_hi)."""
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if f(mid) == good_at_hi:
+                    hi = mid
+                else:
+                    lo = mid
+            return hi if good_at_hi else lo
+
+        # δ_a: the pre-tower window [lo_a, hi_a] of offsets that hold the bound before it
+        if pre(-span).min_before_k < -target:
+            lo_a = bisect(-span, span, True, lambda d: pre(d).min_before_k >= -target)
+        else:
+            lo_a = -span
+        if pre(span).max_before_k > target:
+            hi_a = bisect(-span, span, False, lambda d: pre(d).max_before_k <= target)
+        else:
+            hi_a = span
+        if lo_a > hi_a:
+            return plan
+        da = min(max(0.0, lo_a), hi_a)
+        base = post(da, 0.0)
+        if base.max_difference_k <= target and base.min_difference_k >= -target:
+            return Plan(da, "temperature_difference", base)
+        low_side = -base.min_difference_k - target > base.max_difference_k - target
+        sign = 1.0 if low_side else -1.0
+
+        def fixed(p: Prediction) -> bool:
+            return p.min_difference_k >= -target if low_side else p.max_difference_k <= target
+
+        # can the stretch after the tower be held from δ_a with its own (extreme) offset?
+        if not fixed(post(da, sign * span)):
+            edge = hi_a if low_side else lo_a  # pre-position toward it, within the bound
+            if fixed(post(edge, sign * span)):
+                if low_side:
+                    da = bisect(da, edge, True, lambda d: fixed(post(d, span)))
+                else:
+                    da = bisect(edge, da, False, lambda d: fixed(post(d, -span)))
+            else:
+                return Plan(edge, self._reason(post(edge, sign * span),
+                                               "rear_hotter" if low_side else "front_hotter"),
+                            post(edge, sign * span))
+        return Plan(da, "temperature_difference", post(da, sign * span))
 
     def _near_clip(self, k: int, frac: float, target: float, span: float, plan: Plan) -> Plan:
         """Hold the bound over the near window first (see :attr:`AllocatorParams.near_window_m`):
