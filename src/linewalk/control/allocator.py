@@ -1,38 +1,45 @@
 """Look-ahead braking allocator (strategy ``optimal``): hold |T_w1 − T_w2| within a bound at the
-least cost in recovered energy, within every limit, and say which constraint binds.
+least cost in recovered energy, within the electrical and adhesion limits, steering away from
+the thermal limits as far as a split of the load can, and say which constraint binds.
 
 Idea. The energy the front converter returns per second, η·((E − V_d)·I_1 − (R_1 + R_c)·I_1²),
 is a concave parabola in the front current with its top at the maximum-power current I_mpp;
 a deviation δ = I_1 − I_mpp costs η·(R_1 + R_c)·δ² of power, nothing else. The rear chopper
 takes whatever braking force the front leaves. So the allocator's one decision is δ, and the
 cheapest way to keep a temperature bound is the smallest |δ| that keeps it, spread over the
-whole descent rather than spent at the moment the bound is reached.
+descent rather than spent at the moment the bound is reached.
 
-Every control step (the plan is cheap) it
+Every control step (a plan every ``replan_period_s``) it
 1. advances its own two-node thermal model of both motors with the measured currents (the rear
    RMS from the measured mean and the commanded duty), nudged toward the flange samples;
-2. predicts both windings along the ledger ahead: the rest of the current braking stretch and
-   the climb or flat that follows it (servo mode, with the torque split described below),
-   on segments of :attr:`AllocatorParams.segment_m`, at the reference speed (or the speed at
-   which the channels' full capacity balances gravity, where they cannot hold the reference);
+2. predicts both windings along the ledger ahead (at most ``horizon_m``): the rest of the
+   current braking stretch and the climb or flat that follows it (servo mode, with the torque
+   split described below), on segments of at most ``segment_m`` that end at every tower, at
+   the route's speed (the robot's descent speed; faster where ``max_descent_speed_m_per_s``
+   allows it and the channels run short; where they cannot hold it, the speed at which their
+   full capacity balances gravity);
 3. applies I_1 = clip(I_mpp + δ, lower, upper) on the braking segments up to the worst point
    of the first predicted excursion beyond the bound (I_mpp after it: later plans shape later
    segments), where "upper" collects the front's hard limits (eq. 13 EMF, converter, derated
    rated current, battery charge acceptance, wheel adhesion μ·N_front) and "lower" is what the
    front must take when the rear is saturated (duty, rated RMS current, adhesion μ·N_rear).
    Every predicted T_w1 − T_w2 is then non-decreasing in δ, so the δ that keep the bound form
-   an interval found by bisection; the allocator takes the point of it nearest 0;
-4. if no δ holds the bound it takes the extreme δ that fights the violation without breaking
-   the other side (or balances two-sided violations) and reports ``bound_infeasible:<reason>``;
+   an interval found by bisection; the allocator takes the point of it nearest 0, or a later
+   start of the offset when that is cheaper (``latest_start``);
+4. if no δ holds the bound it balances the two sides' violations, splits the offset at the
+   next tower where one cannot serve both sides of it (``split_at_towers``), and reports
+   ``bound_infeasible:<reason>``; then holds the bound over the near window
+   (``near_window_m``) first, and moves δ toward equal peak temperatures when a winding or
+   housing heads for its limit (``thermal_limit_ahead``, within the bound);
 5. brakes for the ledger's slope at the end of the coming step when it is steeper (preview,
    ``MissionController.preview_line``).
 
 On climbs and flats (servo mode) it splits the driving torque (``Command.servo_front_share``):
 each servo segment takes the front share that brings T_w1 − T_w2 toward zero with the time
-constant :attr:`AllocatorParams.servo_balance_time_s`, inside the window that adhesion, the
-amplifiers and the derated rated currents leave (:func:`servo_split`, :func:`balancing_share`).
-The plans of step 2 predict the servo segments with the same law, so a descent may end with a
-difference the following climb removes.
+constant :attr:`AllocatorParams.servo_balance_time_s`, inside the window that adhesion and the
+amplifiers leave (:func:`servo_split`, :func:`balancing_share`). The plans of step 2 predict
+the servo segments with the same law, so a descent may end with a difference the following
+climb removes. docs/control.md has the measured effect of each piece.
 """
 
 from __future__ import annotations
