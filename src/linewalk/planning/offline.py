@@ -2,11 +2,12 @@
 every limit and the |T_w1 − T_w2| bound hold, for the controller's model of the same plant.
 
 Transcription (direct, multiple shooting on a position grid, :func:`linewalk.control.allocator.build_route`):
-- segments of ``grid_m`` along the wire; on each the mode, speed and braking demand are the
-  route's (reference speed; where the channels cannot hold it, the speed at which their full
-  capacity balances gravity); servo segments carry the servo model's fixed currents;
-- on servo segments the front share of the driving force is a control too, within the window
-  adhesion, the amplifiers and the derated rated currents leave
+- segments of at most ``grid_m`` along the wire, ending at every tower; on each the mode,
+  speed and braking demand are the route's (the robot's descent speed, or the allocator's
+  faster one where ``max_descent_speed_m_per_s`` allows it; where the channels cannot hold it,
+  the speed at which their full capacity balances gravity);
+- on servo segments the front share of the driving force is a control, within the window
+  adhesion and the amplifiers leave
   (:func:`linewalk.control.allocator.servo_split`; ``AllocatorParams.servo_split = False``
   fixes it at the amplifiers' default normal-load split);
 - states at the segment boundaries: winding and housing temperature of both motors;
