@@ -7,7 +7,9 @@ Strategies: baseline, paper (its 8 K → 6 K rule), optimal at 2 K and 8 K, offl
 2 K and 8 K (the whole-mission NLP, its front-current schedule replayed in the same simulator,
 so every row is measured by the same plant). ``share_of_offline_optimum`` divides a row's
 measured energy by the measured energy of the offline-optimum replay for the same bound
-(baseline and paper: the 8 K replay, the paper's own threshold).
+(baseline and paper: the 8 K replay, the paper's own threshold);
+``share_of_offline_model_optimum`` by the NLP's own (model) figure instead. The replay is
+open loop and can exceed the bound; the model figure is what the NLP proves within it.
 
 Limit violations counted per row (``limit_violation_count``): the simulator's
 winding_limit_exceeded, encoder_limit_exceeded, thermal_runaway and overspeed events, plus
@@ -132,6 +134,9 @@ def row(mission_key: str, ambient: float, robot_key: str, strategy: str, bound: 
         "share_of_offline_optimum": su["energy_to_battery_wh"] / ref if ref > 0 else None,
         "offline_optimum_reference_bound_k": ref_bound,
         "offline_optimum_model_energy_wh": offline_wh.get(ref_bound),
+        # the same share against the NLP's own figure (its model, not replayed in the plant)
+        "share_of_offline_model_optimum": (su["energy_to_battery_wh"] / offline_wh[ref_bound]
+                                           if offline_wh.get(ref_bound, 0.0) > 0 else None),
         "thermal_stop_count": su["thermal_stop_count"],
         "thermal_stop_time_s": su["thermal_stop_time_s"],
         "mission_time_s": su["mission_time_s"],
