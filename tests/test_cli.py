@@ -223,3 +223,20 @@ def test_plan_prints_the_offline_optimum(tmp_path, capsys):
     assert summary["max_abs_winding_temperature_difference_k"] <= 2.0 + 1e-3
     assert (tmp_path / "plan.csv").read_text().startswith("position_m")
     assert "energy_to_battery_wh" in capsys.readouterr().out
+
+
+def test_plan_names_the_stretches_beyond_the_robot(tmp_path, capsys):
+    """A 160 m drop over 300 m (about 28° at the top): the default robot's channels cannot hold
+    it at any speed. `plan` still solves, and says where and why no strategy can."""
+    from conftest import make_mission
+
+    make_mission(tmp_path, [("A", 300.0, 400.0), ("B", None, 240.0)])  # writes towers.csv
+    path = tmp_path / "steep.toml"
+    path.write_text('name = "steep"\nledger = "towers.csv"\nambient_temperature_c = 25.0\n',
+                    encoding="utf-8")
+    code = main(["plan", str(path), "--out", str(tmp_path / "plan"), "--grid-m", "20"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "beyond this robot at 0 m (#A-#B), braking: the channels cannot hold" in out
+    beyond = json.loads((tmp_path / "plan" / "plan.json").read_text())["beyond_robot"]
+    assert beyond and beyond[0].startswith("0 m (#A-#B), braking")
