@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from linewalk.cli import main
-from linewalk.mission import STRATEGIES
 from linewalk.drivetrain import motor_unit
+from linewalk.mission import STRATEGIES
 from linewalk.models import thermal
 from linewalk.params import presets
 

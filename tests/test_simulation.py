@@ -187,11 +187,11 @@ def _with_slope(m: Measurement, degrees: float) -> Measurement:
 def test_estimator_keeps_the_last_valid_sample_on_nan(reference_mission):
     drivetrain = reference_mission.drivetrain()
     est = PaperMappingEstimator(drivetrain)
-    base = dict(time_s=0.0, position_m=0.0, speed_m_per_s=0.0, slope_angle_rad=0.0,
-                flange_sample_time_front_s=0.0, flange_sample_time_rear_s=0.0,
-                armature_current_front_a=0.0, armature_current_rear_a=0.0,
-                battery_voltage_v=50.0, state_of_charge=0.8, ambient_temperature_c=25.0,
-                clamped=True)
+    base = {"time_s": 0.0, "position_m": 0.0, "speed_m_per_s": 0.0, "slope_angle_rad": 0.0,
+            "flange_sample_time_front_s": 0.0, "flange_sample_time_rear_s": 0.0,
+            "armature_current_front_a": 0.0, "armature_current_rear_a": 0.0,
+            "battery_voltage_v": 50.0, "state_of_charge": 0.8, "ambient_temperature_c": 25.0,
+            "clamped": True}
     first = est.step(0.0, Command(Mode.HOLD), Measurement(flange_temperature_front_c=50.0,
                                                           flange_temperature_rear_c=60.0, **base))
     second = est.step(1.0, Command(Mode.HOLD), Measurement(flange_temperature_front_c=math.nan,

@@ -62,7 +62,7 @@ UNIT_SUFFIXES: dict[str, str] = {
 def unit_of(name: str) -> str:
     """Human readable unit of a field named with the unit grammar ('' if dimensionless)."""
     best = ""
-    for suffix, unit in UNIT_SUFFIXES.items():
+    for suffix in UNIT_SUFFIXES:
         if name.endswith(suffix) and len(suffix) > len(best):
             best = suffix
     return UNIT_SUFFIXES.get(best, "")

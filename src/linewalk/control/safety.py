@@ -60,7 +60,7 @@ class SafetySupervisor:
         elif self.state is SafetyState.STOPPING:
             if m.clamped:
                 self.state = SafetyState.HOLDING
-        elif self.state is SafetyState.HOLDING:
-            if max(flanges) <= lim.flange_resume_c and max(windings) <= lim.winding_resume_c:
-                self.state, self.reason = SafetyState.RUN, ""
+        elif (self.state is SafetyState.HOLDING and max(flanges) <= lim.flange_resume_c
+              and max(windings) <= lim.winding_resume_c):
+            self.state, self.reason = SafetyState.RUN, ""
         return self.state

@@ -13,8 +13,8 @@ controller or the estimator.
 from __future__ import annotations
 
 import math
-from functools import partial
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -161,7 +161,7 @@ def simulate(
 
     ms_window = math.exp(-h / time_constants_s(drivetrain.front.thermal)[0])
     mean_square = {"front": 0.0, "rear": 0.0}
-    max_steps = int(math.ceil(cfg.simulation.max_time_s / h))
+    max_steps = math.ceil(cfg.simulation.max_time_s / h)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -237,10 +237,10 @@ def simulate(
         v = st.speed_m_per_s
         log.edge("shortfall", "braking_capacity_shortfall", command.binding == "capacity_shortfall",
                  t, pos, span,
-                 lambda: f"slope {math.degrees(measurement.slope_angle_rad):.1f}°, speed {v:.2f} m/s")
+                 lambda m=measurement, v=v: f"slope {math.degrees(m.slope_angle_rad):.1f}°, speed {v:.2f} m/s")
         log.edge("drive", "drive_capacity_shortfall", last.drive_limited, t, pos, span)
         log.edge("overspeed", "overspeed", v > robot.max_speed_m_per_s, t, pos, span,
-                 lambda: f"{v:.2f} m/s")
+                 lambda v=v: f"{v:.2f} m/s")
         for name, tw, ts, rms, run, motor in (
             ("front", st.winding_front_c, st.housing_front_c, last.current_rms_front_a,
              runaway_front, drivetrain.front),
