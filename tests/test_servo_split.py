@@ -16,7 +16,6 @@ from linewalk.control.allocator import (
     servo_currents_a,
     servo_split,
 )
-from linewalk.control.braking import BrakingModel
 from linewalk.interface import Command, Mode
 from linewalk.models.robot import normal_loads_n
 from linewalk.plant.simulated import SimulatedPlant
@@ -79,9 +78,8 @@ def test_saturated_drive_leaves_the_rest_to_the_other(reference_mission):
 
 def test_split_model_matches_the_plant_and_its_window(reference_mission):
     dt = reference_mission.drivetrain()
-    model = BrakingModel(dt, 25.0)
     slope, speed, mu = math.radians(12.0), 0.5, 0.6
-    split = servo_split(dt, slope, speed, mu, model.rated_front_a, model.rated_rear_a)
+    split = servo_split(dt, slope, speed, mu)
     # at the nominal share the currents are the default-split currents
     assert split.currents_a(split.nominal) == pytest.approx(servo_currents_a(dt, slope, speed), rel=1e-12)
     # the window keeps adhesion and the amplifier's current limit, and touches one at each end

@@ -178,7 +178,7 @@ class Route:
     servo_current_front_a: np.ndarray  # at the plant's default (normal-load) split
     servo_current_rear_a: np.ndarray
     servo_share_nominal: np.ndarray  # the normal-load split of the wheel force
-    servo_share_min: np.ndarray  # the front share's window (adhesion, amplifier, rated current)
+    servo_share_min: np.ndarray  # the front share's window (adhesion, amplifier current)
     servo_share_max: np.ndarray
     servo_front_a0: np.ndarray  # I_front = a0 + a1·s, I_rear = b0 + b1·s for front share s [A]
     servo_front_a1: np.ndarray
@@ -216,14 +216,26 @@ class ServoSplit:
         return self.front_a0 + self.front_a1 * share, self.rear_a0 + self.rear_a1 * share
 
 
+def _bisect(lo: float, hi: float, upper_side, tol: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """Bracket [lo, hi] (width ≤ ``tol``) around the boundary of a monotone predicate that
+    holds on the upper side of it (``upper_side(x)`` true for x above the boundary)."""
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if upper_side(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi
+
+
 def _share_window(a0: float, a1: float, limit: float) -> tuple[float, float]:
     """The s with |a0 + a1·s| ≤ limit (a1 ≠ 0), as an interval."""
     lo, hi = (-limit - a0) / a1, (limit - a0) / a1
     return (lo, hi) if a1 > 0.0 else (hi, lo)
 
 
-def servo_split(dt: Drivetrain, slope: float, speed: float, adhesion_coefficient: float,
-                rated_front_a: float, rated_rear_a: float) -> ServoSplit:
+def servo_split(dt: Drivetrain, slope: float, speed: float,
+                adhesion_coefficient: float) -> ServoSplit:
     """The servo load at constant ``speed`` on ``slope`` split by the front share s (see
     :class:`ServoSplit`); the nominal share is the plant's default, in proportion to the
     normal loads (``plant/simulated.py``)."""
@@ -255,7 +267,7 @@ def servo_split(dt: Drivetrain, slope: float, speed: float, adhesion_coefficient
 def servo_currents_a(dt: Drivetrain, slope: float, speed: float) -> tuple[float, float]:
     """Quasi-static servo currents (front, rear) [A] at constant speed with the plant's default
     split of the wheel force, in proportion to the normal loads, clipped to the amplifier."""
-    split = servo_split(dt, slope, speed, 1.0, math.inf, math.inf)
+    split = servo_split(dt, slope, speed, 1.0)
     amp = dt.robot.servo_amplifier.max_current_a
     i1, i2 = split.currents_a(split.nominal)
     return min(max(i1, -amp), amp), min(max(i2, -amp), amp)
@@ -315,10 +327,8 @@ def build_route(line: LineSection, model: BrakingModel, segment_m: float,
     slopes = prof.slope_angle_rad
     spans = np.asarray(prof.span_index, dtype=int)
     change = np.flatnonzero(np.diff(spans)) + 1
-    next_tower = np.full(n, n, dtype=int)
-    for j in range(n):
-        after = change[change > j]
-        next_tower[j] = int(after[0]) if after.size else n
+    after = np.searchsorted(change, np.arange(n), side="right")
+    next_tower = np.append(change, n)[after]
     friction = model.friction_force_n()
     threshold = friction + 0.5 * (BRAKE_ENTER_MARGIN_N + BRAKE_EXIT_MARGIN_N)
     braking = np.zeros(n, dtype=bool)
@@ -335,39 +345,17 @@ def build_route(line: LineSection, model: BrakingModel, segment_m: float,
             v = ref
             top = max_descent_speed_m_per_s or ref
             if top > ref and _capacity_n(model, ref, nominal_winding_c) < need * (1.0 + speed_headroom):
-                best_v, best_gap = ref, -math.inf
-                v = ref
-                while v <= top + 1e-9:
-                    spare = (_capacity_n(model, v, nominal_winding_c)
-                             + model.required_force_n(float(slope), v) * (1.0 + speed_headroom))
-                    if spare >= 0.0:
-                        best_v = v
-                        break
-                    if spare > best_gap:
-                        best_v, best_gap = v, spare
-                    v += 0.01
-                v = ref = best_v
+                v = ref = _lowest_holding_speed(model, float(slope), ref, top, nominal_winding_c,
+                                                speed_headroom)
             if _capacity_n(model, ref, nominal_winding_c) < -model.required_force_n(float(slope), ref):
-                # capacity is not monotone in speed (the rated-current caps bite at high EMF):
-                # the lowest speed at which it holds the slope, else the least-short speed
-                best_v, best_gap = ref, -math.inf
-                v = ref
-                while v <= robot.max_speed_m_per_s + 1e-9:
-                    gap = _capacity_n(model, v, nominal_winding_c) + model.required_force_n(float(slope), v)
-                    if gap >= 0.0:
-                        best_v = v
-                        break
-                    if gap > best_gap:
-                        best_v, best_gap = v, gap
-                    v += 0.01
-                v = best_v
+                v = _lowest_holding_speed(model, float(slope), ref, robot.max_speed_m_per_s,
+                                          nominal_winding_c, 0.0)
             speed[k] = v
             demand[k] = -model.required_force_n(float(slope), v)
         else:
             speed[k] = ref
             sf[k], sr[k] = servo_currents_a(dt, float(slope), ref)
-            sp = servo_split(dt, float(slope), ref, adhesion_coefficient, model.rated_front_a,
-                             model.rated_rear_a)
+            sp = servo_split(dt, float(slope), ref, adhesion_coefficient)
             split[k] = (sp.nominal, sp.lower, sp.upper, sp.front_a0, sp.front_a1, sp.rear_a0,
                         sp.rear_a1)
     length = np.diff(edges)
@@ -414,6 +402,24 @@ def route_speed_at(route: Route, m: Measurement, lead_s: float, reference: float
     want = min(max(float(route.speed_m_per_s[k]), reference), max(top, reference))
     ramp = max(m.speed_m_per_s, reference) + DESCENT_SPEED_RAMP_M_PER_S2 * period_s
     return min(want, ramp)
+
+
+def _lowest_holding_speed(model: BrakingModel, slope: float, start: float, top: float,
+                          winding_c: float, headroom: float) -> float:
+    """The lowest speed from ``start`` up to ``top`` (steps of 0.01 m/s) at which both channels
+    together hold the slope with ``headroom`` (a fraction of the demand) to spare, else the
+    speed with the most spare. Capacity is not monotone in speed (the rated-current caps bite
+    at high EMF), so the steps are walked, not bisected [m/s]."""
+    best_v, best_gap = start, -math.inf
+    v = start
+    while v <= top + 1e-9:
+        spare = _capacity_n(model, v, winding_c) + model.required_force_n(slope, v) * (1.0 + headroom)
+        if spare >= 0.0:
+            return v
+        if spare > best_gap:
+            best_v, best_gap = v, spare
+        v += 0.01
+    return best_v
 
 
 def _capacity_n(model: BrakingModel, speed: float, winding_c: float) -> float:
@@ -811,14 +817,12 @@ class OptimalAllocator:
         pred = self.predict(k, plan.offset_a, frac)
         if max(pred.thermal_excess_front_k, pred.thermal_excess_rear_k) <= 0.0:
             return plan
-        lo, hi = -span, span  # front excess rises with δ, the rear's falls
-        while hi - lo > self.p.current_tolerance_a:
-            mid = 0.5 * (lo + hi)
-            p = self.predict(k, mid, frac)
-            if p.thermal_excess_front_k > p.thermal_excess_rear_k:
-                hi = mid
-            else:
-                lo = mid
+        tol = self.p.current_tolerance_a
+
+        def front_worse(x: float) -> bool:  # front excess rises with δ, the rear's falls
+            p = self.predict(k, x, frac)
+            return p.thermal_excess_front_k > p.thermal_excess_rear_k
+        lo, hi = _bisect(-span, span, front_worse, tol)
         d = 0.5 * (lo + hi)
         # ... but not beyond the ΔT bound: toward d from the plan only as far as it holds
         target = max(self.bound - self.p.bound_margin_k, 0.5 * self.bound)
@@ -828,14 +832,11 @@ class OptimalAllocator:
         if not holds(self.predict(k, d, frac)):
             if not holds(pred):
                 return plan
-            a, b = plan.offset_a, d  # holds at a, not at b
-            while abs(b - a) > self.p.current_tolerance_a:
-                mid = 0.5 * (a + b)
-                if holds(self.predict(k, mid, frac)):
-                    a = mid
-                else:
-                    b = mid
-            d = a
+            # from the plan (holds) toward d (does not), the last δ that holds
+            if plan.offset_a < d:
+                d = _bisect(plan.offset_a, d, lambda x: not holds(self.predict(k, x, frac)), tol)[0]
+            else:
+                d = _bisect(d, plan.offset_a, lambda x: holds(self.predict(k, x, frac)), tol)[1]
         return Plan(d, "thermal_limit_ahead", self.predict(k, d, frac))
 
     def _tower_split(self, k: int, frac: float, target: float, span: float, plan: Plan) -> Plan:
@@ -859,12 +860,7 @@ class OptimalAllocator:
 
         def bisect(lo: float, hi: float, good_at_hi, f) -> float:  # type: ignore[no-untyped-def]
             """Boundary of a monotone predicate f on [lo, hi] (good at hi if good_at_hi)."""
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                if f(mid) == good_at_hi:
-                    hi = mid
-                else:
-                    lo = mid
+            lo, hi = _bisect(lo, hi, lambda x: f(x) == good_at_hi, tol)
             return hi if good_at_hi else lo
 
         # δ_a: the pre-tower window [lo_a, hi_a] of offsets that hold the bound before it
@@ -917,46 +913,23 @@ class OptimalAllocator:
             if self.predict(k, -span, frac, end).max_before_k > target:
                 return plan  # the near bound cannot be held either: the plan's compromise
 
-            def ok(p: Prediction) -> bool:
-                return p.max_before_k <= target
-            lo, hi = -span, d
-            while hi - lo > self.p.current_tolerance_a:
-                mid = 0.5 * (lo + hi)
-                if ok(self.predict(k, mid, frac, end)):
-                    lo = mid
-                else:
-                    hi = mid
-            new = lo
+            new = _bisect(-span, d, lambda x: self.predict(k, x, frac, end).max_before_k > target,
+                          self.p.current_tolerance_a)[0]
         elif near.min_before_k < -target:  # rear too hot soon: more front current
             if self.predict(k, span, frac, end).min_before_k < -target:
                 return plan
-            lo, hi = d, span
-            while hi - lo > self.p.current_tolerance_a:
-                mid = 0.5 * (lo + hi)
-                if self.predict(k, mid, frac, end).min_before_k >= -target:
-                    hi = mid
-                else:
-                    lo = mid
-            new = hi
+            new = _bisect(d, span, lambda x: self.predict(k, x, frac, end).min_before_k >= -target,
+                          self.p.current_tolerance_a)[1]
         else:
             return plan
         pred = self.predict(k, new, frac, end)
         if pred.max_before_k > target or pred.min_before_k < -target:
             # two-sided even near the robot (the windings' fast node makes ΔT very sensitive
             # to δ): the δ that balances the two near violations
-            lo, hi = -span, span
-            while hi - lo > self.p.current_tolerance_a:
-                mid = 0.5 * (lo + hi)
-                p = self.predict(k, mid, frac, end)
-                if p.max_before_k + p.min_before_k > 0.0:
-                    hi = mid
-                else:
-                    lo = mid
-            new = 0.5 * (lo + hi)
-            p = self.predict(k, new, frac, end)
-            side = "rear_hotter" if -p.min_before_k > p.max_before_k else "front_hotter"
-            if max(p.max_before_k, -p.min_before_k) > target:
-                return Plan(new, self._reason(p, side), plan.prediction)
+            near = self._balance(k, frac, span, end, before=True)
+            new = near.offset_a
+            if max(near.prediction.max_before_k, -near.prediction.min_before_k) > target:
+                return Plan(new, near.binding, plan.prediction)
         return Plan(new, "temperature_difference", plan.prediction)
 
     def _plan(self, k: int, frac: float, target: float, span: float, previous_a: float) -> Plan:
@@ -1023,13 +996,7 @@ class OptimalAllocator:
                 return self.rollout(k, [k, start, until], [0.0, sign * delta, 0.0], frac)
             if not fixed(at(span)):
                 break  # later starts only need more
-            lo, hi = 0.0, span
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                if fixed(at(mid)):
-                    hi = mid
-                else:
-                    lo = mid
+            hi = _bisect(0.0, span, lambda x, at=at: fixed(at(x)), tol)[1]
             if not other(at(hi)):
                 continue
             c = cost(start, hi)
@@ -1124,13 +1091,7 @@ class OptimalAllocator:
                 hi = a
             else:
                 lo = b
-        while hi - lo > tol:
-            mid = 0.5 * (lo + hi)
-            good = ok(self.predict(k, sign * mid, frac, until))
-            if good != largest:
-                hi = mid
-            else:
-                lo = mid
+        lo, hi = _bisect(lo, hi, lambda x: ok(self.predict(k, sign * x, frac, until)) != largest, tol)
         return lo if largest else hi
 
     def _reason(self, p: Prediction, side: str) -> str:
@@ -1139,20 +1100,20 @@ class OptimalAllocator:
             return "bound_infeasible:servo_split_limited"
         return "bound_infeasible:" + ("front_saturated" if side == "rear_hotter" else "rear_saturated")
 
-    def _balance(self, k: int, frac: float, span: float, until: int | None) -> Plan:
-        """No δ holds the bound on both sides: the δ where the two violations balance."""
-        lo, hi = -span, span
-        while hi - lo > self.p.current_tolerance_a:  # max + min ΔT is monotone in δ
-            mid = 0.5 * (lo + hi)
-            p = self.predict(k, mid, frac, until)
-            if p.max_difference_k + p.min_difference_k > 0.0:
-                hi = mid
-            else:
-                lo = mid
+    def _balance(self, k: int, frac: float, span: float, until: int | None,
+                 before: bool = False) -> Plan:
+        """No δ holds the bound on both sides: the δ where the two violations balance, over
+        the whole horizon or (``before``) over the segments before ``until``."""
+        def extremes(p: Prediction) -> tuple[float, float]:
+            return (p.max_before_k, p.min_before_k) if before else (p.max_difference_k, p.min_difference_k)
+
+        lo, hi = _bisect(-span, span,  # max + min ΔT is monotone in δ
+                         lambda x: sum(extremes(self.predict(k, x, frac, until))) > 0.0,
+                         self.p.current_tolerance_a)
         d = 0.5 * (lo + hi)
         p = self.predict(k, d, frac, until)
-        lower_worse = -p.min_difference_k > p.max_difference_k
-        return Plan(d, self._reason(p, "rear_hotter" if lower_worse else "front_hotter"), p)
+        high, low = extremes(p)
+        return Plan(d, self._reason(p, "rear_hotter" if -low > high else "front_hotter"), p)
 
     # ---------------------------------------------------------------- servo split now
     def servo_share(self, slope_angle_rad: float, speed_m_per_s: float) -> tuple[float, str]:
@@ -1165,8 +1126,7 @@ class OptimalAllocator:
         over = abs(d) > self.bound
         if not self.p.servo_split:
             return math.nan, "bound_infeasible:servo_split_limited" if over else ""
-        sp = servo_split(self.dt, slope_angle_rad, speed_m_per_s, self.mu, self.rated_front_a,
-                         self.rated_rear_a)
+        sp = servo_split(self.dt, slope_angle_rad, speed_m_per_s, self.mu)
         if sp.lower > sp.upper:
             return math.nan, "bound_infeasible:servo_split_limited" if over else "servo_overloaded"
         ta = self.ambient_c
@@ -1346,14 +1306,14 @@ class OptimalController:
         self.allocator.update(self.period_s, m, self._last, self._speed_prev)
         self._policy.reason = ""
         cmd = self.inner.step(t_s, m, est)
-        m = self.inner.previewed(m)
         if cmd.mode is Mode.BRAKE:
             mine = self._policy.reason
             # a capacity shortfall outranks everything (the simulator makes it an event)
             if mine and cmd.binding not in ("capacity_shortfall", "accelerating"):
                 cmd = replace(cmd, binding=mine)
         elif cmd.mode is Mode.SERVO and cmd.binding != "thermal_stop":
-            share, why = self.allocator.servo_share(m.slope_angle_rad, cmd.speed_setpoint_m_per_s)
+            slope = self.inner.previewed(m).slope_angle_rad  # as the inner controller saw it
+            share, why = self.allocator.servo_share(slope, cmd.speed_setpoint_m_per_s)
             cmd = replace(cmd, servo_front_share=share, binding=why or cmd.binding)
         self._last = cmd
         self._speed_prev = m.speed_m_per_s

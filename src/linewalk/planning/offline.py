@@ -44,6 +44,7 @@ from linewalk.control.allocator import (
     NOMINAL_WINDING_RISE_K,
     AllocatorParams,
     Route,
+    _capacity_n,
     _Propagator,
     build_route,
     route_speed_at,
@@ -370,8 +371,6 @@ def beyond_the_robot(route: Route, model: BrakingModel, line: LineSection,
     span, reason): where the braking channels' full capacity cannot hold the slope at any
     speed up to the robot's maximum (an overspeed follows), or a climb needs more than the
     servo amplifiers' current with any split of the driving force."""
-    from linewalk.control.allocator import _capacity_n
-
     dt = model.dt
     amp = dt.robot.servo_amplifier.max_current_a
     ids = line.tower_ids
