@@ -72,10 +72,6 @@ class OfflineResult:
     energy_to_battery_wh: float
     bound_k: float
     ambient_c: float
-    position_m: np.ndarray  # segment starts [m]
-    segment_length_m: np.ndarray
-    braking: np.ndarray
-    speed_m_per_s: np.ndarray
     front_current_a: np.ndarray  # per segment (servo: servo current)
     rear_mean_current_a: np.ndarray
     rear_duty: np.ndarray
@@ -87,12 +83,33 @@ class OfflineResult:
     bound_slack_k: np.ndarray  # per boundary: how far |ΔT| exceeds the bound where unavoidable
     shortfall_n: np.ndarray  # per segment
     thermal_limit_slack_k: np.ndarray  # per boundary: > 0 where only a thermal stop would do
-    mission_time_s: float
     solver_status: str
     solve_time_s: float
     grid_m: float
     route: Route  # the segments, modes and speeds the optimum was planned on
     beyond_robot: tuple[str, ...] = ()  # stretches no strategy can do (beyond_the_robot)
+
+    @property
+    def position_m(self) -> np.ndarray:
+        """Segment starts [m]."""
+        return self.route.start_m
+
+    @property
+    def segment_length_m(self) -> np.ndarray:
+        return self.route.length_m
+
+    @property
+    def braking(self) -> np.ndarray:
+        return self.route.braking
+
+    @property
+    def speed_m_per_s(self) -> np.ndarray:
+        return self.route.speed_m_per_s
+
+    @property
+    def mission_time_s(self) -> float:
+        """The route's time at its planned speeds, stops not included [s]."""
+        return float(np.sum(self.route.duration_s))
 
     @property
     def max_abs_winding_temperature_difference_k(self) -> float:
@@ -352,15 +369,13 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
     energy_j = float(value(energy)) if nb else 0.0
     return OfflineResult(
         energy_to_battery_wh=joules_to_wh(energy_j), bound_k=bound_k, ambient_c=ambient,
-        position_m=route.start_m, segment_length_m=route.length_m, braking=route.braking,
-        speed_m_per_s=route.speed_m_per_s, front_current_a=i1v, rear_mean_current_a=i2v,
+        front_current_a=i1v, rear_mean_current_a=i2v,
         rear_duty=uv, servo_front_share=share_v, winding_temperature_front_c=xs[0],
         winding_temperature_rear_c=xs[2],
         housing_temperature_front_c=xs[1], housing_temperature_rear_c=xs[3],
         bound_slack_k=np.maximum(np.asarray(value(slack)).ravel(), 0.0), shortfall_n=sh,
         thermal_limit_slack_k=np.maximum(np.asarray(value(heat)).ravel(), 0.0),
-        mission_time_s=float(np.sum(route.duration_s)), solver_status=status,
-        solve_time_s=elapsed, grid_m=grid_m, route=route,
+        solver_status=status, solve_time_s=elapsed, grid_m=grid_m, route=route,
         beyond_robot=beyond_the_robot(route, model, mission.line, ambient + NOMINAL_WINDING_RISE_K),
     )
 
