@@ -321,3 +321,24 @@ def test_mission_names_its_estimator(tmp_path: Path):
     assert result.metadata["estimator"] == "WindingObserver"
     with pytest.raises(ParameterError, match="did you mean 'observer'"):
         make_mission(tmp_path, [("A", 300.0, 100.0), ("B", None, 95.0)], estimator="observr")
+
+
+# --------------------------------------------------------------------------- estimator per strategy
+def test_each_strategy_runs_with_its_own_estimator_under_auto(reference_mission):
+    import dataclasses
+
+    from linewalk.control.observer import WindingObserver
+    from linewalk.mission import estimator_name
+
+    assert estimator_name("paper", "auto") == "paper-mapping"
+    assert estimator_name("baseline", "auto") == "paper-mapping"
+    assert estimator_name("optimal", "auto") == "observer"
+    assert estimator_name("offline-optimum", "auto") == "observer"
+    assert estimator_name("paper", "observer") == "observer"  # a named one is used as named
+    assert reference_mission.config.estimator == "auto"
+    sim = reference_mission.config.simulation.model_copy(update={"max_time_s": 5.0})
+    mission = dataclasses.replace(reference_mission,
+                                  config=reference_mission.config.model_copy(update={"simulation": sim}))
+    for strategy, kind in (("paper", PaperMappingEstimator), ("optimal", WindingObserver)):
+        assert simulate(mission, strategy).metadata["estimator"] == kind.__name__
+    assert simulate(mission, "optimal", estimator="paper-mapping").metadata["estimator"] == "PaperMappingEstimator"

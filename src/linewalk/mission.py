@@ -22,8 +22,22 @@ from linewalk.params.base import ParameterError, Record, build, unknown_name
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
 
 STRATEGIES = ("servo", "baseline", "paper", "optimal", "offline-optimum")
-#: winding-temperature estimators: the paper's steady-state mapping, or the Kalman observer
-ESTIMATORS = ("paper-mapping", "observer")
+#: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
+#: "auto" (each strategy's own, STRATEGY_ESTIMATORS)
+ESTIMATORS = ("auto", "paper-mapping", "observer")
+#: the estimator each strategy runs with under "auto": the paper's strategy (and the two simple
+#: ones it is compared with) with the paper's steady-state mapping, as published; the
+#: look-ahead strategies with the observer that belongs to them (issue 4: it follows the
+#: winding through transients, where the mapping jumps to the steady state at once, and leads
+#: the lagging flange sensor)
+STRATEGY_ESTIMATORS = {"servo": "paper-mapping", "baseline": "paper-mapping",
+                       "paper": "paper-mapping", "optimal": "observer",
+                       "offline-optimum": "observer"}
+
+
+def estimator_name(strategy: str, estimator: str) -> str:
+    """The estimator a strategy runs with: ``estimator`` unless it is "auto"."""
+    return STRATEGY_ESTIMATORS.get(strategy, "paper-mapping") if estimator == "auto" else estimator
 
 
 class SimulationSettings(Record):
@@ -41,7 +55,7 @@ class MissionConfig(Record):
     ambient_temperature_c: float = Field(ge=-40.0, le=60.0, allow_inf_nan=False)
     initial_temperature_c: float | None = Field(default=None, ge=-40.0, le=150.0)
     strategy: str = "paper"
-    estimator: str = "paper-mapping"
+    estimator: str = "auto"
     simulation: SimulationSettings = SimulationSettings()
     safety: SafetyLimits = SafetyLimits()
     paper: PaperStrategyParams = PaperStrategyParams()

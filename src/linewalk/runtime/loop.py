@@ -26,13 +26,12 @@ import numpy as np
 from pydantic import ValidationError
 
 from linewalk.control.controller import SupervisedController
-from linewalk.control.estimators import PaperMappingEstimator
 from linewalk.control.safety import SafetyState
 from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
-from linewalk.mission import Mission
+from linewalk.mission import Mission, estimator_name
 from linewalk.runtime.hardware import Hardware
-from linewalk.sim.simulator import build_controller
+from linewalk.sim.simulator import build_controller, build_estimator
 from linewalk.telemetry.commands import CommandRejected, CommandVerifier
 from linewalk.telemetry.outbox import Outbox
 from linewalk.telemetry.schema import SCHEMA_VERSION
@@ -108,7 +107,8 @@ class RobotRuntime:
         self.controller = build_controller(strategy or cfg.strategy, mission, drivetrain,
                                            cfg.ambient_temperature_c)
         self.controller.period_s = self.step_s
-        self.estimator = PaperMappingEstimator(drivetrain)
+        self.estimator = build_estimator(estimator_name(strategy or cfg.strategy, cfg.estimator),
+                                         drivetrain)
         self.gate = OperatorGate(self.controller)
         self.stats = RuntimeStats()
         self.verifier = None if command_key is None else CommandVerifier(

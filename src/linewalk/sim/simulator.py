@@ -24,7 +24,7 @@ from linewalk.control.safety import SafetyState
 from linewalk.control.strategies import NaturalSplitPolicy, PaperPolicy
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import MODE_CODES, Command, Estimator, Mode
-from linewalk.mission import ESTIMATORS, STRATEGIES, Mission
+from linewalk.mission import ESTIMATORS, STRATEGIES, Mission, estimator_name
 from linewalk.params.base import ParameterError, unknown_name
 from linewalk.plant.simulated import EnergyFlows, SimulatedPlant, StepFlows
 from linewalk.sim.result import EnergyAudit, Event, SimulationResult
@@ -128,7 +128,7 @@ def simulate(
     """Run a robot over the mission's section with a strategy; return labelled results.
 
     ``estimator`` is an object with the Estimator step interface or a name from ESTIMATORS
-    (default: the mission's ``estimator``)."""
+    (default: the mission's ``estimator``; "auto": the strategy's own, STRATEGY_ESTIMATORS)."""
     cfg = mission.config
     strategy = strategy or cfg.strategy
     ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
@@ -137,7 +137,7 @@ def simulate(
     plant = SimulatedPlant(drivetrain, mission.line, ambient, 0.0, cfg.initial_temperature_c,
                            cfg.simulation.seed)
     if estimator is None or isinstance(estimator, str):
-        estimator = build_estimator(estimator or cfg.estimator, drivetrain)
+        estimator = build_estimator(estimator_name(strategy, estimator or cfg.estimator), drivetrain)
     if controller is None:
         controller = build_controller(strategy, mission, drivetrain, ambient)
         controller.period_s = h
