@@ -112,6 +112,34 @@ def test_prediction_is_monotone_in_the_front_offset(reference_mission):
     assert all(b >= a - 1e-9 for a, b in itertools.pairwise(maxs))
 
 
+def test_chopper_tables_follow_the_rear_winding_temperature(reference_mission):
+    """The predictor's rear RMS for a mean current comes from the chopper waveform at the rear
+    winding's temperature (τ = L/(R(T_w2) + R_z)), not at one nominal temperature."""
+    from linewalk.control.allocator import CHOPPER_TABLE_STEP_K, OptimalAllocator
+    from linewalk.control.safety import SafetyLimits
+    from linewalk.models.channels import chopper_waveform
+
+    dt = reference_mission.drivetrain()
+    alloc = OptimalAllocator(dt, reference_mission.line, 25.0, AllocatorParams(),
+                             BrakingModel(dt, 25.0), SafetyLimits())
+    chop = dt.robot.brake_chopper
+    period = 1.0 / chop.pwm_frequency_hz
+    ratios = {}
+    for winding_c in (25.0, 60.0, 100.0):
+        tab = alloc._chopper(winding_c + 0.4 * CHOPPER_TABLE_STEP_K)  # nearest table: winding_c
+        tau = dt.rear.inductance_h / (dt.rear.resistance_ohm(winding_c) + chop.resistance_ohm)
+        for duty in (0.3, 0.6, 0.85):
+            w = chopper_waveform(duty, tau, period)
+            j = w.mean_per_peak / tab.mean_step
+            i = int(j)
+            rms_sq = tab.rms_sq_of_mean[i] + (j - i) * (tab.rms_sq_of_mean[i + 1] - tab.rms_sq_of_mean[i])
+            assert rms_sq == pytest.approx(w.rms_sq_per_peak_sq, rel=5e-3)
+        w = chopper_waveform(0.6, tau, period)
+        ratios[winding_c] = w.rms_sq_per_peak_sq / w.mean_per_peak ** 2  # heat per mean²
+    # the heat a mean current makes changes with temperature by several times the tables' error
+    assert abs(ratios[100.0] / ratios[25.0] - 1.0) > 0.015
+
+
 def test_impossible_bound_is_reported_not_hidden(tmp_path):
     """A steep span with a bound of 0.3 K: the rear cannot be kept within it at the top of the
     descent; the allocator says so with a bound_infeasible:<reason> signal."""

@@ -48,7 +48,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -427,6 +427,39 @@ def _capacity_n(model: BrakingModel, speed: float, winding_c: float) -> float:
     return model.front_force_for_current_n(hard, True) + model.rear_max_force_n(speed, winding_c)
 
 
+#: spacing of the chopper tables' rear-winding temperatures [K] and points of their uniform grids
+CHOPPER_TABLE_STEP_K = 5.0
+CHOPPER_GRID_POINTS = 256
+
+
+@dataclass(frozen=True)
+class _ChopperTable:
+    """The rear chopper's mean/peak and rms²/peak² over duty at one winding temperature, and
+    the same on uniform grids (plain lists) for the predictor's inner loop."""
+
+    mean: np.ndarray  # over duty 0 … max duty
+    rms_sq: np.ndarray
+    mean_top: float
+    rms_top: float
+    mean_step: float
+    rms_step: float
+    rms_sq_of_mean: list[float]  # on a uniform grid of mean/peak, 0 … mean_top
+    mean_of_rms_sq: list[float]  # on a uniform grid of rms²/peak², 0 … rms_top
+
+    @staticmethod
+    def build(unit: MotorUnit, chopper: Any, winding_c: float, max_duty: float) -> _ChopperTable:
+        tau = unit.inductance_h / (unit.resistance_ohm(float(winding_c)) + chopper.resistance_ohm)
+        waves = [chopper_waveform(float(u), tau, 1.0 / chopper.pwm_frequency_hz)
+                 for u in np.linspace(0.0, max_duty, 400)]
+        mean = np.array([w.mean_per_peak for w in waves])
+        rms_sq = np.array([w.rms_sq_per_peak_sq for w in waves])
+        n = CHOPPER_GRID_POINTS
+        mtop, rtop = float(mean[-1]), float(rms_sq[-1])
+        return _ChopperTable(mean, rms_sq, mtop, rtop, mtop / (n - 1), rtop / (n - 1),
+                             np.interp(np.linspace(0.0, mtop, n), mean, rms_sq).tolist(),
+                             np.interp(np.linspace(0.0, rtop, n), rms_sq, mean).tolist())
+
+
 # --------------------------------------------------------------------------- thermal prediction
 class _Propagator:
     """Exact zero-order-hold step of one motor's network with the copper loss held over a
@@ -504,14 +537,13 @@ class OptimalAllocator:
         chop = robot.brake_chopper
         self._rz = chop.resistance_ohm
         self._max_duty = chop.max_duty
-        # chopper tables: mean/peak and rms²/peak² over duty (τ at a nominal winding temperature)
-        tau = drivetrain.rear.inductance_h / (drivetrain.rear.resistance_ohm(ambient_c + 30.0) + self._rz)
-        duty = np.linspace(0.0, self._max_duty, 400)
-        waves = [chopper_waveform(float(u), tau, 1.0 / chop.pwm_frequency_hz) for u in duty]
-        self._mean_tab = np.array([w.mean_per_peak for w in waves])
-        self._rms_tab = np.array([w.rms_sq_per_peak_sq for w in waves])
-        self._mean_tab_l = self._mean_tab.tolist()
-        self._rms_tab_l = self._rms_tab.tolist()
+        # chopper tables: mean/peak and rms²/peak² over duty, one per rear-winding temperature
+        # bucket (τ = L/(R(T_w2) + R_z) moves the RMS-to-mean ratio: a single τ at a nominal
+        # temperature under-predicted the rear's heating by enough to move ΔT by ≈ 0.5 K)
+        self._chop_t0 = ambient_c - CHOPPER_TABLE_STEP_K * round(20.0 / CHOPPER_TABLE_STEP_K)
+        top_c = max(drivetrain.rear.max_winding_temperature_c, limits.winding_stop_c) + 20.0
+        self._chop = [_ChopperTable.build(drivetrain.rear, chop, t, self._max_duty)
+                      for t in np.arange(self._chop_t0, top_c + CHOPPER_TABLE_STEP_K, CHOPPER_TABLE_STEP_K)]
         self.rated_front_a = model.rated_front_a
         self.rated_rear_a = model.rated_rear_a
         self.bound = params.temperature_difference_bound_k
@@ -539,15 +571,20 @@ class OptimalAllocator:
                 self._prop_r.coefficients(dur * q / FRACTION_STEPS)
 
     # ---------------------------------------------------------------- limits on one segment
-    def _rear_mean_cap_a(self, peak_a: float) -> float:
+    def _chopper(self, rear_winding_c: float) -> _ChopperTable:
+        j = int((rear_winding_c - self._chop_t0) / CHOPPER_TABLE_STEP_K + 0.5)
+        return self._chop[min(max(j, 0), len(self._chop) - 1)]
+
+    def _rear_mean_cap_a(self, peak_a: float, rear_winding_c: float) -> float:
         """Largest rear mean current: duty cap and derated RMS rating [A]."""
-        top = self._mean_tab_l[-1] * peak_a
+        tab = self._chopper(rear_winding_c)
+        top = tab.mean_top * peak_a
         if peak_a <= 0.0:
             return 0.0
         ratio = (self.rated_rear_a / peak_a) ** 2
-        if ratio >= self._rms_tab_l[-1]:
+        if ratio >= tab.rms_top:
             return top
-        return float(np.interp(ratio, self._rms_tab, self._mean_tab)) * peak_a
+        return float(np.interp(ratio, tab.rms_sq, tab.mean)) * peak_a
 
     def segment_window(self, emf: float, demand: float, slope: float, tw1: float,
                        tw2: float) -> tuple[float, float, float, float, float, str, str]:
@@ -577,8 +614,9 @@ class OptimalAllocator:
         )
         upper, up_name = min(limits)
         peak = emf / (r2 + self._rz)
-        cap = self._rear_mean_cap_a(peak)
-        low_name = "rear_duty_max" if cap >= self._mean_tab_l[-1] * peak * (1 - 1e-9) else "rear_rated_current"
+        cap = self._rear_mean_cap_a(peak, tw2)
+        top = self._chopper(tw2).mean_top
+        low_name = "rear_duty_max" if cap >= top * peak * (1 - 1e-9) else "rear_rated_current"
         adh_rear = max((self.mu * n_rear / self.fps - tf2) / k2, 0.0)
         if adh_rear < cap:
             cap, low_name = adh_rear, "adhesion_rear"
@@ -591,17 +629,7 @@ class OptimalAllocator:
 
     # ---------------------------------------------------------------- prediction
     def _tables(self) -> None:
-        """Uniform-grid chopper tables for the inner loop (no numpy calls per segment)."""
-        n = 256
-        top = self._mean_tab_l[-1]
-        grid = np.linspace(0.0, top, n)
-        self._mgrid_step = top / (n - 1)
-        self._rms_of_mean = np.interp(grid, self._mean_tab, self._rms_tab).tolist()
-        rtop = self._rms_tab_l[-1]
-        rgrid = np.linspace(0.0, rtop, n)
-        self._rgrid_step = rtop / (n - 1)
-        self._mean_of_rms = np.interp(rgrid, self._rms_tab, self._mean_tab).tolist()
-        self._n_tab = n
+        """Per-segment route data as lists for the inner loop (no numpy calls per segment)."""
         r = self.route
         self._l_braking = r.braking.tolist()
         self._l_dur = r.duration_s.tolist()
@@ -669,11 +697,10 @@ class OptimalAllocator:
         fps = self.fps
         vd, rc, rs, rz = self._vd, self._rc, self._rs, self._rz
         fixed_upper = min(self._conv_max, self.rated_front_a, self.charge_limit_a)
-        mtop = self._mean_tab_l[-1]
-        rtop = self._rms_tab_l[-1]
         rated2 = self.rated_rear_a * self.rated_rear_a
-        mstep, rstep = self._mgrid_step, self._rgrid_step
-        rms_of_mean, mean_of_rms, ntab = self._rms_of_mean, self._mean_of_rms, self._n_tab - 1
+        chop, chop_t0, chop_last = self._chop, self._chop_t0, len(self._chop) - 1
+        chop_inv = 1.0 / CHOPPER_TABLE_STEP_K
+        ntab = CHOPPER_GRID_POINTS - 1
         coef_f, coef_r = self._prop_f.coefficients, self._prop_r.coefficients
         braking, durs, emfs, demands = self._l_braking, self._l_dur, self._l_emf, self._l_demand
         split_on, tau_bal = self.p.servo_split, self.p.servo_balance_time_s
@@ -700,6 +727,10 @@ class OptimalAllocator:
                 mpp = head / (2.0 * (r1 + rc))
                 upper = min(emf / (r1 + rs), head / (r1 + rc), fixed_upper, self._l_adh_f[k])
                 peak = emf / (r2 + rz)
+                jt = int((tw2 - chop_t0) * chop_inv + 0.5)
+                tab = chop[min(max(jt, 0), chop_last)]
+                mtop, rtop, mstep, rstep = tab.mean_top, tab.rms_top, tab.mean_step, tab.rms_step
+                rms_of_mean, mean_of_rms = tab.rms_sq_of_mean, tab.mean_of_rms_sq
                 if peak > 0.0:
                     ratio = rated2 / (peak * peak)
                     if ratio >= rtop:

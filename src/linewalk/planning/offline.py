@@ -249,6 +249,9 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
             d_total = demand / fps - tf1 - tf2
             i1 = (d_total - k2 * i2[j] - short[j] * (1.0 / fps)) / k1
             peak = emf / (r2 + chop.resistance_ohm)
+            # the chopper's τ/T at the winding's temperature (a fixed τ under-predicted the
+            # rear's RMS current, and so its heating, by enough to move ΔT by ≈ 0.5 K)
+            ratio = rear.inductance_h * chop.pwm_frequency_hz / (r2 + chop.resistance_ohm)
             e1 = 1 - ca.exp(-u[j] / ratio)
             e2 = 1 - ca.exp(-2 * u[j] / ratio)
             mean_pp = u[j] - ratio * e1
