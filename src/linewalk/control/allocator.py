@@ -158,6 +158,14 @@ class AllocatorParams(Record):
     amplifiers' default split in proportion to the normal loads)"""
     servo_balance_time_s: float = Field(default=60.0, gt=0.0, allow_inf_nan=False)
     """on servo segments the split aims to shrink T_w1 − T_w2 by exp(−Δt/τ) per segment [s]"""
+    early_resume: bool = True
+    """end a thermal stop as soon as the plan predicts the rest of the section can be done
+    with both windings and housings ``resume_margin_k`` below the plans' limits (False: the
+    supervisor's hysteresis only, as the paper's strategy)"""
+    resume_margin_k: float = Field(default=3.0, ge=0.0, allow_inf_nan=False)
+    """margin of that prediction, on top of ``winding_margin_k`` and ``housing_margin_k`` [K]"""
+    resume_check_period_s: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
+    """how often a holding robot asks that question [s]"""
 
 
 # --------------------------------------------------------------------------- route (ledger ahead)
@@ -550,10 +558,10 @@ class OptimalAllocator:
         self.mu = params.adhesion_coefficient
         # what the plans keep the windings and housings below (the supervisor's stop levels,
         # the motors' and the encoder's ratings, less margins) [°C]
-        self._winding_limit_c = min(drivetrain.front.max_winding_temperature_c,
+        self.winding_limit_c = min(drivetrain.front.max_winding_temperature_c,
                                     drivetrain.rear.max_winding_temperature_c,
                                     limits.winding_stop_c) - params.winding_margin_k
-        self._housing_limit_c = (min(limits.flange_stop_c, robot.encoder_max_temperature_c)
+        self.housing_limit_c = (min(limits.flange_stop_c, robot.encoder_max_temperature_c)
                                  - params.housing_margin_k)
         self._weight = robot.mass_kg * GRAVITY_M_PER_S2
         self._shift = robot.centre_of_mass_below_wire_m / robot.wheelbase_m
@@ -668,24 +676,25 @@ class OptimalAllocator:
 
     def rollout(self, index: int, edges: list[int], offsets: list[float],
                 first_fraction: float = 1.0, trajectory: list[float] | None = None,
-                ) -> Prediction:
+                end: int | None = None, state: list[float] | None = None) -> Prediction:
         """Predict from segment ``index`` with front offset ``offsets[b]`` on the segments from
         ``edges[b]`` to ``edges[b + 1]`` (0 beyond the last edge); append each segment's end
-        T_w1 − T_w2 to ``trajectory`` if given."""
+        T_w1 − T_w2 to ``trajectory`` if given. The prediction runs to the segment's stretch
+        end (``end``: to that segment instead), from the model state (or ``state``)."""
         self.predictions += 1
         from_nominal = self.p.planner == "qp"
         until = edges[-1]
         block = 0
         nblocks = len(offsets)
         offset_a = offsets[0]
-        tw1, ts1, tw2, ts2 = self.state
+        tw1, ts1, tw2, ts2 = self.state if state is None else state
         ta = self.ambient_c
         d0 = tw1 - tw2
         e_up, e_lo, n_rec = self._funnel
         dmax, dmin, imax, imin = d0 - e_up, d0 + e_lo, index, index
         wmax = max(tw1, tw2)
         hmax = max(ts1, ts2)
-        wl, hl = self._winding_limit_c, self._housing_limit_c
+        wl, hl = self.winding_limit_c, self.housing_limit_c
         xf = max(tw1 - wl, ts1 - hl)
         xr = max(tw2 - wl, ts2 - hl)
         front, rear = self.dt.front, self.dt.rear
@@ -704,7 +713,7 @@ class OptimalAllocator:
         coef_f, coef_r = self._prop_f.coefficients, self._prop_r.coefficients
         braking, durs, emfs, demands = self._l_braking, self._l_dur, self._l_emf, self._l_demand
         split_on, tau_bal = self.p.servo_split, self.p.servo_balance_time_s
-        end = int(self.route.stretch_end[index])
+        end = int(self.route.stretch_end[index]) if end is None else end
         bmax, bmin = dmax, dmin
         for k in range(index, end):
             while block + 1 < nblocks and k >= edges[block + 1]:
@@ -811,6 +820,14 @@ class OptimalAllocator:
         if until >= end:
             bmax, bmin = dmax, dmin
         return Prediction(dmax, dmin, imax, imin, wmax, hmax, bmax, bmin, xf, xr)
+
+    def peaks_to_end(self, position_m: float, state: list[float]) -> Prediction:
+        """Predict the rest of the section from ``position_m`` and the thermal ``state``
+        (T_w1, T_s1, T_w2, T_s2) [°C], the front at I_mpp on every braking segment."""
+        k = self.route.index_at(position_m)
+        frac = max(1.0 - (position_m - float(self.route.start_m[k])) / float(self.route.length_m[k]), 0.0)
+        n = len(self.route.start_m)
+        return self.rollout(k, [k, n], [0.0], frac, end=n, state=state)
 
     def plan(self, position_m: float, previous_a: float = 0.0) -> Plan:
         """Choose δ for the braking stretch at ``position_m``.
@@ -1305,6 +1322,9 @@ class OptimalController:
         if params.max_descent_speed_m_per_s is not None:
             self.inner.descent_speed = self._descent_speed
         self._line_end_m = line.total_arc_length_m
+        if params.early_resume:
+            self.inner.safety.early_resume = self.may_resume
+        self._resume_checked_s = -math.inf
         self.last_plan: Plan | None = None
         self._last = Command(Mode.HOLD)
         self._speed_prev = 0.0
@@ -1315,6 +1335,26 @@ class OptimalController:
         return route_speed_at(self.allocator.route, m, self.inner.model.speed_time_constant_s,
                               reference, self.params.max_descent_speed_m_per_s or reference,
                               self.period_s)
+
+    def may_resume(self, m: Measurement, est: WindingEstimate) -> str:
+        """The supervisor's early release (``early_resume``): every ``resume_check_period_s``
+        while holding, predict the rest of the section from the hotter of the model's state and
+        the estimate, node by node; release when both windings and both housings stay
+        ``resume_margin_k`` below the plans' limits all the way (else "": keep cooling)."""
+        if m.time_s - self._resume_checked_s < self.params.resume_check_period_s - 1e-9:
+            return ""
+        self._resume_checked_s = m.time_s
+        a = self.allocator
+        tw1, ts1, tw2, ts2 = a.state
+        seed = [max(tw1, est.winding_front_c), max(ts1, est.housing_front_c),
+                max(tw2, est.winding_rear_c), max(ts2, est.housing_rear_c)]
+        p = a.peaks_to_end(m.position_m, seed)
+        margin = self.params.resume_margin_k
+        if (p.max_housing_c <= a.housing_limit_c - margin
+                and p.max_winding_c <= a.winding_limit_c - margin):
+            return (f"the rest of the section predicted to peak at {p.max_housing_c:.1f} °C "
+                    f"housing, {p.max_winding_c:.1f} °C winding")
+        return ""
 
     @property
     def period_s(self) -> float:

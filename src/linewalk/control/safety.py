@@ -4,12 +4,19 @@ The field robot of the paper stopped when a wheel motor's measured temperature r
 (the encoder's limit is 85 °C) and resumed once it had cooled. A stop means braking to
 standstill in servo mode (electrical braking alone cannot hold at zero speed), engaging the
 clamp, and waiting with the motors off.
+
+The stop rule is fixed; the resume rule is the hysteresis above, or earlier when a strategy
+that knows the rest of the route says so (``early_resume``: the optimal strategy predicts the
+temperatures to the end of the section and releases the stop once they stay below its limits,
+:meth:`linewalk.control.allocator.OptimalController.may_resume`). A released stop that was
+wrong costs another stop, never a limit: the stop rule still applies.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pydantic import Field, model_validator
@@ -47,6 +54,12 @@ class SafetySupervisor:
     clamp_speed_m_per_s: float
     state: SafetyState = SafetyState.RUN
     reason: str = ""
+    #: optional early release of a stop: (measurement, estimate) → why it may resume now, or
+    #: "" to keep cooling; asked only while holding with every estimate finite and below the
+    #: stop levels
+    early_resume: Callable[[Measurement, WindingEstimate], str] | None = None
+    #: why the last stop ended ("cooled": the hysteresis; otherwise early_resume's answer)
+    resume_reason: str = ""
 
     def update(self, m: Measurement, est: WindingEstimate) -> SafetyState:
         flanges = (est.housing_front_c, est.housing_rear_c)
@@ -60,7 +73,12 @@ class SafetySupervisor:
         elif self.state is SafetyState.STOPPING:
             if m.clamped:
                 self.state = SafetyState.HOLDING
-        elif (self.state is SafetyState.HOLDING and max(flanges) <= lim.flange_resume_c
-              and max(windings) <= lim.winding_resume_c):
-            self.state, self.reason = SafetyState.RUN, ""
+        elif self.state is SafetyState.HOLDING:
+            if max(flanges) <= lim.flange_resume_c and max(windings) <= lim.winding_resume_c:
+                self.state, self.reason, self.resume_reason = SafetyState.RUN, "", "cooled"
+            elif (self.early_resume is not None and all(map(math.isfinite, (*flanges, *windings)))
+                  and max(flanges) < lim.flange_stop_c and max(windings) < lim.winding_stop_c):
+                why = self.early_resume(m, est)
+                if why:
+                    self.state, self.reason, self.resume_reason = SafetyState.RUN, "", why
         return self.state

@@ -246,7 +246,8 @@ class RobotRuntime:
         if safety is not SafetyState.RUN and prev_safety is SafetyState.RUN:
             alarm("thermal_stop", self.controller.safety.reason or "thermal limit")
         if safety is SafetyState.RUN and prev_safety is not SafetyState.RUN:
-            alarm("thermal_resume", "cooled below the resume limits")
+            why = self.controller.safety.resume_reason
+            alarm("thermal_resume", "cooled below the resume limits" if why in ("", "cooled") else why)
         if self._edge("shortfall", command.binding == "capacity_shortfall"):
             alarm("braking_capacity_shortfall",
                   f"slope {math.degrees(m.slope_angle_rad):.1f}°, speed "

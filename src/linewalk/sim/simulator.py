@@ -232,7 +232,8 @@ def simulate(
             stop_started = t
             log.emit("thermal_stop", t, pos, span, controller.safety.reason)
         if safety is SafetyState.RUN and state_prev is not SafetyState.RUN:
-            log.emit("thermal_resume", t, pos, span, f"stopped {t - stop_started:.0f} s")
+            log.emit("thermal_resume", t, pos, span,
+                     f"stopped {t - stop_started:.0f} s ({controller.safety.resume_reason})")
         state_prev = safety
         v = st.speed_m_per_s
         log.edge("shortfall", "braking_capacity_shortfall", command.binding == "capacity_shortfall",
