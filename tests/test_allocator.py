@@ -12,15 +12,14 @@ from conftest import make_mission
 
 from linewalk.control.allocator import AllocatorParams, OptimalController, build_optimal_controller
 from linewalk.control.braking import BrakingModel
+from linewalk.interface import BINDINGS
 from linewalk.mission import Mission
 from linewalk.sim.result import SimulationResult
 from linewalk.sim.simulator import simulate
 from linewalk.units import GRAVITY_M_PER_S2
 
-KNOWN_BINDINGS = {"", "temperature_difference", "front_limit", "front_rated_current",
-                  "charge_acceptance", "adhesion_front", "adhesion_rear", "rear_duty_max",
-                  "rear_rated_current", "capacity_shortfall", "accelerating", "thermal_stop",
-                  "servo_split", "servo_overloaded", "thermal_limit_ahead"}
+#: the vocabulary every controller shares with the telemetry schema
+KNOWN_BINDINGS = set(BINDINGS)
 
 
 def run_optimal(mission: Mission, bound_k: float, ambient_c: float | None = None,
@@ -84,7 +83,7 @@ def test_binding_constraint_signal_present(reference_optimal):
     seen = set(binding)
     assert "temperature_difference" in seen  # the bound shapes the command somewhere
     for name in seen:
-        assert name in KNOWN_BINDINGS or name.startswith("bound_infeasible:"), name
+        assert name in KNOWN_BINDINGS, name
     brake = result.signals["mode_code"] == 0
     shaped = np.array([b != "" for b in binding])
     assert 0.05 < np.mean(shaped[brake]) < 0.95

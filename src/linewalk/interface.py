@@ -26,6 +26,18 @@ class Mode(enum.Enum):
 
 MODE_CODES: dict[Mode, int] = {Mode.BRAKE: 0, Mode.SERVO: 1, Mode.HOLD: 2}
 
+#: every value ``Command.binding`` takes, whichever controller made the command (the telemetry
+#: schema accepts exactly these): the channel allocation's (braking.py), the paper's strategy's,
+#: the look-ahead allocator's (allocator.py, ``bound_infeasible:<reason>`` where its plan finds
+#: the bound impossible), the supervisor's and the robot runtime's operator stop
+BINDINGS: tuple[str, ...] = (
+    "", "front_limit", "front_rated_current", "charge_acceptance", "adhesion_front",
+    "adhesion_rear", "rear_duty_max", "rear_rated_current", "capacity_shortfall", "accelerating",
+    "temperature_difference", "thermal_limit_ahead", "servo_split", "servo_overloaded",
+    "bound_infeasible:front_saturated", "bound_infeasible:rear_saturated",
+    "bound_infeasible:servo_split_limited", "thermal_stop", "operator_stop",
+)
+
 
 @dataclass(frozen=True, slots=True)
 class Command:

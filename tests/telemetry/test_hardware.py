@@ -111,3 +111,28 @@ def test_runtime_on_the_sim_backend_matches_the_real_time_budget(tmp_path: Path)
     elapsed = time.monotonic() - start
     assert 0.9 <= elapsed < 3.0  # 100 s of mission time at 100 × real time
     assert rt.stats.steps == 200
+
+
+def test_optimal_strategy_telemetry_is_accepted_by_the_schema(tmp_path: Path) -> None:
+    """Every binding the look-ahead allocator reports (servo_split, bound_infeasible:<reason>,
+    ...) is in the schema's vocabulary, and the driving-torque split travels with the record:
+    before, a sixth of the optimal strategy's records were rejected by the ground station."""
+    import json
+
+    from linewalk.telemetry.schema import validate_record
+
+    mission = load_mission(REFERENCE)
+    box = Outbox(str(tmp_path / "o.db"), fsync="normal")
+    rt = RobotRuntime(mission, SimHardware(mission), box, "r1", strategy="optimal", speedup=0,
+                      max_time_s=3000.0)
+    rt.run()
+    records = [json.loads(p.body) for p in box.pending(0, 1_000_000)]
+    telemetry = [r for r in records if r["kind"] == "telemetry"]
+    assert len(telemetry) >= 5000
+    for record in records:
+        validate_record(record)  # raises on a rejected one
+    bindings = {r["binding"] for r in telemetry}
+    assert "servo_split" in bindings and any(b.startswith("bound_infeasible:") for b in bindings)
+    shares = [r["servo_front_share"] for r in telemetry if r["mode"] == "servo"]
+    assert any(s is not None and 0.0 <= s <= 1.0 for s in shares)
+    assert all(r["servo_front_share"] is None for r in telemetry if r["mode"] != "servo")

@@ -33,6 +33,7 @@ def telemetry(seq: int = 0, **over: object) -> dict[str, object]:
 
 def test_every_field_spells_its_unit_or_is_dimensionless() -> None:
     dimensionless = {"sequence", "kind", "span_index", "mode", "safety", "binding", "front_share",
+                     "servo_front_share",
                      "rear_duty", "state_of_charge", "dropped_record_count", "alarm", "reason",
                      "command", "counter", "accepted", "schema_version", "robot_id", "boot_id",
                      "online", "mission", "tower_ids", "stored_sequence_ranges",
@@ -131,3 +132,13 @@ def test_ack_ranges() -> None:
     assert ack["stored_sequence_ranges"] == [[0, 2], [5, 5]]
     with pytest.raises(SchemaError):
         schema.decode_ack(json.dumps({**ack, "stored_sequence_ranges": [[3, 1]]}).encode())
+
+
+def test_servo_front_share_is_optional_within_version_1() -> None:
+    old = telemetry(0)  # a robot from before the field
+    assert "servo_front_share" not in old
+    assert not decode_records(encode_records("r1", BOOT, [old])).rejected
+    new = telemetry(1, mode="servo", servo_front_share=0.45)
+    assert decode_records(encode_records("r1", BOOT, [new])).records[0]["servo_front_share"] == 0.45
+    msg = decode_records(encode_records("r1", BOOT, [telemetry(2, servo_front_share=1.5)]))
+    assert msg.rejected and "servo_front_share = 1.5" in msg.rejected[0][1]

@@ -33,7 +33,7 @@ MAX_BODY_BYTES = 4096
 HISTORY_COLUMNS = ("time_s", "position_m", "speed_m_per_s", "mode", "safety",
                    "estimated_winding_temperature_front_c", "estimated_winding_temperature_rear_c",
                    "measured_flange_temperature_front_c", "measured_flange_temperature_rear_c",
-                   "winding_temperature_difference_k", "front_share", "rear_duty",
+                   "winding_temperature_difference_k", "front_share", "rear_duty", "servo_front_share",
                    "state_of_charge")
 
 

@@ -216,6 +216,8 @@ class RobotRuntime:
             "safety": self._safety_name(), "binding": command.binding,
             "front_share": _opt(command.front_share) if command.mode is Mode.BRAKE else None,
             "rear_duty": command.rear_duty if command.mode is Mode.BRAKE else 0.0,
+            "servo_front_share": (_opt(command.servo_front_share) if command.mode is Mode.SERVO
+                                  else None),
             "armature_current_front_a": m.armature_current_front_a,
             "armature_current_rear_a": m.armature_current_rear_a,
             "estimated_winding_temperature_front_c": _opt(est.winding_front_c),

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from linewalk.interface import BINDINGS  # every controller's binding values (re-exported)
 from linewalk.units import unit_of
 
 SCHEMA_VERSION = 1
@@ -52,8 +53,6 @@ MAX_TEXT_LENGTH = 200
 
 MODES = ("brake", "servo", "hold")
 SAFETY_STATES = ("run", "stopping", "holding", "operator_stop")
-BINDINGS = ("", "front_limit", "rear_duty_max", "rear_rated_current", "capacity_shortfall",
-            "temperature_difference", "thermal_stop", "accelerating", "operator_stop")
 ALARMS = ("thermal_stop", "thermal_resume", "braking_capacity_shortfall", "overspeed",
           "winding_limit_exceeded", "battery_empty", "stalled", "mission_complete",
           "timeout", "operator_stop", "operator_resume", "command_rejected",
@@ -121,6 +120,11 @@ FIELDS: dict[str, dict[str, FieldSpec]] = {
         "front_share": _f("λ, front braking force / total (null outside brake mode)", 0.0, 1.0,
                           nullable=True),
         "rear_duty": _f("u, rear chopper duty", 0.0, 1.0),
+        # optional within version 1 (robots from before it do not send it)
+        "servo_front_share": FieldSpec(float, "front share of the driving force in servo mode "
+                                       "(null: the amplifiers' own normal-load split, and "
+                                       "outside servo mode; optional)", 0.0, 1.0,
+                                       nullable=True, required=False),
         "armature_current_front_a": _f("front motor mean current magnitude", 0.0, 100.0),
         "armature_current_rear_a": _f("rear motor mean current magnitude", 0.0, 100.0),
         "estimated_winding_temperature_front_c": _f("estimated front winding temperature",

@@ -23,6 +23,7 @@ SIGNAL_MAP: dict[str, str] = {
     "speed_m_per_s": "speed_m_per_s",
     "rear_duty": "rear_duty",
     "front_share": "front_share",
+    "servo_front_share": "servo_front_share",
     "current_front_a": "armature_current_front_a",
     "current_rear_a": "armature_current_rear_a",
     "estimated_winding_temperature_front_c": "estimated_winding_temperature_front_c",
@@ -68,6 +69,8 @@ class SimulationPublisher:
         out["mode"] = mode
         if mode != "brake":
             out["front_share"] = None
+        if mode != "servo":
+            out["servo_front_share"] = None
         out["span_index"] = int(signals["span_index"])
         out["safety"] = SAFETY_NAMES[int(signals["safety_code"])]
         out["binding"] = ""
