@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
+
 from linewalk.interface import Command, Mode
 from linewalk.mission import load_mission
 from linewalk.runtime.hardware import (
@@ -136,3 +138,43 @@ def test_optimal_strategy_telemetry_is_accepted_by_the_schema(tmp_path: Path) ->
     shares = [r["servo_front_share"] for r in telemetry if r["mode"] == "servo"]
     assert any(s is not None and 0.0 <= s <= 1.0 for s in shares)
     assert all(r["servo_front_share"] is None for r in telemetry if r["mode"] != "servo")
+
+
+def test_linux_backend_servo_split_output(tmp_path: Path) -> None:
+    config = fake_sysfs(tmp_path)
+    pwm = tmp_path / "sys/class/pwm/pwmchip0"
+    (pwm / "pwm3").mkdir()
+    for name in ("period", "duty_cycle", "enable"):
+        (pwm / "pwm3" / name).write_text("0\n")
+    mission = load_mission(REFERENCE)
+    # without a share channel a commanded split is ignored, once said so
+    hw = LinuxHardware(config, mission.line, sensor_thread=False)
+    for t in (0.0, 0.5):
+        hw.apply(t, 0.5, Command(Mode.SERVO, speed_setpoint_m_per_s=0.5, servo_front_share=0.3))
+    assert len(hw.faults) == 1 and "servo_share_pwm_channel" in hw.faults[0]
+    hw.close()
+    # with one: duty = 0.05 + 0.9·s of the period; NaN (the amplifiers' own split) disables it
+    hw = LinuxHardware(config.model_copy(update={"servo_share_pwm_channel": 3}), mission.line,
+                       sensor_thread=False)
+    hw.apply(0.0, 0.5, Command(Mode.SERVO, speed_setpoint_m_per_s=0.5, servo_front_share=0.25))
+    assert read(pwm / "pwm3/duty_cycle") == "13750" and read(pwm / "pwm3/enable") == "1"
+    hw.apply(0.5, 0.5, Command(Mode.SERVO, speed_setpoint_m_per_s=0.5, servo_front_share=0.0))
+    assert read(pwm / "pwm3/duty_cycle") == "2500" and read(pwm / "pwm3/enable") == "1"
+    hw.apply(1.0, 0.5, Command(Mode.SERVO, speed_setpoint_m_per_s=0.5))
+    assert read(pwm / "pwm3/enable") == "0"
+    hw.apply(1.5, 0.5, Command(Mode.SERVO, speed_setpoint_m_per_s=0.5, servo_front_share=1.0))
+    hw.apply(2.0, 0.5, Command(Mode.BRAKE, front_current_a=1.0, rear_duty=0.2))
+    assert read(pwm / "pwm3/enable") == "0"  # braking: the split output is off
+    assert not hw.faults
+    hw.close()
+
+
+def test_linux_backend_config_rejects_a_shared_pwm_channel(tmp_path: Path) -> None:
+    from pydantic import ValidationError
+
+    config = fake_sysfs(tmp_path)
+    with pytest.raises(ValidationError, match="servo_share_pwm_channel"):
+        LinuxBoardConfig(**{**config.model_dump(), "servo_share_pwm_channel": 2})
+    with pytest.raises(ValidationError, match="servo_share_duty_max"):
+        LinuxBoardConfig(**{**config.model_dump(), "servo_share_duty_min": 0.5,
+                            "servo_share_duty_max": 0.4})

@@ -15,8 +15,13 @@
 PWM wiring assumed (one chip, three channels): ``front`` = regenerative converter current
 setpoint (duty = current / ``front_current_full_scale_a``), ``rear`` = the rear chopper
 (duty = u), ``servo`` = speed setpoint to the servo amplifiers (duty = speed /
-``servo_speed_full_scale_m_per_s``). In HOLD every channel is disabled and the clamp output (if
-configured) is set to 1; in BRAKE the servo channel is disabled; in SERVO front/rear are.
+``servo_speed_full_scale_m_per_s``). Optionally a fourth, ``servo_share`` = the front wheel's
+share s of the driving force for amplifiers with a torque-share input (duty =
+``servo_share_duty_min`` + s·(``servo_share_duty_max`` − ``servo_share_duty_min``); disabled =
+the amplifiers' own normal-load split, which is also what a NaN share asks for). Without it a
+commanded split is ignored (logged once, listed in ``faults``). In HOLD every channel is
+disabled and the clamp output (if configured) is set to 1; in BRAKE the servo channels are
+disabled; in SERVO front/rear are.
 """
 
 from __future__ import annotations
@@ -28,12 +33,12 @@ import time
 from pathlib import Path
 from typing import Protocol
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from linewalk.interface import Command, Measurement, Mode
 from linewalk.line.section import LineSection
 from linewalk.mission import Mission
-from linewalk.params.base import Record
+from linewalk.params.base import Record, check
 from linewalk.plant.simulated import SimulatedPlant
 
 log = logging.getLogger("linewalk.runtime.hardware")
@@ -92,6 +97,9 @@ class LinuxBoardConfig(Record):
     pwm_period_ns: int = Field(default=50_000, gt=0)
     front_current_full_scale_a: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
     servo_speed_full_scale_m_per_s: float = Field(default=1.0, gt=0.0, allow_inf_nan=False)
+    servo_share_pwm_channel: int | None = Field(default=None, ge=0)
+    servo_share_duty_min: float = Field(default=0.05, ge=0.0, le=1.0, allow_inf_nan=False)
+    servo_share_duty_max: float = Field(default=0.95, ge=0.0, le=1.0, allow_inf_nan=False)
     speed_m_per_s: SysfsInput
     armature_current_front_a: SysfsInput | None = None
     armature_current_rear_a: SysfsInput | None = None
@@ -100,6 +108,20 @@ class LinuxBoardConfig(Record):
     clamp_output_path: str | None = None  # gpio value file: 1 engages the clamp
     ambient_temperature_c: float = Field(default=25.0, ge=-40.0, le=60.0)
     state_of_charge: float = Field(default=1.0, ge=0.0, le=1.0)  # no fuel gauge on the board
+
+    @model_validator(mode="after")
+    def _consistent(self) -> LinuxBoardConfig:
+        channels = [self.front_pwm_channel, self.rear_pwm_channel, self.servo_pwm_channel]
+        if self.servo_share_pwm_channel is not None:
+            channels.append(self.servo_share_pwm_channel)
+        check(len(set(channels)) == len(channels), "servo_share_pwm_channel"
+              if self.servo_share_pwm_channel in channels[:3] else "servo_pwm_channel",
+              channels, "distinct PWM channels for front, rear, servo (and servo share)")
+        check(self.servo_share_duty_min > 0.0, "servo_share_duty_min", self.servo_share_duty_min,
+              "> 0 (a zero duty disables the output, which means the amplifiers' own split)")
+        check(self.servo_share_duty_max > self.servo_share_duty_min, "servo_share_duty_max",
+              self.servo_share_duty_max, f"above servo_share_duty_min = {self.servo_share_duty_min}")
+        return self
 
 
 def read_ds18b20_c(device_dir: Path) -> float:
@@ -168,6 +190,10 @@ class LinuxHardware:
                                config.pwm_period_ns)
         self.servo = PwmChannel(root, config.pwm_chip, config.servo_pwm_channel,
                                 config.pwm_period_ns)
+        self.servo_share = (None if config.servo_share_pwm_channel is None else
+                            PwmChannel(root, config.pwm_chip, config.servo_share_pwm_channel,
+                                       config.pwm_period_ns))
+        self._share_ignored = False
         self.position_m = 0.0
         self._samples = [math.nan, math.nan]
         self._sample_times = [-math.inf, -math.inf]
@@ -235,10 +261,12 @@ class LinuxHardware:
             self.front.set(0.0)
             self.rear.set(0.0)
             self.servo.set(0.0)
+            self._set_share(math.nan)
             self._clamp(True)
         elif command.mode is Mode.BRAKE:
             self._clamp(False)
             self.servo.set(0.0)
+            self._set_share(math.nan)
             self.front.set(command.front_current_a / c.front_current_full_scale_a)
             self.rear.set(command.rear_duty)
         else:
@@ -246,6 +274,7 @@ class LinuxHardware:
             self.front.set(0.0)
             self.rear.set(0.0)
             self.servo.set(command.speed_setpoint_m_per_s / c.servo_speed_full_scale_m_per_s)
+            self._set_share(command.servo_front_share)
         time_end = t_s + dt_s
         speed = self._read(c.speed_m_per_s, 0.0)
         if math.isfinite(speed):
@@ -253,8 +282,26 @@ class LinuxHardware:
                                   self.line.total_arc_length_m)
         return self.measure(time_end)
 
+    def _set_share(self, share: float) -> None:
+        """The servo split output (NaN: disabled, the amplifiers' own split)."""
+        c = self.config
+        if self.servo_share is None:
+            if math.isfinite(share) and not self._share_ignored:
+                self._share_ignored = True
+                self.faults.append("servo_front_share commanded but no servo_share_pwm_channel "
+                                   "configured: the amplifiers split the torque themselves")
+                log.warning(self.faults[-1])
+            return
+        if not math.isfinite(share):
+            self.servo_share.set(0.0)
+            return
+        share = min(max(share, 0.0), 1.0)
+        self.servo_share.set(c.servo_share_duty_min
+                             + share * (c.servo_share_duty_max - c.servo_share_duty_min))
+
     def close(self) -> None:
         self._stop.set()
+        self._set_share(math.nan)
         for channel in (self.front, self.rear, self.servo):
             channel.set(0.0)
         self._clamp(True)
