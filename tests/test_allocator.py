@@ -219,6 +219,46 @@ def test_descent_speed_choice_buys_capacity_and_time(tmp_path):
     assert np.abs(s["winding_temperature_difference_k"]).max() <= 2.0
 
 
+def test_descent_speed_is_reached_at_the_tower_not_after_it():
+    """Where a faster segment follows (the steep top after a gentle foot), the speed command
+    ramps up before it so the robot arrives at that speed; never faster than the ramp allows,
+    and unchanged far from such a step."""
+    from dataclasses import replace as dc_replace
+    from pathlib import Path
+
+    from linewalk.control.allocator import DESCENT_SPEED_RAMP_M_PER_S2, route_speed_at
+    from linewalk.interface import Measurement
+    from linewalk.mission import mission_from_dict
+    from linewalk.params import presets
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "missions" / "long-descent.toml"
+    data = presets.read_toml(path)
+    data["robot"] = "robot-heavy.toml"
+    mission = mission_from_dict(data, path.parent, str(path))
+    route = build_optimal_controller(mission, mission.drivetrain(), 0.0).allocator.route
+    v, b = route.speed_m_per_s, route.braking
+    steps = [j for j in range(1, len(v)) if b[j] and b[j - 1] and v[j] > v[j - 1] + 0.05]
+    assert steps, "the heavy robot's long descent has faster tops after slower feet"
+    j = steps[0]
+    reference = mission.drivetrain().robot.descent_speed_m_per_s
+    period, lead = 0.5, 2.0
+    m = Measurement(time_s=0.0, position_m=0.0, speed_m_per_s=float(v[j - 1]), slope_angle_rad=-0.15,
+                    flange_temperature_front_c=20.0, flange_temperature_rear_c=20.0,
+                    flange_sample_time_front_s=0.0, flange_sample_time_rear_s=0.0,
+                    armature_current_front_a=1.0, armature_current_rear_a=1.0,
+                    battery_voltage_v=48.0, state_of_charge=0.8, ambient_temperature_c=0.0,
+                    clamped=False)
+    a = DESCENT_SPEED_RAMP_M_PER_S2
+
+    def command(distance_before_m: float) -> float:
+        at = float(route.start_m[j]) - float(v[j - 1]) * lead - distance_before_m
+        return route_speed_at(route, dc_replace(m, position_m=at), lead, reference, 0.5, period)
+
+    ramp_m = float(v[j - 1]) * (float(v[j]) - float(v[j - 1])) / a  # where the ramp must start
+    assert command(0.5 * ramp_m) == pytest.approx(float(v[j - 1]) + a * period)  # ramping up
+    assert command(2.0 * ramp_m) == pytest.approx(float(v[j - 1]))  # too early: the foot's own
+
+
 def test_two_offsets_across_a_tower_on_the_long_descent():
     """The heavy robot's long descent (benchmark mission, 0 °C, 0.5 m/s allowed): one offset
     cannot hold the bound across a tower (gentle foot, steep top of the next span), so the

@@ -404,11 +404,26 @@ def route_speed_at(route: Route, m: Measurement, lead_s: float, reference: float
     [m/s]. Where the route expects the robot to run faster than ``top`` (the channels cannot
     hold it), physics does that, not the command."""
     end = float(route.start_m[-1] + route.length_m[-1])
-    k = route.index_at(min(m.position_m + max(m.speed_m_per_s, 0.0) * lead_s, end))
+    v_now = max(m.speed_m_per_s, 0.0)
+    k = route.index_at(min(m.position_m + v_now * lead_s, end))
     if not route.braking[k]:
         return reference
-    want = min(max(float(route.speed_m_per_s[k]), reference), max(top, reference))
-    ramp = max(m.speed_m_per_s, reference) + DESCENT_SPEED_RAMP_M_PER_S2 * period_s
+    cap = max(top, reference)
+    want = min(max(float(route.speed_m_per_s[k]), reference), cap)
+    # a faster segment ahead (the steep top after a tower) is reached at its speed, not a
+    # ramp's length after it: the ramp starts early enough (within this braking run)
+    a = DESCENT_SPEED_RAMP_M_PER_S2
+    v_ref = max(v_now, reference)
+    n = len(route.start_m)
+    j = k + 1
+    while j < n and route.braking[j]:
+        ahead = float(route.start_m[j]) - m.position_m - v_now * lead_s
+        if ahead > v_ref * (cap - reference) / a:
+            break  # beyond the longest ramp
+        v_j = min(max(float(route.speed_m_per_s[j]), reference), cap)
+        want = max(want, v_j - a * max(ahead, 0.0) / v_ref)
+        j += 1
+    ramp = v_ref + a * period_s
     return min(want, ramp)
 
 
