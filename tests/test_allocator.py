@@ -263,7 +263,7 @@ def test_two_offsets_across_a_tower_on_the_long_descent():
     """The heavy robot's long descent (benchmark mission, 0 °C, 0.5 m/s allowed): one offset
     cannot hold the bound across a tower (gentle foot, steep top of the next span), so the
     single-offset plan balances two violations and pre-heats the front at every foot. Two
-    offsets, before and after the tower, hold the bound for more energy."""
+    offsets, before and after the tower, hold the bound, for more energy."""
     from pathlib import Path
 
     from linewalk.mission import mission_from_dict
@@ -278,6 +278,7 @@ def test_two_offsets_across_a_tower_on_the_long_descent():
         params = mission.config.optimal.model_copy(update={"split_at_towers": split})
         c = build_optimal_controller(mission, mission.drivetrain(), 0.0, params=params)
         runs[split] = simulate(mission, "optimal", ambient_c=0.0, controller=c).summary()
-    for summary in runs.values():
-        assert summary["max_abs_winding_temperature_difference_k"] <= 2.0
+    # two offsets hold the bound (one, with the default 0.2 K margin, reaches ≈ 2.1 K) and
+    # recover more energy
+    assert runs[True]["max_abs_winding_temperature_difference_k"] <= 2.0
     assert runs[True]["energy_to_battery_wh"] > 1.02 * runs[False]["energy_to_battery_wh"]

@@ -109,10 +109,11 @@ class AllocatorParams(Record):
     """Settings of the look-ahead allocator."""
 
     temperature_difference_bound_k: float = Field(default=2.0, gt=0.0, allow_inf_nan=False)
-    bound_margin_k: float = Field(default=0.3, ge=0.0, allow_inf_nan=False)
-    """planned |ΔT| stays this far inside the bound (model and speed errors) [K]; 0.15 K let
-    the heavy robot's start from rest on an 11.7° slope reach 2.07 K, 0.3 K holds 1.97 K at
-    ≈ 0.3 % less energy"""
+    bound_margin_k: float = Field(default=0.2, ge=0.0, allow_inf_nan=False)
+    """planned |ΔT| stays this far inside the bound (model and speed errors) [K]. With the
+    descent speed reached at the tower (route_speed_at) the benchmark's largest |ΔT| is
+    1.92 K at 0.2 K and 1.95 K at 0.15 K (its four worst rows); 0.3 K costs ≈ 0.5 % energy
+    (before, 0.15 K let the heavy robot reach 2.07 K starting from rest on 11.7°)"""
     adhesion_coefficient: float = Field(default=0.6, gt=0.0, allow_inf_nan=False)
     """wheel-on-wire friction coefficient μ (ESTIMATE: polyurethane V-groove on stranded steel)"""
     segment_m: float = Field(default=10.0, gt=0.0, allow_inf_nan=False)
