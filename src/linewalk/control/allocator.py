@@ -48,7 +48,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -63,6 +63,7 @@ from linewalk.models.battery import open_circuit_voltage_v
 from linewalk.models.channels import chopper_waveform
 from linewalk.models.robot import normal_loads_n
 from linewalk.params.base import Record
+from linewalk.params.records import BrakeChopperParams
 from linewalk.units import GRAVITY_M_PER_S2
 
 #: the first (partly travelled) segment is predicted in multiples of 1/FRACTION_STEPS of it
@@ -471,7 +472,8 @@ class _ChopperTable:
     mean_of_rms_sq: list[float]  # on a uniform grid of rms²/peak², 0 … rms_top
 
     @staticmethod
-    def build(unit: MotorUnit, chopper: Any, winding_c: float, max_duty: float) -> _ChopperTable:
+    def build(unit: MotorUnit, chopper: BrakeChopperParams, winding_c: float,
+              max_duty: float) -> _ChopperTable:
         tau = unit.inductance_h / (unit.resistance_ohm(float(winding_c)) + chopper.resistance_ohm)
         waves = [chopper_waveform(float(u), tau, 1.0 / chopper.pwm_frequency_hz)
                  for u in np.linspace(0.0, max_duty, 400)]
@@ -990,10 +992,10 @@ class OptimalAllocator:
         if pred.max_before_k > target or pred.min_before_k < -target:
             # two-sided even near the robot (the windings' fast node makes ΔT very sensitive
             # to δ): the δ that balances the two near violations
-            near = self._balance(k, frac, span, end, before=True)
-            new = near.offset_a
-            if max(near.prediction.max_before_k, -near.prediction.min_before_k) > target:
-                return Plan(new, near.binding, plan.prediction)
+            balanced = self._balance(k, frac, span, end, before=True)
+            new = balanced.offset_a
+            if max(balanced.prediction.max_before_k, -balanced.prediction.min_before_k) > target:
+                return Plan(new, balanced.binding, plan.prediction)
         return Plan(new, "temperature_difference", plan.prediction)
 
     def _plan(self, k: int, frac: float, target: float, span: float, previous_a: float) -> Plan:

@@ -99,7 +99,7 @@ def unknown_name(field: str, value: str, valid: Sequence[str]) -> str:
     return f"{field} = {value!r}: unknown{suggestion(value, valid)} (expected one of {', '.join(valid)})"
 
 
-def check(condition: bool, field: str, value: float, expected: str) -> None:
+def check(condition: bool, field: str, value: object, expected: str) -> None:
     """Cross-field check helper for model validators: raise a message naming field and unit."""
     if not condition:
         raise PydanticCustomError(

@@ -33,6 +33,14 @@ SAFETY_CODES = {SafetyState.RUN: 0, SafetyState.STOPPING: 1, SafetyState.HOLDING
 STALL_ABORT_S = 120.0
 
 
+def _shortfall_detail(slope_angle_rad: float, speed_m_per_s: float) -> str:
+    return f"slope {math.degrees(slope_angle_rad):.1f}°, speed {speed_m_per_s:.2f} m/s"
+
+
+def _speed_detail(speed_m_per_s: float) -> str:
+    return f"{speed_m_per_s:.2f} m/s"
+
+
 def build_estimator(name: str, drivetrain: Drivetrain) -> Estimator:
     """The winding-temperature estimator for a name ('paper-mapping' or 'observer')."""
     if name == "paper-mapping":
@@ -238,10 +246,10 @@ def simulate(
         v = st.speed_m_per_s
         log.edge("shortfall", "braking_capacity_shortfall", command.binding == "capacity_shortfall",
                  t, pos, span,
-                 lambda m=measurement, v=v: f"slope {math.degrees(m.slope_angle_rad):.1f}°, speed {v:.2f} m/s")
+                 partial(_shortfall_detail, measurement.slope_angle_rad, v))
         log.edge("drive", "drive_capacity_shortfall", last.drive_limited, t, pos, span)
         log.edge("overspeed", "overspeed", v > robot.max_speed_m_per_s, t, pos, span,
-                 lambda v=v: f"{v:.2f} m/s")
+                 partial(_speed_detail, v))
         for name, tw, ts, rms, run, motor in (
             ("front", st.winding_front_c, st.housing_front_c, last.current_rms_front_a,
              runaway_front, drivetrain.front),
