@@ -114,6 +114,8 @@ def test_browser_logs_in_and_sees_live_values(live: DashboardServer, tmp_path: P
         assert driver.find_element(By.ID, "wlim").text == "150"
         assert driver.find_element(By.ID, "flim").text == "80"
         assert driver.find_element(By.ID, "mode").text in ("brake", "servo", "hold")
+        # the paper strategy leaves the servo split to the amplifiers: nothing shown for it
+        assert driver.find_element(By.ID, "servoshare").text == ""
         assert driver.find_element(By.ID, "soc").text.endswith("%")
         assert driver.find_element(By.ID, "link").text == "online"
         assert driver.find_element(By.ID, "wire").get_attribute("points")  # the line profile

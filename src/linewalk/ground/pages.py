@@ -45,7 +45,7 @@ DASHBOARD = """<!doctype html><html><head><meta charset="utf-8"><title>linewalk 
  <div class="card"><h3>Mode · safety</h3><div class="v" id="mode">–</div>
   <div class="lim" id="safety">–</div><div class="lim" id="binding"></div></div>
  <div class="card"><h3>λ front share · u rear duty</h3><div class="v"><span id="lambda">–</span> ·
-  <span id="u">–</span></div></div>
+  <span id="u">–</span></div><div class="lim" id="servoshare"></div></div>
  <div class="card"><h3>Speed</h3><div class="v" id="speed">–</div></div>
  <div class="card"><h3>State of charge</h3><div class="v" id="soc">–</div>
   <div class="lim" id="vbat"></div></div>
@@ -110,6 +110,8 @@ function render(s) {{
     $("safety").className = "lim" + (t.safety === "run" ? "" : " bad");
     $("binding").textContent = t.binding ? "binding: " + t.binding : "";
     $("lambda").textContent = fmt(t.front_share, 2); $("u").textContent = fmt(t.rear_duty, 2);
+    $("servoshare").textContent = (t.servo_front_share === null || t.servo_front_share === undefined)
+      ? "" : "servo: front share of the driving force " + fmt(t.servo_front_share, 2);
     $("speed").textContent = fmt(t.speed_m_per_s, 2) + " m/s";
     $("soc").textContent = fmt(100 * t.state_of_charge, 1) + " %";
     $("vbat").textContent = fmt(t.battery_voltage_v, 1) + " V";
