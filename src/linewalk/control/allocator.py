@@ -601,9 +601,9 @@ class OptimalAllocator:
         j = int((rear_winding_c - self._chop_t0) / CHOPPER_TABLE_STEP_K + 0.5)
         return self._chop[min(max(j, 0), len(self._chop) - 1)]
 
-    def _rear_mean_cap_a(self, peak_a: float, rear_winding_c: float) -> float:
-        """Largest rear mean current: duty cap and derated RMS rating [A]."""
-        tab = self._chopper(rear_winding_c)
+    def _rear_mean_cap_a(self, peak_a: float, tab: _ChopperTable) -> float:
+        """Largest rear mean current: duty cap and derated RMS rating [A] (``tab``: the
+        chopper at the rear winding's temperature)."""
         top = tab.mean_top * peak_a
         if peak_a <= 0.0:
             return 0.0
@@ -640,9 +640,9 @@ class OptimalAllocator:
         )
         upper, up_name = min(limits)
         peak = emf / (r2 + self._rz)
-        cap = self._rear_mean_cap_a(peak, tw2)
-        top = self._chopper(tw2).mean_top
-        low_name = "rear_duty_max" if cap >= top * peak * (1 - 1e-9) else "rear_rated_current"
+        tab = self._chopper(tw2)
+        cap = self._rear_mean_cap_a(peak, tab)
+        low_name = "rear_duty_max" if cap >= tab.mean_top * peak * (1 - 1e-9) else "rear_rated_current"
         adh_rear = max((self.mu * n_rear / self.fps - tf2) / k2, 0.0)
         if adh_rear < cap:
             cap, low_name = adh_rear, "adhesion_rear"
@@ -839,11 +839,18 @@ class OptimalAllocator:
             bmax, bmin = dmax, dmin
         return Prediction(dmax, dmin, imax, imin, wmax, hmax, bmax, bmin, xf, xr)
 
+    def _segment_at(self, position_m: float) -> tuple[int, float]:
+        """The route segment at ``position_m`` and the fraction of it still ahead, rounded up
+        to a multiple of 1/FRACTION_STEPS (a few cached step matrices)."""
+        r = self.route
+        k = r.index_at(position_m)
+        frac = max(1.0 - (position_m - float(r.start_m[k])) / float(r.length_m[k]), 0.0)
+        return k, math.ceil(frac * FRACTION_STEPS) / FRACTION_STEPS
+
     def peaks_to_end(self, position_m: float, state: list[float]) -> Prediction:
         """Predict the rest of the section from ``position_m`` and the thermal ``state``
         (T_w1, T_s1, T_w2, T_s2) [°C], the front at I_mpp on every braking segment."""
-        k = self.route.index_at(position_m)
-        frac = max(1.0 - (position_m - float(self.route.start_m[k])) / float(self.route.length_m[k]), 0.0)
+        k, frac = self._segment_at(position_m)
         n = len(self.route.start_m)
         return self.rollout(k, [k, n], [0.0], frac, end=n, state=state)
 
@@ -856,10 +863,7 @@ class OptimalAllocator:
         one side whatever δ: the extreme δ that fights it without breaking the other side (the
         least violation first, energy second). Violated on both sides: balance them.
         ``previous_a`` warm-starts the search."""
-        r = self.route
-        k = r.index_at(position_m)
-        frac = max(1.0 - (position_m - float(r.start_m[k])) / float(r.length_m[k]), 0.0)
-        frac = math.ceil(frac * FRACTION_STEPS) / FRACTION_STEPS  # a few cached step matrices
+        k, frac = self._segment_at(position_m)
         target = max(self.bound - self.p.bound_margin_k, 0.5 * self.bound)
         span = self._conv_max + 1.0  # |δ| beyond this clips every segment at a limit
         tw1, _, tw2, _ = self.state
@@ -1085,9 +1089,7 @@ class OptimalAllocator:
         an unclipped offset) and ρ large, so the least worst-case violation comes first and the
         least energy second. Two Gauss-Newton passes absorb the clipping at the limits."""
         r = self.route
-        k = r.index_at(position_m)
-        frac = max(1.0 - (position_m - float(r.start_m[k])) / float(r.length_m[k]), 0.0)
-        frac = math.ceil(frac * FRACTION_STEPS) / FRACTION_STEPS
+        k, frac = self._segment_at(position_m)
         target = max(self.bound - self.p.bound_margin_k, 0.5 * self.bound)
         base_traj: list[float] = []
         base = self.rollout(k, [k], [0.0], frac, base_traj)

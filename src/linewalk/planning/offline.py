@@ -194,8 +194,7 @@ def offline_optimum(mission, ambient_c: float | None = None, bound_k: float = 2.
     conv = robot.regen_converter
     chop = robot.brake_chopper
     bat = robot.battery
-    tau = rear.inductance_h / (rear.resistance_ohm(ambient + 30.0) + chop.resistance_ohm)
-    ratio = tau * chop.pwm_frequency_hz
+    tau = rear.inductance_h / (rear.resistance_ohm(ambient + 30.0) + chop.resistance_ohm)  # initial guess
     t0 = ambient if cfg.initial_temperature_c is None else cfg.initial_temperature_c
     winding_limit = min(front.max_winding_temperature_c, rear.max_winding_temperature_c,
                         cfg.safety.winding_stop_c) - params.winding_margin_k
