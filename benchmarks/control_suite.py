@@ -1,7 +1,7 @@
 """Control benchmark (issue 4): missions × ambient × robot × strategy, one table and one JSON.
 
     PYTHONPATH=src python benchmarks/control_suite.py [--out control_suite.json] [--workers 2]
-                                                      [--missions reference,flat] [--quick]
+        [--missions reference,flat] [--ambients-c 0,25,40] [--robots light,heavy]
 
 Strategies: baseline, paper (its 8 K → 6 K rule), optimal at 2 K and 8 K, offline-optimum at
 2 K and 8 K (the whole-mission NLP, its front-current schedule replayed in the same simulator,
@@ -301,7 +301,7 @@ def main() -> int:
     out.write_text(json.dumps(rows, indent=1))
     out.with_suffix(".meta.json").write_text(json.dumps(
         {"wall_time_s": elapsed, "workers": args.workers, "offline_grid_m": OFFLINE_GRID_M,
-         "fixed_speed_misses": targets(rows, speed_choice=False),
+         "fixed_speed_misses": fixed_misses,
          "target_misses": misses}, indent=1))
     print(f"written {out} and {out.with_suffix('.meta.json')}")
     return 0
