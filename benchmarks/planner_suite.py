@@ -50,6 +50,7 @@ from linewalk.mission import Mission
 from linewalk.params import presets
 from linewalk.planning.check import check_mission
 from linewalk.planning.offline import build_offline_controller, offline_optimum
+from linewalk.sim.build import build_estimator
 from linewalk.sim.simulator import simulate
 
 OFFLINE_GRID_M = 20.0
@@ -168,14 +169,13 @@ def run_line(job: tuple[Any, ...]) -> dict[str, Any]:
 def run_model_error(job: tuple[Any, ...]) -> dict[str, Any]:
     *what, max_slope, scale = job
     name, mission, ambient = case(tuple(what), max_slope)
+    # the controller's whole model is off: its plans and the observer its plans start from
+    model = mission.drivetrain(thermal_scale=scale)
     ctrl = build_optimal_controller(
-        mission,
-        mission.drivetrain(thermal_scale=scale),
-        ambient,
-        bound_k=BOUND_K,
-        params=optimal_params(mission),
+        mission, model, ambient, bound_k=BOUND_K, params=optimal_params(mission)
     )
-    run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl)
+    observer = build_estimator("observer", model)
+    run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl, estimator=observer)
     return {
         "line": name,
         "ambient_c": ambient,

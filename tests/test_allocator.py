@@ -5,6 +5,7 @@ infeasibility reported as such, and its compute time."""
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -12,8 +13,9 @@ from conftest import make_mission
 
 from linewalk.control.allocator import AllocatorParams, OptimalController, build_optimal_controller
 from linewalk.control.braking import BrakingModel
-from linewalk.interface import BINDINGS
+from linewalk.interface import BINDINGS, WindingEstimate
 from linewalk.mission import Mission
+from linewalk.plant.simulated import SimulatedPlant
 from linewalk.sim.result import SimulationResult
 from linewalk.sim.simulator import simulate
 from linewalk.units import GRAVITY_M_PER_S2
@@ -105,13 +107,30 @@ def test_binding_constraint_signal_present(reference_optimal):
     assert 0.05 < np.mean(shaped[brake]) < 0.95
 
 
-def test_internal_model_tracks_the_true_windings(reference_optimal):
-    """The allocator budgets with its own thermal model; it must follow the plant closely."""
+def test_plans_start_from_the_estimators_state(reference_optimal):
+    """The allocator keeps no thermal model of its own: after the mission its plan state is the
+    last estimate the controller was given (the observer's, recorded beside the truth)."""
     result, controller = reference_optimal
     s = result.signals
     tw1, _, tw2, _ = controller.allocator.state
-    assert tw1 == pytest.approx(s["winding_temperature_front_c"][-1], abs=0.3)
-    assert tw2 == pytest.approx(s["winding_temperature_rear_c"][-1], abs=0.3)
+    # the record's last estimate is the one the estimator made after the last command; the
+    # controller saw the one before it
+    assert tw1 == pytest.approx(s["estimated_winding_temperature_front_c"][-2], abs=1e-9)
+    assert tw2 == pytest.approx(s["estimated_winding_temperature_rear_c"][-2], abs=1e-9)
+    assert tw1 != pytest.approx(s["winding_temperature_front_c"][-2], abs=1e-6)  # not the truth
+
+
+def test_plan_state_takes_each_estimate_and_keeps_the_last_finite_one(reference_mission):
+    c = build_optimal_controller(reference_mission, reference_mission.drivetrain(), 38.0)
+    m = SimulatedPlant(
+        reference_mission.drivetrain(), reference_mission.line, 38.0, 0.0, 38.0, 0
+    ).measure(0.0)
+    c.step(0.0, m, WindingEstimate(61.0, 63.0, 52.0, 54.0))
+    assert c.allocator.state == [61.0, 52.0, 63.0, 54.0]
+    c.step(0.5, m, WindingEstimate(math.nan, 63.0, 52.0, 54.0))
+    assert c.allocator.state == [61.0, 52.0, 63.0, 54.0]
+    c.step(1.0, m, WindingEstimate(70.0, 71.0, 60.0, 62.0))
+    assert c.allocator.state == [70.0, 60.0, 71.0, 62.0]
 
 
 def test_prediction_is_monotone_in_the_front_offset(reference_mission):

@@ -16,7 +16,7 @@ from linewalk.control import braking as braking_mod
 from linewalk.control import estimators as estimators_mod
 from linewalk.control import observer as observer_mod
 from linewalk.control.allocator import build_optimal_controller
-from linewalk.control.allocator import estimator as allocator_estimator_mod
+from linewalk.control.allocator import plan_state as plan_state_mod
 from linewalk.control.allocator import predictor as predictor_mod
 from linewalk.control.allocator.propagator import Propagator
 from linewalk.control.braking import BrakingModel
@@ -394,7 +394,7 @@ def test_allocator_prediction_of_a_servo_segment_is_the_models_step(allocator, m
     monkeypatch.setattr(pred, "p", pred.p.model_copy(update={"servo_split": False}))
     route = pred.route
     k = int(np.flatnonzero(~route.braking & (route.servo_current_front_a > 1.0))[0])
-    dt, ta = pred.dt, pred.estimator.ambient_c
+    dt, ta = pred.dt, pred.start.ambient_c
     state = [71.0, 55.0, 64.0, 52.0]
     trajectory: list[float] = []
     out = pred.rollout(k, [k, k + 1], [0.0], trajectory=trajectory, end=k + 1, state=list(state))
@@ -423,14 +423,13 @@ def test_allocator_prediction_of_a_servo_segment_is_the_models_step(allocator, m
 
 
 def test_allocator_calls_the_models_functions(allocator, monkeypatch):
-    """The predictor's and the allocator estimator's names are the models' functions, and
+    """The predictor's and the plan start state's names are the models' functions, and
     patching them changes the prediction and the charge limit."""
     assert predictor_mod.held_loss_step is thermal.held_loss_step
     assert predictor_mod.heat_input_w is thermal.heat_input_w
     assert predictor_mod.front_max_power_current_a is channels.front_max_power_current_a
     assert predictor_mod.braking_current_a is gearhead.braking_current_a
-    assert allocator_estimator_mod.rear_rms_from_mean_a is channels.rear_rms_from_mean_a
-    assert allocator_estimator_mod.charge_limited_current_a is channels.charge_limited_current_a
+    assert plan_state_mod.charge_limited_current_a is channels.charge_limited_current_a
     pred = allocator.predictor
     k = int(np.flatnonzero(pred.route.braking)[0])
     state = [60.0, 50.0, 60.0, 50.0]
@@ -438,6 +437,6 @@ def test_allocator_calls_the_models_functions(allocator, monkeypatch):
     monkeypatch.setattr(predictor_mod, "held_loss_step", lambda c, tw, ts, p, ta: (tw + 1.0, ts))
     after = pred.rollout(k, [k, k + 1], [0.0], end=k + 1, state=list(state))
     assert after.max_winding_c == 61.0 != before.max_winding_c
-    monkeypatch.setattr(allocator_estimator_mod, "charge_limited_current_a", lambda *a: 0.123)
+    monkeypatch.setattr(plan_state_mod, "charge_limited_current_a", lambda *a: 0.123)
     m = SimpleNamespace(state_of_charge=0.5, speed_m_per_s=0.5)
-    assert allocator.estimator._charge_limit_a(m) == 0.123
+    assert allocator.start._charge_limit_a(m) == 0.123

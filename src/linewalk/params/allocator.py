@@ -30,8 +30,6 @@ class AllocatorParams(Record):
     """how far ahead a plan predicts (the rest of the braking run and the run after it, at
     most this far) [m]; a single offset cannot serve much more than a few winding time
     constants, and the plan is re-solved every ``replan_period_s``"""
-    observer_gain: float = Field(default=0.05, ge=0.0, le=1.0, allow_inf_nan=False)
-    """fraction of the flange-sample innovation fed back to the model per sample"""
     winding_margin_k: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
     """plans keep the windings this far below the winding stop temperature [K]"""
     housing_margin_k: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)

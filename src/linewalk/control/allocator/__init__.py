@@ -10,8 +10,8 @@ cheapest way to keep a temperature bound is the smallest |δ| that keeps it, spr
 descent rather than spent at the moment the bound is reached.
 
 Every control step (a plan every ``replan_period_s``) it
-1. advances its own two-node thermal model of both motors with the measured currents (the rear
-   RMS from the measured mean and the commanded duty), nudged toward the flange samples;
+1. takes the mission estimator's winding and housing temperatures (the observer's, by default)
+   as the state its plans start from; it keeps no thermal model of its own;
 2. predicts both windings along the ledger ahead (at most ``horizon_m``): the rest of the
    current braking stretch and the climb or flat that follows it (servo mode, with the torque
    split described below), on segments of at most ``segment_m`` that end at every tower, at
@@ -43,7 +43,7 @@ climb removes. docs/control.md has the measured effect of each piece.
 
 Modules: :mod:`.route` (the ledger ahead, descent speeds), :mod:`.split` (servo-split physics),
 :mod:`.chopper` (the rear chopper's tables), :mod:`.propagator` (the exact thermal step),
-:mod:`.estimator` (step 1), :mod:`.predictor` (step 2 and the segment windows, with its
+:mod:`.plan_state` (step 1), :mod:`.predictor` (step 2 and the segment windows, with its
 records in :mod:`.records` and the adhesion limits in :mod:`.limits`), :mod:`.search` and
 :mod:`.interval` (steps 3 and 4), :mod:`.qp` (the experimental QP planner), :mod:`.nlp` (the
 receding-horizon NLP planner, ``planner = "nlp"``: the offline optimum's formulation over a

@@ -141,10 +141,10 @@ def _snapshot(alloc: OptimalAllocator) -> OptimalAllocator:
     """A copy whose plans see the thermal state of now, for a solve on another thread: route,
     tables and caches shared (read-only, or filled idempotently), the model state copied."""
     twin = copy.copy(alloc)
-    twin.estimator = copy.copy(alloc.estimator)
-    twin.estimator.state = list(alloc.estimator.state)
+    twin.start = copy.copy(alloc.start)
+    twin.start.state = list(alloc.start.state)
     twin.predictor = copy.copy(alloc.predictor)
-    twin.predictor.estimator = twin.estimator
+    twin.predictor.start = twin.start
     return twin
 
 
@@ -190,8 +190,6 @@ class OptimalController:
             self.inner.safety.early_resume = self.may_resume
         self._resume_checked_s = -math.inf
         self.last_plan: Plan | None = None
-        self._last = Command(Mode.HOLD)
-        self._speed_prev = 0.0
         self.compute_times_s: list[float] = []
         if params.planner == "nlp":
             receding_planner(self.allocator)  # its NLPs built before departure
@@ -235,21 +233,14 @@ class OptimalController:
 
     def may_resume(self, m: Measurement, est: WindingEstimate) -> str:
         """The supervisor's early release (``early_resume``): every ``resume_check_period_s``
-        while holding, predict the rest of the section from the hotter of the model's state and
-        the estimate, node by node; release when both windings and both housings stay
-        ``resume_margin_k`` below the plans' limits all the way (else "": keep cooling)."""
+        while holding, predict the rest of the section from the estimate; release when both
+        windings and both housings stay ``resume_margin_k`` below the plans' limits all the
+        way (else "": keep cooling)."""
         if m.time_s - self._resume_checked_s < self.params.resume_check_period_s - 1e-9:
             return ""
         self._resume_checked_s = m.time_s
         a = self.allocator
-        tw1, ts1, tw2, ts2 = a.state
-        seed = [
-            max(tw1, est.winding_front_c),
-            max(ts1, est.housing_front_c),
-            max(tw2, est.winding_rear_c),
-            max(ts2, est.housing_rear_c),
-        ]
-        p = a.peaks_to_end(m.position_m, seed)
+        p = a.peaks_to_end(m.position_m, list(a.state))
         margin = self.params.resume_margin_k
         if (
             p.max_housing_c <= a.housing_limit_c - margin
@@ -267,9 +258,8 @@ class OptimalController:
 
     def applied(self, command: Command) -> None:
         """The supervisor replaced this controller's command (see MissionController.applied):
-        the allocator's own model then propagates what was applied."""
+        the next estimate (the estimator saw the applied command) is where plans start."""
         self.inner.applied(command)
-        self._last = command
 
     @property
     def route(self) -> Route:
@@ -295,7 +285,7 @@ class OptimalController:
     def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
         start = time.perf_counter()
         solves = len(self.scheduler.solve_times_s)
-        self.allocator.update(self.period_s, m, self._last, self._speed_prev)
+        self.allocator.update(m, est)
         self._policy.reason = ""
         cmd = self.inner.step(t_s, m, est)
         if cmd.mode is Mode.BRAKE:
@@ -307,8 +297,6 @@ class OptimalController:
             slope = self.inner.previewed(m).slope_angle_rad  # as the inner controller saw it
             share, why = self.allocator.servo_share(slope, cmd.speed_setpoint_m_per_s)
             cmd = replace(cmd, servo_front_share=share, binding=why or cmd.binding)
-        self._last = cmd
-        self._speed_prev = m.speed_m_per_s
         # the control thread's own share: a solve the simulated clock ran inline is the worker's
         solved = sum(self.scheduler.solve_times_s[solves:])
         self.compute_times_s.append(time.perf_counter() - start - solved)

@@ -1,4 +1,4 @@
-"""The allocator's planning core: route, own thermal model and predictor wired together, with
+"""The allocator's planning core: route, plan start state and predictor wired together, with
 the plan searches and the servo split for the step now. Plain numbers in and out."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 
 from linewalk.control.allocator.chopper import ChopperTable
-from linewalk.control.allocator.estimator import AllocatorEstimator
 from linewalk.control.allocator.interval import plan_interval
+from linewalk.control.allocator.plan_state import PlanState
 from linewalk.control.allocator.predictor import Prediction, Predictor, SegmentWindow
 from linewalk.control.allocator.propagator import Propagator
 from linewalk.control.allocator.qp import plan_qp
@@ -18,7 +18,7 @@ from linewalk.control.braking import BrakingModel
 from linewalk.control.safety import SafetyLimits
 from linewalk.control.supervisor import SupervisorParams
 from linewalk.drivetrain import Drivetrain
-from linewalk.interface import Command, Measurement
+from linewalk.interface import Measurement, WindingEstimate
 from linewalk.line.section import LineSection
 from linewalk.models.motor import no_load_loss_w
 from linewalk.params.allocator import AllocatorParams
@@ -26,7 +26,7 @@ from linewalk.vocabulary import Binding, InfeasibleReason, bound_infeasible
 
 
 class OptimalAllocator:
-    """The planning core: own thermal model (:class:`AllocatorEstimator`), route, predictor,
+    """The planning core: where plans start (:class:`PlanState`, the estimator's state), route, predictor,
     δ by bisection (:func:`plan_interval`) or QP (:func:`plan_qp`)."""
 
     def __init__(
@@ -56,14 +56,14 @@ class OptimalAllocator:
         )
         self._prop_f = Propagator(drivetrain.front)
         self._prop_r = Propagator(drivetrain.rear)
-        self.estimator = AllocatorEstimator(drivetrain, params, model, ambient_c)
+        self.start = PlanState(drivetrain, model, ambient_c)
         self.predictor = Predictor(
             drivetrain,
             self.route,
             params,
             model,
             limits,
-            self.estimator,
+            self.start,
             (self._prop_f, self._prop_r),
         )
         self.bound = params.temperature_difference_bound_k
@@ -74,19 +74,19 @@ class OptimalAllocator:
     @property
     def state(self) -> list[float]:
         """The model's (T_w1, T_s1, T_w2, T_s2) [°C]."""
-        return self.estimator.state
+        return self.start.state
 
     @state.setter
     def state(self, value: list[float]) -> None:
-        self.estimator.state = value
+        self.start.state = value
 
     @property
     def ambient_c(self) -> float:
-        return self.estimator.ambient_c
+        return self.start.ambient_c
 
     @property
     def charge_limit_a(self) -> float:
-        return self.estimator.charge_limit_a
+        return self.start.charge_limit_a
 
     @property
     def predictions(self) -> int:
@@ -162,6 +162,6 @@ class OptimalAllocator:
             return share, bound_infeasible(InfeasibleReason.SERVO_SPLIT_LIMITED)
         return share, Binding.SERVO_SPLIT if abs(share - sp.nominal) > 0.01 else ""
 
-    def update(self, dt_s: float, m: Measurement, last: Command, speed_prev: float) -> None:
-        """See :meth:`AllocatorEstimator.update`."""
-        self.estimator.update(dt_s, m, last, speed_prev)
+    def update(self, m: Measurement, est: WindingEstimate) -> None:
+        """See :meth:`PlanState.update`."""
+        self.start.update(m, est)

@@ -27,7 +27,7 @@ def plan_interval(
     k, frac = predictor.segment_at(position_m)
     target = bound_target_k(params)
     span = predictor.conv_max_a + 1.0  # |δ| beyond this clips every segment at a limit
-    tw1, _, tw2, _ = predictor.estimator.state
+    tw1, _, tw2, _ = predictor.start.state
     d0 = tw1 - tw2
     n_rec = int(params.recovery_m / params.segment_m)
     predictor.funnel = (max(d0 - target, 0.0), max(-target - d0, 0.0), n_rec)

@@ -9,8 +9,8 @@ import math
 import numpy as np
 
 from linewalk.control.allocator.chopper import CHOPPER_TABLE_STEP_K, ChopperTable, ChopperTables
-from linewalk.control.allocator.estimator import AllocatorEstimator
 from linewalk.control.allocator.limits import adhesion_currents_a
+from linewalk.control.allocator.plan_state import PlanState
 from linewalk.control.allocator.propagator import Propagator
 from linewalk.control.allocator.records import Prediction, SegmentWindow
 from linewalk.control.allocator.route import Route
@@ -39,7 +39,7 @@ FRACTION_STEPS = 16
 
 
 class Predictor:
-    """Predicts both motors from the estimator's state over the route; the front current on
+    """Predicts both motors from the plan's start state (the estimator's) over the route; the front current on
     braking segments is I_mpp + an offset clipped to the segment's window, the servo segments
     take the balancing split (:func:`balancing_share`). ``funnel`` (excess above, excess below
     the bound now [K], segments) lets an existing excess persist while a plan is searched."""
@@ -51,13 +51,13 @@ class Predictor:
         params: AllocatorParams,
         model: BrakingModel,
         limits: SafetyLimits,
-        estimator: AllocatorEstimator,
+        start: PlanState,
         propagators: tuple[Propagator, Propagator],
     ) -> None:
         self.dt = drivetrain
         self.route = route
         self.p = params
-        self.estimator = estimator
+        self.start = start
         self._prop_f, self._prop_r = propagators
         robot = drivetrain.robot
         g = drivetrain.gearhead
@@ -71,7 +71,7 @@ class Predictor:
         chop = robot.brake_chopper
         self._rz = chop.resistance_ohm
         top_c = max(drivetrain.rear.max_winding_temperature_c, limits.winding_stop_c) + 20.0
-        self.chopper = ChopperTables(drivetrain.rear, chop, estimator.ambient_c, top_c)
+        self.chopper = ChopperTables(drivetrain.rear, chop, start.ambient_c, top_c)
         self.rated_front_a = model.rated_front_a
         self.rated_rear_a = model.rated_rear_a
         self.mu = params.adhesion(robot)
@@ -141,7 +141,7 @@ class Predictor:
             (converter_zero_power_current_a(emf, r1, self._vd, self._rc), Binding.FRONT_LIMIT),
             (self._conv_max, Binding.FRONT_LIMIT),
             (self.rated_front_a, Binding.FRONT_RATED_CURRENT),
-            (self.estimator.charge_limit_a, Binding.CHARGE_ACCEPTANCE),
+            (self.start.charge_limit_a, Binding.CHARGE_ACCEPTANCE),
             (adh_front, Binding.ADHESION_FRONT),
         )
         upper, up_name = min(limits)
@@ -230,7 +230,7 @@ class Predictor:
         block = 0
         nblocks = len(offsets)
         offset_a = offsets[0]
-        est = self.estimator
+        est = self.start
         tw1, ts1, tw2, ts2 = est.state if state is None else state
         ta = est.ambient_c
         d0 = tw1 - tw2

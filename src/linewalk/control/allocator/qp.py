@@ -133,7 +133,7 @@ def _blocks(predictor: Predictor, k: int, end: int) -> tuple[list[int], list[flo
     bounds = [*edges[1:], end]
     eta = predictor.dt.robot.regen_converter.efficiency
     r1 = (
-        predictor.dt.front.resistance_ohm(predictor.estimator.state[0])
+        predictor.dt.front.resistance_ohm(predictor.start.state[0])
         + predictor.conduction_resistance_ohm
     )
     dur, braking = predictor.segment_duration_s, predictor.segment_braking
