@@ -1,0 +1,70 @@
+"""The batch interface (issue 12): scenarios with overrides, results with summary and span
+rows, failures as results; a scenario run by the batch equals simulate() on its mission."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from linewalk.batch import Scenario, run_batch, scenario_mission
+from linewalk.mission import load_mission
+from linewalk.params.base import ParameterError
+from linewalk.sim.simulator import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(ROOT / "examples" / "reference-114-119.toml")
+
+
+def test_overrides_merge_and_validate(mission):
+    s = Scenario(
+        mission,
+        robot={"mass_kg": 45.0, "battery": {"capacity_ah": 12.0}},
+        gearhead={"ratio": 15.0},
+        bound_k=5.0,
+    )
+    m = scenario_mission(s)
+    assert m.robot.mass_kg == 45.0
+    assert m.robot.battery.capacity_ah == 12.0
+    assert m.robot.battery.cells_in_series == mission.robot.battery.cells_in_series
+    assert m.gearhead.ratio == 15.0
+    assert m.config.paper.temperature_difference_limit_k == 5.0
+    assert m.config.paper.temperature_difference_release_k == 3.0  # the mission's 2 K gap kept
+    assert m.config.optimal.temperature_difference_bound_k == 5.0
+    with pytest.raises(ParameterError, match="mass_kg"):
+        scenario_mission(Scenario(mission, robot={"masss": 45.0}))
+    with pytest.raises(ParameterError, match="mass_kg"):
+        scenario_mission(Scenario(mission, robot={"mass_kg": -1.0}))
+
+
+def test_batch_result_is_the_reference_run(mission):
+    """On the reference engine, a scenario's summary is simulate()'s on the merged mission."""
+    spans = mission.line.tower_ids
+    short = Scenario(mission, "baseline", ambient_c=20.0, robot={"mass_kg": 35.0})
+    bad = Scenario(mission, "paper", robot={"masss": 3.0}, name="typo")
+    results = run_batch([short, bad], engine="reference")
+    assert [r.index for r in results] == [0, 1]
+    ok, failed = results
+    ref = simulate(scenario_mission(short), "baseline", ambient_c=20.0)
+    want = ref.summary()
+    for key in ("peak_winding_temperature_rear_c", "energy_to_battery_wh", "mission_time_s"):
+        assert ok.summary[key] == want[key]
+    assert ok.engine == "reference" and ok.ok
+    assert [e["kind"] for e in ok.summary["events"]] == [str(e.kind) for e in ref.events]
+    assert ok.summary["events"][-1]["step"] == round(ref.signals["time_s"][-1] / 0.5)
+    assert len(ok.spans) == len(spans) - 1
+    total = sum(row["recovered_to_battery_wh"] for row in ok.spans)
+    assert total == pytest.approx(ok.summary["energy_to_battery_wh"], rel=1e-12)
+    assert sum(row["time_in_span_s"] for row in ok.spans) == pytest.approx(
+        ok.summary["mission_time_s"]
+    )
+    assert not failed.ok and "mass_kg" in failed.error and failed.name == "typo"
+
+
+def test_unknown_engine_named(mission):
+    with pytest.raises(ParameterError, match="engine = 'fast'"):
+        run_batch([Scenario(mission)], engine="fast")
