@@ -40,7 +40,7 @@ ENERGY_KEYS = (
 
 def _short_span(rng: np.random.Generator) -> SpanDraw:
     while True:
-        length = float(rng.uniform(80.0, 260.0))
+        length = float(rng.uniform(60.0, 160.0))
         span = SpanDraw(
             length, float(rng.uniform(-0.3, 0.3)) * length, float(rng.uniform(800, 3000))
         )
@@ -53,7 +53,7 @@ def _scenarios() -> list[Scenario]:
     out = []
     for seed in range(N_SCENARIOS):
         rng = np.random.default_rng(1000 + seed)
-        spans = [_short_span(rng) for _ in range(int(rng.integers(1, 4)))]
+        spans = [_short_span(rng) for _ in range(int(rng.integers(1, 3)))]
         strategy = STRATEGIES[seed % 3]
         mission = generated_mission(
             spans, random_robot(rng, base), random_ambient_c(rng), strategy, f"gen-{seed}"

@@ -205,7 +205,9 @@ def _module_text(
         lines.append(f"{rname} = namedtuple({rname!r}, {list(fields)!r})")
     lines.append("")
     for fname in order:
-        opts = "cache=True, parallel=True" if fname in parallel else "cache=True"
+        # error_model="numpy": a division by zero gives inf/NaN (which the kernel reports)
+        # instead of a check before every division
+        opts = 'cache=True, error_model="numpy"' + (", parallel=True" if fname in parallel else "")
         lines.append(f"@numba.njit({opts})")
         lines.append(emitted[fname])
         lines.append("")

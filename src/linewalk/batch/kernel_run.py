@@ -108,7 +108,7 @@ from linewalk.control.supervisor_records import braking_short
 try:
     from numba import prange
 except ImportError:  # the kernel as plain Python (slow), where numba is not installed
-    prange = range
+    prange = range  # type: ignore[misc]
 
 #: a trace row: the signals kept per step on request
 T_TIME = 0

@@ -242,6 +242,14 @@ def noise_stream(seed: int, noise_std_k: float, count: int) -> np.ndarray:
     return np.array([rng.gauss(0.0, noise_std_k) for _ in range(count)])
 
 
+def _envelope_robot(mission: Mission) -> str:
+    """The robot as the envelope sees it: its charge at the start does not enter the envelope
+    (forces, speeds and the energy to drive back), so designs differing only in it share one."""
+    data = mission.robot.model_dump()
+    data["battery"].pop("initial_state_of_charge")
+    return repr(sorted(data.items()))
+
+
 def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Scenario, str]]]:
     """The kernel's arrays for the scenarios it covers, and the others with the reason."""
     rows, states, envs, line_keys, noise_keys = [], [], [], [], []
@@ -263,7 +271,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         p, model = parameter_row(mission, strategy, ambient, h)
         key = (
             id(mission.line),
-            mission.robot.model_dump_json(),
+            _envelope_robot(mission),
             mission.front_motor.model_dump_json(),
             mission.rear_motor.model_dump_json(),
             mission.gearhead.model_dump_json(),

@@ -4,6 +4,7 @@ error."""
 
 from __future__ import annotations
 
+import importlib.util
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -48,11 +49,19 @@ def _failed(index: int, scenario: Scenario, error: BaseException) -> BatchResult
     return BatchResult(index, scenario.name, "", {}, [], error=text)
 
 
+def _kernel_missing() -> str:
+    """Why the kernel cannot run here ("" if it can)."""
+    return "" if importlib.util.find_spec("numba") else "numba is not installed (linewalk[batch])"
+
+
 def _one(args: tuple[int, Scenario, str, bool]) -> BatchResult:
     index, scenario, engine, traces = args
     try:
         if engine == "reference":
             return run_reference(index, scenario, traces, "asked for")
+        missing = _kernel_missing()
+        if missing and engine == "auto":
+            return run_reference(index, scenario, traces, missing)
         from linewalk.batch.engine import run_kernel
 
         return run_kernel([(index, scenario)], traces, strict=engine == "kernel")[0]
@@ -80,7 +89,7 @@ def run_batch(
         raise ParameterError(f"workers = {workers}; expected at least 1")
     jobs = [(i, s, engine, traces) for i, s in enumerate(scenarios)]
     results: list[BatchResult] = []
-    if engine != "reference" and workers == 1:
+    if engine != "reference" and workers == 1 and not _kernel_missing():
         from linewalk.batch.engine import run_kernel
 
         try:
