@@ -22,11 +22,16 @@ and the error if the scenario failed (a failed scenario is a result, never an ex
 
 Scope: today's line (the wire as its ledger describes it, no load from the robot) and one
 constant ambient per scenario; the strategies servo, baseline and paper with the paper's
-mapping estimator. Every other scenario runs on the reference simulator (``engine`` says
-which ran and ``reference_reason`` why).
+mapping estimator, the stop-and-cool rule and the supervisor's envelope (above-rating and
+powered braking). A run in which the supervisor would halt (no progress, battery reserve), a
+line with a stretch beyond the robot, and every other strategy run on the reference simulator
+(``engine`` says which ran and ``reference_reason`` why). docs/batch.md has the figures.
 
-Modules: :mod:`.scenario` (the records), :mod:`.run` (run_batch), :mod:`.engine` (which
-scenarios the kernel covers), :mod:`.summary` (summary and span rows).
+Modules: :mod:`.scenario` (the records), :mod:`.run` (run_batch), :mod:`.engine` (the
+compiled kernel and its results), :mod:`.pack` (scenarios into the kernel's arrays, which
+ones it covers), :mod:`.generate` (the kernel's source from the models'), :mod:`.layout`
+(the arrays' columns), ``kernel_*`` and :mod:`.line_kernel` (the loop as plain Python over
+arrays), :mod:`.summary` (a reference run's summary and span rows).
 """
 
 from linewalk.batch.run import ENGINES, run_batch, run_reference
