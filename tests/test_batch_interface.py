@@ -41,8 +41,21 @@ def test_overrides_merge_and_validate(mission):
         scenario_mission(Scenario(mission, robot={"mass_kg": -1.0}))
 
 
-def test_batch_result_is_the_reference_run(mission):
+def _short_mission():
+    from linewalk.line.generate import SpanDraw, generated_mission
+    from linewalk.params import presets
+
+    return generated_mission(
+        [SpanDraw(120.0, -20.0, 1500.0), SpanDraw(100.0, 15.0, 1500.0)],
+        presets.load("robot", "default"),
+        30.0,
+        "paper",
+    )
+
+
+def test_batch_result_is_the_reference_run():
     """On the reference engine, a scenario's summary is simulate()'s on the merged mission."""
+    mission = _short_mission()
     spans = mission.line.tower_ids
     short = Scenario(mission, "baseline", ambient_c=20.0, robot={"mass_kg": 35.0})
     bad = Scenario(mission, "paper", robot={"masss": 3.0}, name="typo")
@@ -56,6 +69,7 @@ def test_batch_result_is_the_reference_run(mission):
     assert ok.engine == "reference" and ok.ok
     assert [e["kind"] for e in ok.summary["events"]] == [str(e.kind) for e in ref.events]
     assert ok.summary["events"][-1]["step"] == round(ref.signals["time_s"][-1] / 0.5)
+    assert ok.summary["completed"]
     assert len(ok.spans) == len(spans) - 1
     total = sum(row["recovered_to_battery_wh"] for row in ok.spans)
     assert total == pytest.approx(ok.summary["energy_to_battery_wh"], rel=1e-12)
@@ -68,3 +82,20 @@ def test_batch_result_is_the_reference_run(mission):
 def test_unknown_engine_named(mission):
     with pytest.raises(ParameterError, match="engine = 'fast'"):
         run_batch([Scenario(mission)], engine="fast")
+
+
+def test_kernel_and_reference_results_have_the_same_keys():
+    """A sweep writes both engines' results into one table: the same summary and span keys,
+    the same kinds of values."""
+    pytest.importorskip("numba")
+    s = Scenario(_short_mission(), "paper")
+    kernel, reference = run_batch([s])[0], run_batch([s], engine="reference")[0]
+    assert kernel.engine == "kernel" and reference.engine == "reference"
+    assert set(kernel.summary) == set(reference.summary)
+    assert [set(r) for r in kernel.spans] == [set(r) for r in reference.spans]
+    for key, value in reference.summary.items():
+        assert type(kernel.summary[key]) is type(value), key
+    assert [set(e) for e in kernel.summary["events"]] == [
+        set(e) for e in reference.summary["events"]
+    ]
+    assert kernel.summary["mission_time_s"] == reference.summary["mission_time_s"]

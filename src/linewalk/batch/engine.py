@@ -113,7 +113,9 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
     end = float(x[L.X_T])
     stops = [e["time_s"] for e in events if e["kind"] == EventKind.THERMAL_STOP]
     resumes = [e["time_s"] for e in events if e["kind"] == EventKind.THERMAL_RESUME]
-    stop_time = sum((resumes[i] if i < len(resumes) else end) - t for i, t in enumerate(stops))
+    stop_time = 0.0
+    for i, t in enumerate(stops):
+        stop_time += (resumes[i] if i < len(resumes) else end) - t
     mission = packed.missions[j]
     summary: dict[str, Any] = {
         "mission": mission.config.name,

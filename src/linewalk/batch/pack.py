@@ -242,6 +242,11 @@ def noise_stream(seed: int, noise_std_k: float, count: int) -> np.ndarray:
     return np.array([rng.gauss(0.0, noise_std_k) for _ in range(count)])
 
 
+def _line_key(line: Any) -> bytes:
+    """A line by its content (scenarios that travelled through pickling share it too)."""
+    return _line_table(line).tobytes() + "|".join(line.tower_ids).encode("utf-8")
+
+
 def _envelope_robot(mission: Mission) -> str:
     """The robot as the envelope sees it: its charge at the start does not enter the envelope
     (forces, speeds and the energy to drive back), so designs differing only in it share one."""
@@ -256,7 +261,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
     kept: list[tuple[int, Scenario]] = []
     missions: list[Mission] = []
     others: list[tuple[int, Scenario, str]] = []
-    lines: dict[int, tuple[int, Any]] = {}
+    lines: dict[bytes, tuple[int, Any]] = {}
     noises: dict[tuple[int, float], int] = {}
     env_cache: dict[tuple[Any, ...], EnvelopeMap] = {}
     noise_len = 0
@@ -269,8 +274,9 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
             continue
         h, ambient = s.time_step_s, s.ambient_temperature_c
         p, model = parameter_row(mission, strategy, ambient, h)
+        line_key = _line_key(mission.line)
         key = (
-            id(mission.line),
+            line_key,
             _envelope_robot(mission),
             mission.front_motor.model_dump_json(),
             mission.rear_motor.model_dump_json(),
@@ -286,7 +292,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
             others.append((index, s, why))
             continue
         p[L.P_N_SEG] = len(env.start_m)
-        lines.setdefault(id(mission.line), (len(lines), mission.line))
+        lines.setdefault(line_key, (len(lines), mission.line))
         sensor = mission.robot.flange_sensor
         nk = (mission.config.simulation.seed, sensor.noise_std_k)
         noises.setdefault(nk, len(noises))
@@ -294,7 +300,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         rows.append(p)
         states.append(initial_state(p, mission))
         envs.append(_env_table(env))
-        line_keys.append(lines[id(mission.line)][0])
+        line_keys.append(lines[line_key][0])
         noise_keys.append(noises[nk])
         kept.append((index, s))
         missions.append(mission)
