@@ -17,6 +17,7 @@ pytest.importorskip("numba")
 
 from linewalk.batch import Scenario, run_batch
 from linewalk.batch.engine import run_kernel
+from linewalk.batch.pack import kernel_reason
 from linewalk.batch.scenario import scenario_mission
 from linewalk.line.generate import SpanDraw, generated_mission, random_ambient_c, random_robot
 from linewalk.mission import load_mission
@@ -134,13 +135,18 @@ def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference):
 
 
 def test_what_the_kernel_does_not_run_goes_to_the_reference(reference):
-    """A battery that reaches its reserve (the supervisor halts) and a strategy beyond the
-    kernel run on simulate(), each with the reason."""
+    """A battery that reaches its reserve (the kernel detects the supervisor's halt and hands
+    the run back) runs on simulate(), with the reason; so would a strategy beyond the kernel
+    or a line with a stretch beyond the robot."""
     low = Scenario(reference, "paper", robot={"battery": {"initial_state_of_charge": 0.12}})
-    results = run_batch([low, Scenario(reference, "optimal", step_s=0.5)][:1])
-    assert results[0].engine == "reference"
-    assert "battery_reserve" in results[0].reference_reason
-    assert results[0].summary["end"] == "battery_reserve"
+    (result,) = run_batch([low])
+    assert result.engine == "reference"
+    assert "battery_reserve" in result.reference_reason
+    assert result.summary["end"] == "battery_reserve"
+    assert "strategy 'optimal'" in kernel_reason(reference, "optimal")
+    assert kernel_reason(reference, "paper") == ""
+    strict = run_batch([low], engine="kernel")[0]  # the kernel only: a result with the error
+    assert not strict.ok and "battery_reserve" in strict.error
 
 
 def test_event_codes_are_the_vocabulary():
