@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         scaling(mission)
     best = max(modes, key=lambda k: modes[k])
     print(f"fastest agreeing mode: step {best} s")
-    print(f"simulated scenario-seconds per wall-second: {modes[best]:.3g}")
+    print(f"simulated scenario-seconds per wall-second: {modes[best]:.0f}")
     return 0
 
 
