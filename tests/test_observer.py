@@ -230,3 +230,24 @@ def test_swapped_sensors_flagged_once_distinguishable(descent: Mission) -> None:
         t, est, true = aligned(result, harness, "obs", motor)
         after = t >= flagged
         assert np.min(est[after] - true[after]) >= 0.0, motor
+
+
+def test_no_false_drift_on_a_long_cold_generated_line() -> None:
+    """Regression (planner suite, generated seed 21 at 0 °C, found by issue 11's benchmark): with
+    only the two outer model-only runs as the drift envelope, the healthy front flange left it
+    after an hour and the observer fell back to its conservative estimate (+16 K), which the
+    allocator then balanced. With the nominal run in the envelope no fault is flagged and the
+    winding estimate stays within 1.5 K of the truth."""
+    from linewalk.line import generate as gen
+    from linewalk.params import presets
+
+    rng = np.random.default_rng(21)
+    spans = gen.random_spans(rng, int(rng.integers(3, 9)), 12.0)
+    mission = gen.generated_mission(spans, presets.load("robot", "default"), 0.0, "paper", "s21")
+    observer = WindingObserver(mission.drivetrain())
+    result = simulate(mission, "paper", ambient_c=0.0, estimator=observer)
+    assert observer.faults == {"front": {}, "rear": {}}
+    s = result.signals
+    for motor in ("front", "rear"):
+        err = s[f"estimated_winding_temperature_{motor}_c"] - s[f"winding_temperature_{motor}_c"]
+        assert np.nanmax(np.abs(err)) < 1.5, motor

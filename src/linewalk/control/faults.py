@@ -221,7 +221,7 @@ class FlangeFaultMonitor:
         predicted_c: float,
         innovation_var_k2: float,
         model_change_k: float,
-        band_c: tuple[float, float] | None = None,
+        band_c: tuple[float, ...] | None = None,
     ) -> bool:
         """Stuck, gate and drift tests of a plausible sample; True if the observer may use it.
 

@@ -18,15 +18,18 @@ Process noise covers relative errors ``parameter_uncertainty`` of every thermal 
 capacity and ``heat_uncertainty`` of the heat input: per step, the first-order change of each
 node's rate with those errors, treated as noise correlated over ``correlation_time_s``.
 
-Two model-only runs of each motor, with every thermal resistance and capacity scaled by
-(1 − δ) and 1/(1 − δ) (δ = ``parameter_uncertainty``) and anchored to the filter
+Three model-only runs of each motor, with every thermal resistance and capacity scaled by
+(1 − δ), 1 and 1/(1 − δ) (δ = ``parameter_uncertainty``) and anchored to the filter
 ``band_settle_s`` after the start, give the fault monitor the envelope that catches drifts too
-slow for the innovation CUSUM.
+slow for the innovation CUSUM. The nominal run belongs in it: scaling every resistance and
+capacity together does not bracket the nominal response (the time constants scale by the square
+of what the rises scale by), and on a generated line at 0 °C the nominal plant's flange left the
+two outer runs' range by more than the floor after an hour, a false drift.
 
 Faults (:mod:`linewalk.control.faults`): a faulted sensor is no longer used. The filter of that
-motor and its two envelope runs are rolled back to their state before the fault was suspected
+motor and its envelope runs are rolled back to their state before the fault was suspected
 and then run on the model alone. The reported winding (housing) temperature is the highest of
-the three, plus 3σ of the filter at the rollback point, plus a margin
+the filter and its runs, plus 3σ of the filter at the rollback point, plus a margin
 min(``fallback_margin_rate``·(t − t_good), ``fallback_margin_max``) that grows with the time
 since the last good sample, so the estimate never reads cold. The growth is capped: a
 model-only estimate of a motor that cools at rest converges to the ambient, and an unbounded
@@ -84,9 +87,9 @@ class WindingObserver:
         self.filters: dict[str, MotorFilter] = {}
         # model only with the thermal parameters at both ends of their uncertainty, anchored to
         # the filter once it has settled: the envelope that catches slow drifts
-        self.open_loop: dict[str, tuple[MotorFilter, MotorFilter]] = {}
+        self.open_loop: dict[str, tuple[MotorFilter, ...]] = {}
         delta = self.tuning.parameter_uncertainty
-        self._envelope_scales = (1.0 - delta, 1.0 / (1.0 - delta)) if delta < 1.0 else (1.0, 1.0)
+        self._envelope_scales = (1.0 - delta, 1.0, 1.0 / (1.0 - delta)) if delta < 1.0 else (1.0,)
         self._t_start = math.nan
         self._anchored = False
         self._t: float | None = None
@@ -142,10 +145,9 @@ class WindingObserver:
                 )
                 tw = ts = tf = value if ok else ambient
             self.filters[motor] = MotorFilter(self._units[motor], lag, self.tuning, tw, ts, tf)
-            low, high = (_scaled(self._units[motor], k) for k in self._envelope_scales)
-            self.open_loop[motor] = (
-                MotorFilter(low, lag, self.tuning, tw, ts, tf),
-                MotorFilter(high, lag, self.tuning, tw, ts, tf),
+            self.open_loop[motor] = tuple(
+                MotorFilter(_scaled(self._units[motor], k), lag, self.tuning, tw, ts, tf)
+                for k in self._envelope_scales
             )
         self._position = m.position_m
         self._speed = m.speed_m_per_s
@@ -198,8 +200,7 @@ class WindingObserver:
             pred, s = filt.innovation(r)
             previous = self._last_reading[motor]
             change = pred - previous if math.isfinite(previous) else 0.0
-            low, high = self.open_loop[motor]
-            band = (low.x[2], high.x[2]) if self._anchored else None
+            band = tuple(run.x[2] for run in self.open_loop[motor]) if self._anchored else None
             if monitor.check_consistency(motor, t_s, value, pred, s, change, band):
                 filt.update(value, r)
             else:
@@ -306,12 +307,12 @@ class WindingObserver:
         since = self._fallback_since.get(motor)
         if since is None:
             return filt.x[0], filt.x[1]
-        low, high = self.open_loop[motor]
+        runs = self.open_loop[motor]
         t = self.tuning
         growth = min(
             t.fallback_margin_rate_k_per_s * max(t_s - since, 0.0), t.fallback_margin_max_k
         )
         base_w, base_s = self._fallback_base[motor]
-        tw = max(filt.x[0], low.x[0], high.x[0]) + base_w + growth
-        ts = max(filt.x[1], low.x[1], high.x[1]) + base_s + growth
+        tw = max(filt.x[0], *(run.x[0] for run in runs)) + base_w + growth
+        ts = max(filt.x[1], *(run.x[1] for run in runs)) + base_s + growth
         return tw, ts
