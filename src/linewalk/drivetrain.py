@@ -80,6 +80,9 @@ class Drivetrain:
     rear_motor: MotorParams
     effective_mass_kg: float
     motor_speed_per_speed_rad_per_m: float  # ω_m / v = i / r
+    housing_air_factor: float = 1.0
+    """R_th2 of the networks over the mounted still-air value, for the derated ratings: the
+    wind's factor of a ``[weather]`` table's design point (:mod:`linewalk.weather.air`)"""
 
     @classmethod
     def build(

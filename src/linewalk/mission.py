@@ -5,9 +5,10 @@ Units are converted once, here; everything downstream receives validated records
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import Field
 
@@ -20,7 +21,12 @@ from linewalk.line.section import LineSection
 from linewalk.params import presets
 from linewalk.params.allocator import AllocatorParams
 from linewalk.params.base import ParameterError, Record, build, unknown_name
-from linewalk.params.records import GearheadParams, MotorParams, RobotParams
+from linewalk.params.records import GearheadParams, HousingParams, MotorParams, RobotParams
+from linewalk.weather.params import WeatherParams
+from linewalk.weather.series import Weather
+
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
 
 STRATEGIES = ("servo", "baseline", "paper", "optimal", "offline-optimum")
 #: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
@@ -58,6 +64,8 @@ class MissionConfig(Record):
     ledger: str = Field(min_length=1, description="tower ledger CSV, relative to the mission file")
     robot: str = "default"
     ambient_temperature_c: float = Field(ge=-40.0, le=60.0, allow_inf_nan=False)
+    """the air's temperature; with a ``[weather]`` table its value at the start (may be left
+    out there)"""
     initial_temperature_c: float | None = Field(default=None, ge=-40.0, le=150.0)
     strategy: str = "paper"
     estimator: str = "auto"
@@ -66,6 +74,12 @@ class MissionConfig(Record):
     supervisor: SupervisorParams = SupervisorParams()
     paper: PaperStrategyParams = PaperStrategyParams()
     optimal: AllocatorParams = AllocatorParams()
+    weather: WeatherParams | None = None
+    """air, wind and sun on the motors over time (:mod:`linewalk.weather`); without it one
+    constant ambient in still air"""
+    robot_speed_cooling: bool = True
+    """with ``[weather]``: the robot's own speed along the wire cools the housings like a head
+    wind (false: the wind alone; calm air is then the datasheet's still air)"""
 
 
 @dataclass(frozen=True)
@@ -79,6 +93,27 @@ class Mission:
     rear_motor: MotorParams
     gearhead: GearheadParams
     source: str
+    weather: Weather | None = None
+    housing: HousingParams | None = None
+
+    def motor_air(self, ambient_c: float | None = None) -> MotorAir | None:
+        """The weather on the motors (None without a ``[weather]`` table); ``ambient_c``
+        shifts the air temperature so that it starts there."""
+        if self.weather is None or self.housing is None:
+            return None
+        from linewalk.models.housing import HousingSurface
+        from linewalk.weather.air import MotorAir
+
+        weather = self.weather
+        if ambient_c is not None:
+            offset = ambient_c - weather.at(max(weather.start_s, 0.0)).ambient_temperature_c
+            if offset != 0.0:
+                weather = dataclasses.replace(
+                    weather, ambient_temperature_c=weather.ambient_temperature_c + offset
+                )
+        altitude = weather.altitude_m
+        surface = HousingSurface.calibrated(self.housing, self.front_motor, altitude)
+        return MotorAir(weather, surface, robot_speed_cooling=self.config.robot_speed_cooling)
 
     def drivetrain(self, thermal_scale: float = 1.0) -> Drivetrain:
         return Drivetrain.build(
@@ -86,7 +121,31 @@ class Mission:
         )
 
 
+def _load_weather(
+    data: dict[str, Any], base_dir: Path, source: str
+) -> tuple[dict[str, Any], Weather | None]:
+    """The mission's weather, and ``data`` with the start's ambient where it left it out (a
+    given one must agree with the weather's)."""
+    if not isinstance(data.get("weather"), dict):
+        return data, None
+    from linewalk.weather import load_weather
+
+    params = build(WeatherParams, data["weather"], f"{source} [weather]")
+    weather = load_weather(params, base_dir, f"{source} [weather]")
+    start_c = weather.at(max(weather.start_s, 0.0)).ambient_temperature_c
+    given = data.get("ambient_temperature_c")
+    if given is None:
+        return {**data, "ambient_temperature_c": start_c}, weather
+    if isinstance(given, (int, float)) and abs(float(given) - start_c) > 1e-9:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - ambient_temperature_c = {given!r} °C: "
+            f"expected the [weather]'s ambient at the start, {start_c:g} °C (or leave it out)"
+        )
+    return data, weather
+
+
 def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<mission>") -> Mission:
+    data, weather = _load_weather(data, base_dir, source)
     config = build(MissionConfig, data, source)
     for field, value, valid in (
         ("strategy", config.strategy, STRATEGIES),
@@ -111,7 +170,8 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     front = presets.load("motor", robot.front_motor, robot_dir)
     rear = presets.load("motor", robot.rear_motor, robot_dir)
     gear = presets.load("gearhead", robot.gearhead, robot_dir)
-    return Mission(config, line, robot, front, rear, gear, source)
+    housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
+    return Mission(config, line, robot, front, rear, gear, source, weather, housing)
 
 
 def load_mission(path: str | Path) -> Mission:

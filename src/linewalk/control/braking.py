@@ -87,7 +87,8 @@ class BrakingModel:
             motor.terminal_resistance_ohm,
             motor.thermal_resistance_winding_housing_k_per_w,
             motor.thermal_resistance_housing_ambient_k_per_w
-            * robot.housing_ambient_thermal_resistance_factor,
+            * robot.housing_ambient_thermal_resistance_factor
+            * self.dt.housing_air_factor,
             motor.friction_torque_n_m * speed,
             motor.reference_temperature_c,
             motor.copper_temperature_coefficient_per_k,

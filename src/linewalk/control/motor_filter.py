@@ -104,25 +104,46 @@ class MotorFilter:
         self.x = list(snap[0])
         self.p = [list(row) for row in snap[1]]
 
+    def _network(self, housing_air_factor: float) -> thermal.ThermalNetwork:
+        """The network with R_th2 times ``housing_air_factor`` (the weather's wind)."""
+        if housing_air_factor == 1.0:
+            return self.net
+        r2 = self.net.housing_ambient_resistance_k_per_w * housing_air_factor
+        return dataclasses.replace(self.net, housing_ambient_resistance_k_per_w=r2)
+
     def _transition(
-        self, dt_s: float, current_rms_a: float, no_load_loss_w: float, ambient_c: float
+        self,
+        dt_s: float,
+        current_rms_a: float,
+        no_load_loss_w: float,
+        ambient_c: float,
+        housing_air_factor: float = 1.0,
     ) -> tuple[float, float, float, float, float, float, float]:
         """The exact step's (f11, f12, f21, f22, g1, g2) of the two nodes and the sensor lag's
         decay e over ``dt_s``."""
         a11, a12, a21, a22, b1, b2 = thermal.system_matrices(
-            self.net, current_rms_a * current_rms_a, no_load_loss_w, ambient_c
+            self._network(housing_air_factor),
+            current_rms_a * current_rms_a,
+            no_load_loss_w,
+            ambient_c,
         )
         f11, f12, f21, f22, g1, g2 = thermal.transition(a11, a12, a21, a22, b1, b2, dt_s)
         e = math.exp(-dt_s / self.tau_f) if self.tau_f > 0.0 else 0.0
         return f11, f12, f21, f22, g1, g2, e
 
     def predict(
-        self, dt_s: float, current_rms_a: float, no_load_loss_w: float, ambient_c: float
+        self,
+        dt_s: float,
+        current_rms_a: float,
+        no_load_loss_w: float,
+        ambient_c: float,
+        housing_air_factor: float = 1.0,
     ) -> None:
-        """Exact mean step (the network's own discretisation), covariance P ← F·P·Fᵀ + Q."""
+        """Exact mean step (the network's own discretisation), covariance P ← F·P·Fᵀ + Q;
+        ``ambient_c`` the step's (sol-air) ambient, ``housing_air_factor`` the wind's on R_th2."""
         tw, ts, tf = self.x
         f11, f12, f21, f22, g1, g2, e = self._transition(
-            dt_s, current_rms_a, no_load_loss_w, ambient_c
+            dt_s, current_rms_a, no_load_loss_w, ambient_c, housing_air_factor
         )
         mw = f11 * tw + f12 * ts + g1
         ms = f21 * tw + f22 * ts + g2
@@ -150,7 +171,7 @@ class MotorFilter:
             self.unit.resistance_ohm(tw), current_rms_a * current_rms_a, no_load_loss_w
         )
         q12 = (tw - ts) / self._r1
-        q2a = (ts - ambient_c) / self._r2
+        q2a = (ts - ambient_c) / (self._r2 * housing_air_factor)
         d = t.parameter_uncertainty
         rate_w = (d * (abs(q_in - q12) + abs(q12)) + t.heat_uncertainty * q_in) / self._cw
         rate_s = 2.0 * d * (abs(q12) + abs(q2a)) / self._cs
@@ -165,12 +186,17 @@ class MotorFilter:
         self.p = [[n11, n12, n13], [n12, n22, n23], [n13, n23, n33]]
 
     def predict_mean(
-        self, dt_s: float, current_rms_a: float, no_load_loss_w: float, ambient_c: float
+        self,
+        dt_s: float,
+        current_rms_a: float,
+        no_load_loss_w: float,
+        ambient_c: float,
+        housing_air_factor: float = 1.0,
     ) -> None:
         """The mean step alone (a model-only run)."""
         tw, ts, tf = self.x
         f11, f12, f21, f22, g1, g2, e = self._transition(
-            dt_s, current_rms_a, no_load_loss_w, ambient_c
+            dt_s, current_rms_a, no_load_loss_w, ambient_c, housing_air_factor
         )
         ms = f21 * tw + f22 * ts + g2
         self.x = [f11 * tw + f12 * ts + g1, ms, ms + (tf - ms) * e]

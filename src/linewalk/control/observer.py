@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import TYPE_CHECKING
 
 from linewalk.control.faults import MOTORS, FaultSettings, FlangeFaultMonitor
 from linewalk.control.motor_filter import MotorFilter, ObserverTuning, _scaled, _Snapshot
@@ -47,12 +48,15 @@ from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.models.thermal import transition
 
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
+
 #: MotorFilter, ObserverTuning (motor_filter.py) and transition (models.thermal) lived here
 __all__ = ["MotorFilter", "ObserverTuning", "WindingObserver", "transition"]
 
 _Inputs = tuple[
-    float, float, float, float
-]  # step [s], RMS current [A], no-load loss [W], ambient [°C]
+    float, float, float, float, float
+]  # step [s], RMS current [A], no-load loss [W], (sol-air) ambient [°C], R_th2's wind factor
 _HistoryEntry = tuple[float, _Snapshot, _Inputs | None]
 
 
@@ -70,8 +74,10 @@ class WindingObserver:
         tuning: ObserverTuning | None = None,
         fault_settings: FaultSettings | None = None,
         initial_c: dict[str, tuple[float, float]] | None = None,
+        air: MotorAir | None = None,
     ) -> None:
         self.dt = drivetrain
+        self.air = air  # the forecast's wind and sun on the housings (None: measured ambient)
         self.tuning = tuning or ObserverTuning()
         sensor = drivetrain.robot.flange_sensor
         self.sensor = sensor
@@ -237,15 +243,30 @@ class WindingObserver:
         self._position, self._speed = pos, m.speed_m_per_s
         omega = self.dt.motor_speed_per_speed_rad_per_m * mean_speed
         i_front, i_rear = self._rms_currents(command, m)
-        ambient = m.ambient_temperature_c
         self._inputs = {
-            "front": (h, i_front, self.dt.front.friction_torque_n_m * omega, ambient),
-            "rear": (h, i_rear, self.dt.rear.friction_torque_n_m * omega, ambient),
+            motor: (h, current, unit.friction_torque_n_m * omega, *self._air(motor, h, m, speed))
+            for motor, unit, current, speed in (
+                ("front", self.dt.front, i_front, mean_speed),
+                ("rear", self.dt.rear, i_rear, mean_speed),
+            )
         }
         for motor in MOTORS:
             self.filters[motor].predict(*self._inputs[motor])
             for run in self.open_loop[motor]:
                 run.predict_mean(*self._inputs[motor])
+
+    def _air(self, motor: str, h: float, m: Measurement, speed: float) -> tuple[float, float]:
+        """(ambient [°C], R_th2's wind factor) of the step that ended at ``m``: the measured
+        ambient in still air, or the weather's at the step's start on the estimated housing
+        (the same function of time as the plant's, sun as the sol-air ambient)."""
+        if self.air is None:
+            return m.ambient_temperature_c, 1.0
+        net = self._units[motor].thermal
+        stepped, ambient = self.air.network(
+            m.time_s - h, net, self.filters[motor].x[1], speed, m.slope_angle_rad
+        )
+        ratio = stepped.housing_ambient_resistance_k_per_w / net.housing_ambient_resistance_k_per_w
+        return ambient, ratio
 
     # ------------------------------------------------------------------ fallback
     def _enter_fallback(self, motor: str, t_s: float) -> None:

@@ -75,6 +75,7 @@ __all__ = [
     "heat_loss_w",
     "housing_exchange",
     "radiation_w_per_m",
+    "resistance_factor_to_still_air",
     "sol_air_temperature_c",
     "solar_gain_w_per_m",
     "steady_housing_rise_k",
@@ -280,6 +281,24 @@ def housing_exchange(
         natural_convection_w=convection.natural_w_per_m * scale,
         forced_convection_w=convection.forced_w_per_m * scale,
         flow=flow,
+    )
+
+
+def resistance_factor_to_still_air(
+    surface: HousingSurface, housing_temperature_c: float, ambient_c: float, flow: AirFlow
+) -> float:
+    """R_th2 in ``flow`` over R_th2 in still air at the same T_s and T_a [-] (≤ 1 in any wind).
+
+    The twin keeps the datasheet's constant R_th2 as the still-air value and multiplies it by
+    this ratio: the wind's and the robot's own speed's effect at the present housing temperature,
+    without the still-air nonlinearity (the area factor k cancels). Evaluated at a rise of
+    ``MIN_RISE_K`` where |T_s − T_a| is smaller, like :func:`housing_exchange`."""
+    rise = housing_temperature_c - ambient_c
+    if abs(rise) < MIN_RISE_K:
+        housing_temperature_c = ambient_c + math.copysign(MIN_RISE_K, rise)
+    still = air_flow(0.0, 0.0, 0.0, 0.0)
+    return heat_loss_w(surface, housing_temperature_c, ambient_c, still) / heat_loss_w(
+        surface, housing_temperature_c, ambient_c, flow
     )
 
 

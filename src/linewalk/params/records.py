@@ -236,6 +236,9 @@ class RobotParams(Record):
     housing_ambient_thermal_resistance_factor: Annotated[
         float, Field(gt=0.0, le=5.0, allow_inf_nan=False)
     ] = 1.0
+    housing: str = "re40"
+    """the motors' housing preset (``housing-*.toml``), the cylinder a mission's ``[weather]``
+    cools and heats (:mod:`linewalk.models.housing`)"""
     battery: BatteryParams
     regen_converter: RegenConverterParams
     servo_amplifier: ServoAmplifierParams

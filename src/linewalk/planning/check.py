@@ -137,7 +137,7 @@ def check_mission(
 
     ``run``: a simulation of the same mission, strategy and ambient to take the thermal and
     energy prediction from (else one is made when ``simulate_run``)."""
-    from linewalk.sim.simulator import build_controller, simulate
+    from linewalk.sim.simulator import build_controller, controller_ambient, simulate
 
     cfg = mission.config
     strategy = strategy or cfg.strategy
@@ -145,7 +145,11 @@ def check_mission(
     if run is not None and run.envelope is not None:
         env = run.envelope
     else:
-        env = build_controller(strategy, mission, mission.drivetrain(), ambient).supervisor.envelope
+        # the forecast's design point where the mission has [weather], as the run's controllers
+        dt, model_ambient = controller_ambient(
+            mission, mission.drivetrain(), ambient, mission.motor_air(ambient_c)
+        )
+        env = build_controller(strategy, mission, dt, model_ambient).supervisor.envelope
     margin = cfg.supervisor.stop_margin_m
     found = env.stretches(Means.ABOVE_RATING)
     first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)

@@ -82,15 +82,23 @@ def offline_optimum(
     grid_m: float = 10.0,
     params: AllocatorParams | None = None,
     max_iterations: int = 500,
+    drivetrain: Drivetrain | None = None,
 ) -> OfflineResult:
     """Solve the whole-mission optimum for ``mission`` at ``ambient_c`` [°C] with the ΔT bound
     ``bound_k`` [K] on a grid of ``grid_m`` [m]: the window NLP
     (:class:`linewalk.planning.window_nlp.WindowNLP`) over every segment from the initial
-    temperatures."""
+    temperatures. ``drivetrain``: the controller's (then ``ambient_c`` is its ambient); by
+    default the mission's, at the forecast's design point where the mission has [weather]."""
     cfg = mission.config
     ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
     params = params or cfg.optimal
-    dt = mission.drivetrain()
+    if drivetrain is None:
+        from linewalk.sim.build import controller_ambient
+
+        air = mission.motor_air(ambient_c)
+        dt, ambient = controller_ambient(mission, mission.drivetrain(), ambient, air)
+    else:
+        dt = drivetrain
     robot = dt.robot
     model = BrakingModel(dt, ambient)
     route: Route = build_route(
@@ -190,7 +198,14 @@ def build_offline_controller(
     front-current schedule, its servo split and (when ``params`` let it choose one) its
     descent speed."""
     params = params or mission.config.optimal
-    result = result or offline_optimum(mission, ambient_c, bound_k, grid_m, params)
+    result = result or offline_optimum(
+        mission,
+        ambient_c,
+        bound_k,
+        grid_m,
+        params,
+        drivetrain=drivetrain if mission.weather else None,
+    )  # with [weather], the controller's design point
     cfg = mission.config
     controller = MissionController(
         "offline-optimum",

@@ -31,6 +31,7 @@ from linewalk.models.channels import (
 )
 from linewalk.models.gearhead import braking_force_n, braking_force_per_shaft_torque_per_m
 from linewalk.models.robot import normal_loads_n
+from linewalk.plant import simulated_books as books
 from linewalk.plant.motion import exp_motion, servo_current
 from linewalk.plant.records import EnergyFlows, PlantState, StepFlows
 from linewalk.plant.simulated_books import PlantBooks
@@ -48,12 +49,14 @@ class SimulatedPlant(PlantBooks):
         initial_speed_m_per_s: float = 0.0,
         initial_temperature_c: float | None = None,
         seed: int = 0,
+        air: books.MotorAir | None = None,
     ) -> None:
         self.dt = drivetrain
         self.line = line
-        self.ambient_c = ambient_temperature_c
+        self.air = air  # weather on the motors over time; None: the constant ambient, still air
+        self.ambient_c = ambient_temperature_c if air is None else air.ambient_c(0.0)
         robot = drivetrain.robot
-        t0 = ambient_temperature_c if initial_temperature_c is None else initial_temperature_c
+        t0 = self.ambient_c if initial_temperature_c is None else initial_temperature_c
         self.state = PlantState(
             position_m=0.0,
             speed_m_per_s=initial_speed_m_per_s,
@@ -102,7 +105,7 @@ class SimulatedPlant(PlantBooks):
             armature_current_rear_a=self.last.current_rear_a,
             battery_voltage_v=self._last_voltage_v,
             state_of_charge=s.state_of_charge,
-            ambient_temperature_c=self.ambient_c,
+            ambient_temperature_c=self.ambient_c if self.air is None else self.air.ambient_c(t_s),
             clamped=s.clamped,
         )
 
@@ -141,7 +144,7 @@ class SimulatedPlant(PlantBooks):
             flows.potential_gained_j -= drop_j
         flows.kinetic_released_j += 0.5 * self._m_eff * (v0 * v0 - v1 * v1)
         self._battery(out, dt_s)
-        self._thermal(out, dt_s, distance)
+        self._thermal(out, dt_s, distance, slope, t_s)
         self._sensors(t_s + dt_s, dt_s)
         self.last = out
         return self.measure(t_s + dt_s)

@@ -5,6 +5,7 @@ motors' thermal networks, the flange sensors and the battery's open-circuit volt
 from __future__ import annotations
 
 import random
+from typing import TYPE_CHECKING
 
 from linewalk.drivetrain import Drivetrain
 from linewalk.models import thermal
@@ -18,6 +19,9 @@ from linewalk.models.channels import (
 from linewalk.models.sensors import lag_update, quantise
 from linewalk.plant.records import PlantState, StepFlows
 
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
+
 
 class PlantBooks:
     """The battery, heat and sensor updates of :class:`~linewalk.plant.simulated.SimulatedPlant`,
@@ -26,6 +30,7 @@ class PlantBooks:
     dt: Drivetrain
     state: PlantState
     ambient_c: float
+    air: MotorAir | None
     _rng: random.Random
     _w_per_v: float
     _pending_battery_j: float
@@ -61,33 +66,56 @@ class PlantBooks:
             self.state.state_of_charge, current, h, b.capacity_ah
         )
 
-    def _thermal(self, out: StepFlows, h: float, distance: float) -> None:
+    def _thermal(
+        self, out: StepFlows, h: float, distance: float, slope: float = 0.0, t_s: float = 0.0
+    ) -> None:
         s = self.state
         w = self._w_per_v * distance / h  # mean motor speed over the step
         front, rear = self.dt.front, self.dt.rear
         # the electrical side used R at the step's start; the thermal side integrates R(T(t))
+        net_front, ambient_front = self._network(
+            front.thermal, s.housing_front_c, distance, h, slope, t_s
+        )
         res = thermal.step(
-            front.thermal,
+            net_front,
             s.winding_front_c,
             s.housing_front_c,
             out.current_rms_front_a,
-            self.ambient_c,
+            ambient_front,
             h,
             front.friction_torque_n_m * w,
         )
         s.winding_front_c, s.housing_front_c = res.winding_temperature_c, res.housing_temperature_c
         out.flows.copper_loss_front_j = res.copper_loss_j
+        net_rear, ambient_rear = self._network(
+            rear.thermal, s.housing_rear_c, distance, h, slope, t_s
+        )
         res = thermal.step(
-            rear.thermal,
+            net_rear,
             s.winding_rear_c,
             s.housing_rear_c,
             out.current_rms_rear_a,
-            self.ambient_c,
+            ambient_rear,
             h,
             rear.friction_torque_n_m * w,
         )
         s.winding_rear_c, s.housing_rear_c = res.winding_temperature_c, res.housing_temperature_c
         out.flows.copper_loss_rear_j = res.copper_loss_j
+
+    def _network(
+        self,
+        net: thermal.ThermalNetwork,
+        housing_c: float,
+        distance: float,
+        h: float,
+        slope: float,
+        t_s: float,
+    ) -> tuple[thermal.ThermalNetwork, float]:
+        """The network and the ambient of this step: the weather at its start (wind on the
+        housing at the step's mean speed, sun as the sol-air ambient), or today's constants."""
+        if self.air is None:
+            return net, self.ambient_c
+        return self.air.network(t_s, net, housing_c, distance / h, slope)
 
     def _sensors(self, t_s: float, h: float) -> None:
         s = self.state

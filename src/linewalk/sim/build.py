@@ -3,7 +3,7 @@ robot runtime and the check before departure (the same objects run in all three)
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import BrakingPolicy, MissionController, SupervisedController
@@ -16,16 +16,33 @@ from linewalk.interface import Estimator
 from linewalk.mission import ESTIMATORS, STRATEGIES, Mission
 from linewalk.params.base import ParameterError, unknown_name
 
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
 
-def build_estimator(name: str, drivetrain: Drivetrain) -> Estimator:
-    """The winding-temperature estimator for a name ('paper-mapping' or 'observer')."""
+
+def build_estimator(name: str, drivetrain: Drivetrain, air: MotorAir | None = None) -> Estimator:
+    """The winding-temperature estimator for a name ('paper-mapping' or 'observer'); the
+    observer's model follows ``air``, the weather on the motors, if given."""
     if name == "paper-mapping":
         return PaperMappingEstimator(drivetrain)
     if name == "observer":
         from linewalk.control.observer import WindingObserver
 
-        return WindingObserver(drivetrain)
+        return WindingObserver(drivetrain, air=air)
     raise ParameterError(unknown_name("estimator", name, ESTIMATORS))
+
+
+def controller_ambient(
+    mission: Mission, drivetrain: Drivetrain, ambient_c: float, air: MotorAir | None
+) -> tuple[Drivetrain, float]:
+    """The drivetrain and ambient [°C] the controllers are built with: ``drivetrain`` and
+    ``ambient_c`` without weather, else the weather's design point over the mission's expected
+    time (:meth:`linewalk.weather.air.MotorAir.design`)."""
+    if air is None:
+        return drivetrain, ambient_c
+    from linewalk.weather.air import expected_duration_s
+
+    return air.design(drivetrain, expected_duration_s(mission.line, mission.robot))
 
 
 def build_controller(

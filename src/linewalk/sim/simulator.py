@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from linewalk.closed_loop import ClosedLoop
 from linewalk.control.controller import SupervisedController
@@ -28,6 +28,7 @@ from linewalk.plant.simulated import EnergyFlows, SimulatedPlant
 from linewalk.sim.build import (
     build_controller,
     build_estimator,
+    controller_ambient,
     mission_envelope,
     strategy_controller,
     supervise,
@@ -37,6 +38,9 @@ from linewalk.sim.result import EnergyAudit, SimulationResult
 from linewalk.sim.watch import ESCALATIONS, Episode, EventLog, TruthWatch, book_supervisor_events
 from linewalk.vocabulary import EventKind
 
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
+
 __all__ = [
     "COLUMNS",
     "ESCALATIONS",
@@ -45,6 +49,7 @@ __all__ = [
     "STALL_ABORT_S",
     "build_controller",
     "build_estimator",
+    "controller_ambient",
     "mission_envelope",
     "simulate",
     "strategy_controller",
@@ -118,27 +123,34 @@ def simulate(
     controller: SupervisedController | None = None,
     progress: bool = False,
     on_step: Callable[[float, dict[str, float]], None] | None = None,
+    air: MotorAir | None = None,
 ) -> SimulationResult:
     """Run a robot over the mission's section with a strategy; return labelled results.
 
     ``estimator`` is an object with the Estimator step interface or a name from ESTIMATORS
-    (default: the mission's ``estimator``; "auto": the strategy's own, STRATEGY_ESTIMATORS)."""
+    (default: the mission's ``estimator``; "auto": the strategy's own, STRATEGY_ESTIMATORS).
+    ``air``: the weather on the motors (default: the mission's ``[weather]``, its ambient
+    shifted to start at ``ambient_c`` if given); the controllers are built for its design
+    point (:func:`controller_ambient`)."""
     cfg = mission.config
     strategy = strategy or cfg.strategy
     ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
     h = cfg.simulation.step_s if step_s is None else step_s
     drivetrain = mission.drivetrain()
+    air = mission.motor_air(ambient_c) if air is None else air
     plant = SimulatedPlant(
-        drivetrain, mission.line, ambient, 0.0, cfg.initial_temperature_c, cfg.simulation.seed
+        drivetrain, mission.line, ambient, 0.0, cfg.initial_temperature_c, cfg.simulation.seed, air
     )
+    ambient = plant.ambient_c
     if estimator is None or isinstance(estimator, str):
         estimator = build_estimator(
-            estimator_name(strategy, estimator or cfg.estimator), drivetrain
+            estimator_name(strategy, estimator or cfg.estimator), drivetrain, air
         )
+    model_dt, model_ambient = controller_ambient(mission, drivetrain, ambient, air)
     supervised = (
-        build_controller(strategy, mission, drivetrain, ambient)
+        build_controller(strategy, mission, model_dt, model_ambient)
         if controller is None
-        else supervise(controller, mission, drivetrain, ambient)
+        else supervise(controller, mission, model_dt, model_ambient)
     )
     supervised.period_s = h
     line = mission.line
@@ -204,6 +216,9 @@ def simulate(
         "mission": mission.config.name,
         "strategy": strategy,
         "ambient_temperature_c": ambient,
+        **(
+            {} if air is None else {"weather": air.weather.source, "model_ambient_c": model_ambient}
+        ),
         "step_s": h,
         "estimator": type(estimator).__name__,
         "robot": robot.name,
