@@ -1,4 +1,5 @@
-"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets | robot | ground``.
+"""Command line: ``linewalk simulate | compare | check | plan | window | derating | heating |
+presets | robot | ground``.
 
 Every flag spells its unit (``--ambient-c``, ``--step-s``, ``--current-a``). Invalid input (a
 mission or preset that fails validation, a broken tower ledger, a missing file) is reported on
@@ -38,6 +39,7 @@ from linewalk.cli_mission import (
     _cmd_compare,
     _cmd_plan,
     _cmd_simulate,
+    _cmd_window,
     _strategy_list,
     _write_check,
 )
@@ -48,6 +50,7 @@ from linewalk.params import presets
 from linewalk.params.base import ParameterError
 from linewalk.params.records import MotorParams
 from linewalk.sim.result import SimulationResult
+from linewalk.weather.series import WeatherError
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
@@ -302,6 +305,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=_cmd_check)
 
     p = sub.add_parser(
+        "window",
+        help="when to start: the start times over a forecast day that need no thermal stop",
+        formatter_class=DefaultsHelpFormatter,
+        description=_cmd_window.__doc__,
+    )
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file (with a [weather] table)")
+    p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
+    p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
+    p.add_argument(
+        "--every-min", type=_positive, default=60.0, metavar="X", help="start every X minutes"
+    )
+    p.add_argument(
+        "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
+    )
+    p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
+    p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
+    p.add_argument("--no-plots", action="store_true", help="write window.json only")
+    p.set_defaults(handler=_cmd_window)
+
+    p = sub.add_parser(
         "presets", help="list the bundled presets", formatter_class=DefaultsHelpFormatter
     )
     p.set_defaults(handler=_cmd_presets)
@@ -342,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code: int = args.handler(args)
         return code
-    except (ParameterError, LedgerError, _BadInput) as error:
+    except (ParameterError, LedgerError, _BadInput, WeatherError) as error:
         print(f"linewalk {args.command}: error: {error}", file=sys.stderr)
     except FileNotFoundError as error:
         print(

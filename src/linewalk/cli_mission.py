@@ -205,3 +205,37 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(format_comparison_table(results))
     print(f"written to {out}")
     return EXIT_OK
+
+
+def _cmd_window(args: argparse.Namespace) -> int:
+    """When to start: the mission run from every start time over the forecast's day, reference
+    simulator with the mission's strategy (or --strategy); a start is clear when the run needs
+    no thermal stop. Writes window.json and window.png; exit 0 if some start is clear, 3 if
+    none is."""
+    from datetime import date
+
+    from linewalk.planning.start_window import start_window
+
+    mission = load_mission(args.mission)
+    day = None
+    if args.date is not None:
+        try:
+            day = date.fromisoformat(args.date)
+        except ValueError:
+            raise _BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
+    window = start_window(
+        mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s
+    )
+    for line in window.lines():
+        print(line)
+    if args.out is not None:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "window.json").write_text(
+            json.dumps(window.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
+        )
+        if not args.no_plots:
+            from linewalk.io.plots_window import plot_start_window
+
+            plot_start_window(window, out / "window.png")
+    return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
