@@ -15,6 +15,7 @@ def test_every_example_is_covered():
     assert {p.name for p in EXAMPLES.glob("*.py")} == {"quickstart.py"}
     assert {p.name for p in EXAMPLES.glob("*.toml")} == {
         "reference-114-119.toml",
+        "reference-hot-day.toml",
         "steep-spur.toml",
     }
 
@@ -50,3 +51,17 @@ def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
     assert kinds[-1] == ("cannot_proceed", "#S5-#S6")
     assert data["prediction"]["end"] == "cannot_proceed"
     assert data["prediction"]["peak_winding_temperature_front_c"] < 155.0
+
+
+def test_reference_hot_day_runs_in_the_forecasts_weather(tmp_path):
+    """The hot-day example: the run starts at 14:00 in the Seville forecast (38.8 °C) with the
+    clear sky's sun; the sun heats the flanges above the reference run's at 38 °C."""
+    from linewalk.mission import load_mission
+    from linewalk.sim.simulator import simulate
+
+    mission = load_mission(EXAMPLES / "reference-hot-day.toml")
+    assert mission.config.ambient_temperature_c == 38.8
+    run = simulate(mission)
+    assert run.events_of("mission_complete") and not run.events_of("thermal_stop")
+    assert run.metadata["weather"].endswith("seville-july-forecast.csv")
+    assert run.metadata["model_ambient_c"] > 40.0  # the sun on the controllers' design point
