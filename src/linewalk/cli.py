@@ -12,6 +12,7 @@ stderr as a message, without a traceback, and the exit code is 2. Run ``linewalk
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -320,6 +321,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
     )
     p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        metavar="N",
+        help="runs at a time (processes)",
+    )
     p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
     p.add_argument("--no-plots", action="store_true", help="write window.json only")
     p.set_defaults(handler=_cmd_window)

@@ -216,6 +216,8 @@ def _cmd_window(args: argparse.Namespace) -> int:
 
     from linewalk.planning.start_window import start_window
 
+    if args.jobs < 1:
+        raise _BadInput(f"--jobs {args.jobs}: expected at least 1 process")
     mission = load_mission(args.mission)
     day = None
     if args.date is not None:
@@ -224,7 +226,7 @@ def _cmd_window(args: argparse.Namespace) -> int:
         except ValueError:
             raise _BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
     window = start_window(
-        mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s
+        mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s, args.jobs
     )
     for line in window.lines():
         print(line)

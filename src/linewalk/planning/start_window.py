@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass
 from datetime import date, datetime, timedelta
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from linewalk.vocabulary import EventKind
 from linewalk.weather import load_weather, read_weather_csv
 from linewalk.weather.params import WeatherParams
 from linewalk.weather.series import Weather, WeatherError
+
+if TYPE_CHECKING:
+    from linewalk.weather.air import MotorAir
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,8 @@ class StartWindow:
     def clear(self) -> tuple[StartOption, ...]:
         return tuple(o for o in self.options if o.clear)
 
+    jobs: int = 1
+
     def lines(self) -> list[str]:
         out = [
             f"{'start':>22} {'clear':>5} {'stops':>5} {'recovered':>10} {'winding':>8} "
@@ -105,7 +110,8 @@ class StartWindow:
         out.append(
             f"{len(self.clear)} of {len(self.options)} starts need no thermal stop"
             + (f"; most energy from {best.label()} ({best.recovered_wh:.3f} Wh)" if best else "")
-            + f" ({self.elapsed_s:.1f} s, strategy '{self.strategy}', reference simulator)"
+            + f" ({self.elapsed_s:.1f} s, strategy '{self.strategy}', reference simulator, "
+            f"{self.jobs} process{'es' if self.jobs > 1 else ''})"
         )
         return out
 
@@ -116,6 +122,7 @@ class StartWindow:
             "forecast": self.forecast,
             "engine": "reference simulator (linewalk.sim.simulator.simulate), one run per start",
             "elapsed_s": self.elapsed_s,
+            "jobs": self.jobs,
             "options": [o.to_dict() for o in self.options],
         }
 
@@ -164,6 +171,36 @@ def forecast_weather(
     return weather, origin, min(stop_s, weather.end_s)
 
 
+def _run_from(
+    run: tuple[Mission, str, float | None, MotorAir, datetime | None],
+) -> StartOption | None:
+    """One start: the mission in the weather ``air`` (shifted to the start); None if the run
+    outlasted the forecast."""
+    from linewalk.sim.simulator import simulate
+
+    mission, strategy, step_s, air, origin = run
+    try:
+        result = simulate(mission, strategy, step_s=step_s, air=air)
+    except WeatherError:
+        return None
+    s = result.signals
+    return StartOption(
+        offset_s=air.offset_s,
+        start=None if origin is None else origin + timedelta(seconds=air.offset_s),
+        thermal_stops=len(result.events_of(EventKind.THERMAL_STOP)),
+        recovered_wh=joules_to_wh(result.audit.recovered_j),
+        peak_winding_c=float(
+            max(s["winding_temperature_front_c"].max(), s["winding_temperature_rear_c"].max())
+        ),
+        peak_flange_c=float(
+            max(s["housing_temperature_front_c"].max(), s["housing_temperature_rear_c"].max())
+        ),
+        duration_s=float(s["time_s"][-1]),
+        ending=result.events[-1].kind.value if result.events else "none",
+        ambient_at_start_c=air.ambient_c(0.0),
+    )
+
+
 def start_window(
     mission: Mission,
     forecast: str | Path,
@@ -171,9 +208,10 @@ def start_window(
     every_s: float = 3600.0,
     strategy: str | None = None,
     step_s: float | None = None,
+    jobs: int = 1,
 ) -> StartWindow:
-    """Run the mission from every ``every_s`` of the forecast (of ``day``) and report each."""
-    from linewalk.sim.simulator import simulate
+    """Run the mission from every ``every_s`` of the forecast (of ``day``) and report each,
+    ``jobs`` runs at a time (processes)."""
     from linewalk.weather.air import MotorAir, expected_duration_s
 
     began = time.perf_counter()
@@ -184,38 +222,16 @@ def start_window(
     strategy = strategy or mission.config.strategy
     # the last start leaves the run the mission's expected time within the forecast
     last = min(stop_s, weather.end_s - expected_duration_s(mission.line, mission.robot))
-    options = []
-    for offset in np.arange(0.0, max(last, 0.0) + 1e-9, every_s):
-        shifted = air.shifted(float(offset))
-        try:
-            run = simulate(mission, strategy, step_s=step_s, air=shifted)
-        except WeatherError:  # the run outlasted the forecast
-            continue
-        s = run.signals
-        end = run.events[-1].kind.value if run.events else "none"
-        options.append(
-            StartOption(
-                offset_s=float(offset),
-                start=None if origin is None else origin + timedelta(seconds=float(offset)),
-                thermal_stops=len(run.events_of(EventKind.THERMAL_STOP)),
-                recovered_wh=joules_to_wh(run.audit.recovered_j),
-                peak_winding_c=float(
-                    max(
-                        s["winding_temperature_front_c"].max(),
-                        s["winding_temperature_rear_c"].max(),
-                    )
-                ),
-                peak_flange_c=float(
-                    max(
-                        s["housing_temperature_front_c"].max(),
-                        s["housing_temperature_rear_c"].max(),
-                    )
-                ),
-                duration_s=float(s["time_s"][-1]),
-                ending=end,
-                ambient_at_start_c=shifted.ambient_c(0.0),
-            )
-        )
+    offsets = [float(t) for t in np.arange(0.0, max(last, 0.0) + 1e-9, every_s)]
+    runs = [(mission, strategy, step_s, air.shifted(t), origin) for t in offsets]
+    if jobs > 1 and len(runs) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            found = list(pool.map(_run_from, runs))
+    else:
+        found = [_run_from(run) for run in runs]
+    options = [o for o in found if o is not None]
     return StartWindow(
         mission.config.name,
         strategy,
@@ -224,4 +240,5 @@ def start_window(
         origin,
         tuple(options),
         time.perf_counter() - began,
+        jobs,
     )

@@ -83,6 +83,7 @@ class MotorAir:
         self.robot_speed_cooling = robot_speed_cooling
         self.offset_s = offset_s
         self._factors: dict[tuple[int, int, int, int], float] = {}
+        self._last: tuple[float, WeatherSample] | None = None  # both motors ask at one time
 
     def shifted(self, offset_s: float) -> MotorAir:
         """The same weather with mission time 0 at ``offset_s`` of the weather's time."""
@@ -102,7 +103,12 @@ class MotorAir:
 
     def at(self, time_s: float) -> WeatherSample:
         """The weather at mission time ``time_s`` [s]."""
-        return self.weather.at(self.offset_s + time_s)
+        last = self._last
+        if last is not None and last[0] == time_s:
+            return last[1]
+        sample = self.weather.at(self.offset_s + time_s)
+        self._last = (time_s, sample)
+        return sample
 
     def ambient_c(self, time_s: float) -> float:
         """The air temperature at mission time ``time_s`` [°C]."""
