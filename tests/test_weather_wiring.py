@@ -292,3 +292,22 @@ def test_a_mission_ambient_that_contradicts_its_weather_is_refused(tmp_path: Pat
     assert math.isclose(
         mission(tmp_path, calm(30.0), ambient_temperature_c=30.0).config.ambient_temperature_c, 30.0
     )
+
+
+def test_the_wind_factor_is_the_ratio_of_the_documented_resistances() -> None:
+    """docs/models.md's table (benchmarks/housing.py): 3 m/s across the axis gives R_th2 =
+    2.22 K/W at the 91.9 K nominal rise against 4.65 K/W in still air, 2.30 against 5.77 at 40 K;
+    calm air is exactly 1."""
+    from linewalk.params import presets
+
+    surface = h.HousingSurface.calibrated(
+        presets.load("housing", "re40"), presets.load("motor", "re40-148877")
+    )
+    wind = h.air_flow(3.0, 0.0, 0.0, 0.0)
+    assert h.resistance_factor_to_still_air(surface, 25.0 + 91.9, 25.0, wind) == pytest.approx(
+        2.22 / 4.65, rel=0.01
+    )
+    assert h.resistance_factor_to_still_air(surface, 65.0, 25.0, wind) == pytest.approx(
+        2.30 / 5.77, rel=0.01
+    )
+    assert h.resistance_factor_to_still_air(surface, 65.0, 25.0, h.air_flow(0, 0, 0, 0)) == 1.0
