@@ -311,3 +311,93 @@ def test_the_wind_factor_is_the_ratio_of_the_documented_resistances() -> None:
         2.30 / 5.77, rel=0.01
     )
     assert h.resistance_factor_to_still_air(surface, 65.0, 25.0, h.air_flow(0, 0, 0, 0)) == 1.0
+
+
+def _re40() -> tuple[Any, h.HousingSurface]:
+    from linewalk.params import presets
+
+    motor = presets.load("motor", "re40-148877")
+    return motor, h.HousingSurface.calibrated(presets.load("housing", "re40"), motor)
+
+
+def test_derating_in_wind_and_sun() -> None:
+    from linewalk.io.export import derating_table
+    from linewalk.models.derating import rated_current_a
+
+    motor, surface = _re40()
+    ambients = [25.0, 40.0]
+    today = derating_table(motor, [1.0], ambients)
+    calm_dark = derating_table(motor, [1.0], ambients, weather=(surface, 0.0, 0.0))
+    assert today.equals(calm_dark)
+    windy = derating_table(motor, [1.0], ambients, weather=(surface, 3.0, 0.0))
+    sunny = derating_table(motor, [1.0], ambients, weather=(surface, 0.0, 1000.0))
+    assert (windy["rated_current_a"] > today["rated_current_a"] + 0.5).all()
+    assert (sunny["rated_current_a"] < today["rated_current_a"]).all()
+    # the sun alone: the rating at the sol-air ambient T_a + R_th2·α_s·I_T·D·L
+    r1 = motor.thermal_resistance_winding_housing_k_per_w
+    r2 = motor.thermal_resistance_housing_ambient_k_per_w
+    p0 = float(today["no_load_loss_w"].iloc[0])
+    expected = rated_current_a(
+        25.0 + r2 * 0.9 * 1000.0 * 0.040 * 0.071,
+        motor.max_winding_temperature_c,
+        motor.terminal_resistance_ohm,
+        r1,
+        r2,
+        p0,
+        motor.reference_temperature_c,
+        motor.copper_temperature_coefficient_per_k,
+    )
+    assert float(sunny["rated_current_a"].iloc[0]) == pytest.approx(expected, rel=1e-12)
+    # the wind: the factor is the TB 601 ratio at the rated point's own housing temperature
+    i_n = float(windy["rated_current_a"].iloc[0])
+    r2_wind = r2
+    for _ in range(20):
+        rise = h.datasheet_housing_rise_k(r1, r2_wind, motor.max_winding_temperature_c, 25.0)
+        r2_wind = r2 * h.resistance_factor_to_still_air(
+            surface, 25.0 + rise, 25.0, h.air_flow(3.0, 0.0, 0.0, 0.0)
+        )
+    expected = rated_current_a(
+        25.0,
+        motor.max_winding_temperature_c,
+        motor.terminal_resistance_ohm,
+        r1,
+        r2_wind,
+        p0,
+        motor.reference_temperature_c,
+        motor.copper_temperature_coefficient_per_k,
+    )
+    assert i_n == pytest.approx(expected, rel=0.005)  # the factor on its rounded point
+
+
+def test_heating_in_wind_and_sun(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from linewalk.io.export import heating_table
+
+    motor, surface = _re40()
+    args = (motor, [3.17], 25.0, 3600.0, 10.0)
+    today = heating_table(*args)
+    calm_dark = heating_table(*args, weather=(surface, 0.0, 0.0))
+    for column in ("winding_temperature_c", "housing_temperature_c"):
+        np.testing.assert_array_equal(today[column], calm_dark[column])
+    final = {
+        name: float(
+            heating_table(*args, weather=(surface, wind, sun))["winding_temperature_c"].iloc[-1]
+        )
+        for name, wind, sun in (("wind", 3.0, 0.0), ("sun", 0.0, 1000.0))
+    }
+    still = float(today["winding_temperature_c"].iloc[-1])
+    assert final["wind"] < still - 30.0 and final["sun"] > still + 5.0
+    code = main(
+        [
+            "derating",
+            "--motor",
+            "re40-148877",
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+            "--wind-m-per-s",
+            "3",
+            "--mounting-factor",
+            "1",
+        ]
+    )
+    assert code == 0 and "wind 3 m/s across the axis" in capsys.readouterr().out

@@ -12,7 +12,6 @@ stderr as a message, without a traceback, and the exit code is 2. Run ``linewalk
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Sequence
 
@@ -40,9 +39,9 @@ from linewalk.cli_mission import (
     _cmd_compare,
     _cmd_plan,
     _cmd_simulate,
-    _cmd_window,
     _strategy_list,
     _write_check,
+    add_window_parser,
 )
 from linewalk.cli_motor import _cmd_derating, _cmd_heating, _cmd_presets
 from linewalk.line.ledger import LedgerError
@@ -185,6 +184,23 @@ def build_parser() -> argparse.ArgumentParser:
             help="motor speed for the no-load loss P_0 = k_t·I_0·ω [rad/s] "
             "(default: the datasheet's nominal speed; 0: no P_0)",
         )
+        p.add_argument(
+            "--wind-m-per-s",
+            type=_non_negative,
+            default=0.0,
+            metavar="X",
+            help="wind across the motor axis [m/s] (CIGRE TB 601 on the housing; 0: still air)",
+        )
+        p.add_argument(
+            "--irradiance-w-per-m2",
+            type=_non_negative,
+            default=0.0,
+            metavar="X",
+            help="sunshine on the housing [W/m²] (TB 601's I_T)",
+        )
+        p.add_argument(
+            "--housing", default="re40", metavar="NAME", help="housing preset (with wind or sun)"
+        )
         p.add_argument("--no-plots", action="store_true", help="write the CSV only")
 
     p = sub.add_parser(
@@ -305,32 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(handler=_cmd_check)
 
-    p = sub.add_parser(
-        "window",
-        help="when to start: the start times over a forecast day that need no thermal stop",
-        formatter_class=DefaultsHelpFormatter,
-        description=_cmd_window.__doc__,
-    )
-    p.add_argument("mission", metavar="MISSION.toml", help="mission file (with a [weather] table)")
-    p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
-    p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
-    p.add_argument(
-        "--every-min", type=_positive, default=60.0, metavar="X", help="start every X minutes"
-    )
-    p.add_argument(
-        "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
-    )
-    p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
-    p.add_argument(
-        "--jobs",
-        type=int,
-        default=min(2, os.cpu_count() or 1),
-        metavar="N",
-        help="runs at a time (processes)",
-    )
-    p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
-    p.add_argument("--no-plots", action="store_true", help="write window.json only")
-    p.set_defaults(handler=_cmd_window)
+    add_window_parser(sub)
 
     p = sub.add_parser(
         "presets", help="list the bundled presets", formatter_class=DefaultsHelpFormatter

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -241,3 +242,35 @@ def _cmd_window(args: argparse.Namespace) -> int:
 
             plot_start_window(window, out / "window.png")
     return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
+
+
+def add_window_parser(sub: Any) -> None:
+    """The ``window`` command's parser (on the command line's subparsers)."""
+    from linewalk.cli_common import DefaultsHelpFormatter, _positive
+
+    p = sub.add_parser(
+        "window",
+        help="when to start: the start times over a forecast day that need no thermal stop",
+        formatter_class=DefaultsHelpFormatter,
+        description=_cmd_window.__doc__,
+    )
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file (with a [weather] table)")
+    p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
+    p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
+    p.add_argument(
+        "--every-min", type=_positive, default=60.0, metavar="X", help="start every X minutes"
+    )
+    p.add_argument(
+        "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
+    )
+    p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        metavar="N",
+        help="runs at a time (processes)",
+    )
+    p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
+    p.add_argument("--no-plots", action="store_true", help="write window.json only")
+    p.set_defaults(handler=_cmd_window)

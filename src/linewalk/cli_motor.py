@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,25 @@ from linewalk.cli_common import (
 from linewalk.params import presets
 
 
+def _weather(args: argparse.Namespace, motor: Any) -> Any:
+    """(housing, wind [m/s], sun [W/m²]) from --wind-m-per-s and --irradiance-w-per-m2, or None
+    in still air without sun (the datasheet's R_th2)."""
+    if args.wind_m_per_s == 0.0 and args.irradiance_w_per_m2 == 0.0:
+        return None
+    from linewalk.models.housing import HousingSurface
+
+    surface = HousingSurface.calibrated(presets.load("housing", args.housing), motor)
+    return surface, args.wind_m_per_s, args.irradiance_w_per_m2
+
+
+def _weather_text(args: argparse.Namespace) -> str:
+    if args.wind_m_per_s == 0.0 and args.irradiance_w_per_m2 == 0.0:
+        return ""
+    return (
+        f", wind {args.wind_m_per_s:g} m/s across the axis, sun {args.irradiance_w_per_m2:g} W/m²"
+    )
+
+
 def _cmd_derating(args: argparse.Namespace) -> int:
     from linewalk.io.export import derating_table, motor_datasheet_residual, write_table_csv
     from linewalk.io.plots import plot_derating
@@ -29,7 +49,8 @@ def _cmd_derating(args: argparse.Namespace) -> int:
     factors = args.mounting_factor or list(DERATING_MOUNTING_FACTORS)
     low, high = DERATING_AMBIENT_RANGE_C
     ambients = np.arange(low, high + 1e-9, DERATING_AMBIENT_STEP_K)
-    table = derating_table(motor, factors, ambients, args.motor_speed_rad_per_s)
+    weather = _weather(args, motor)
+    table = derating_table(motor, factors, ambients, args.motor_speed_rad_per_s, weather)
     out = Path(args.out)
     write_table_csv(table, out / "derating.csv")
     if not args.no_plots:
@@ -39,6 +60,7 @@ def _cmd_derating(args: argparse.Namespace) -> int:
     print(
         f"{motor.name}: derating with ambient, P_0 = {p0:.3f} W (no-load loss at "
         f"{'nominal speed' if args.motor_speed_rad_per_s is None else f'{args.motor_speed_rad_per_s:g} rad/s'})"
+        + _weather_text(args)
     )
     print(
         f"  datasheet residual at 25 °C: modelled I_N = {residual.modelled_nominal_current_a:.4f} A, "
@@ -82,6 +104,7 @@ def _cmd_heating(args: argparse.Namespace) -> int:
         args.step_s,
         args.mounting_factor,
         args.motor_speed_rad_per_s,
+        weather=_weather(args, motor),
     )
     out = Path(args.out)
     write_table_csv(table, out / "heating.csv")
@@ -101,6 +124,7 @@ def _cmd_heating(args: argparse.Namespace) -> int:
         f"{motor.name}: constant-current heating from {args.ambient_c:g} °C ambient, "
         f"R_th2,mod = {args.mounting_factor:g}·R_th2, P_0 = {float(table['no_load_loss_w'].iloc[0]):.3f} W; "
         f"thermal runaway above {runaway_a:.3f} A"
+        + (" in still air" + _weather_text(args) if _weather_text(args) else "")
     )
     t_max = motor.max_winding_temperature_c
     for current, group in table.groupby("current_a", sort=False):
@@ -116,6 +140,8 @@ def _cmd_heating(args: argparse.Namespace) -> int:
             "runaway (no steady state)"
             if bool(group["runaway"].iloc[0])
             else f"steady {steady:.1f} °C"
+            if math.isfinite(steady)
+            else "steady state not computed in wind and sun"
         )
         print(
             f"  {current:7.3f} A: {tw[-1]:7.1f} °C at {float(group['time_s'].iloc[-1]):.0f} s, "

@@ -19,7 +19,7 @@ import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -35,6 +35,9 @@ from linewalk.models.derating import (
 )
 from linewalk.params.records import MotorParams
 from linewalk.sim.result import SimulationResult
+
+if TYPE_CHECKING:
+    from linewalk.models.housing import HousingSurface
 
 #: Signals that hold integer codes; written as integers rather than floats.
 INTEGER_SIGNALS = ("span_index", "mode_code", "safety_code")
@@ -212,6 +215,27 @@ def _rated_a(motor: MotorParams, ambient_c: float, factor: float, no_load_w: flo
     )
 
 
+def _in_weather(
+    motor: MotorParams,
+    ambient_c: float,
+    factor: float,
+    weather: tuple[HousingSurface, float, float] | None,
+) -> tuple[float, float]:
+    """(R_th2's wind factor, the ambient to rate at) for a derating row (1 and the air without
+    weather)."""
+    if weather is None:
+        return 1.0, ambient_c
+    from linewalk.weather.air import MotorAir
+
+    surface, wind, sun = weather
+    return MotorAir.constant(surface, ambient_c, wind, sun).rated_point(
+        0.0,
+        motor.thermal_resistance_winding_housing_k_per_w,
+        motor.thermal_resistance_housing_ambient_k_per_w * factor,
+        motor.max_winding_temperature_c,
+    )
+
+
 def motor_datasheet_residual(
     motor: MotorParams, motor_speed_rad_per_s: float | None = None
 ) -> DatasheetResidual:
@@ -233,8 +257,14 @@ def derating_table(
     mounting_factors: Sequence[float],
     ambients_c: Iterable[float],
     motor_speed_rad_per_s: float | None = None,
+    weather: tuple[HousingSurface, float, float] | None = None,
 ) -> pd.DataFrame:
     """Rated current and torque against ambient for several mountings (paper eq. 5-10, Fig. 7).
+
+    ``weather`` = (housing, wind across the motor axis [m/s], sun on the housing [W/m²]): R_th2
+    and the ambient at each row's rating in that wind and sun
+    (:meth:`linewalk.weather.air.MotorAir.rated_point`); k_a and k_m stay relative to the
+    datasheet's still air at 25 °C.
 
     A mounting factor f gives R_th2,mod = f·R_th2. k_a = I_N(T_A)/I_N(25 °C) and
     k_m = M_N(T_A)/M_N(25 °C), both relative to the datasheet mounting (f = 1) at 25 °C, so
@@ -256,7 +286,8 @@ def derating_table(
         if not (factor > 0.0 and math.isfinite(factor)):
             raise ValueError(f"mounting factor = {factor}: expected a positive number")
         for ambient in ambients:
-            current = _rated_a(motor, ambient, factor, p0)
+            wind_factor, air_c = _in_weather(motor, ambient, factor, weather)
+            current = _rated_a(motor, air_c, factor * wind_factor, p0)
             torque = rated_torque_n_m(current, kt, i0)
             rows.append(
                 {
@@ -289,8 +320,13 @@ def heating_table(
     mounting_factor: float = 1.0,
     motor_speed_rad_per_s: float | None = None,
     initial_temperature_c: float | None = None,
+    weather: tuple[HousingSurface, float, float] | None = None,
 ) -> pd.DataFrame:
     """Winding and housing temperature against time for constant RMS currents (paper Fig. 5).
+
+    ``weather`` = (housing, wind across the motor axis [m/s], sun [W/m²]): each step with R_th2
+    for that wind at the housing's temperature and the sun in the housing node
+    (:meth:`linewalk.weather.air.MotorAir.network`); the steady state is then left empty.
 
     Exact steps of the two-node network (:func:`linewalk.models.thermal.step`) from the ambient
     (or ``initial_temperature_c``), with the no-load loss P_0 at ``motor_speed_rad_per_s``
@@ -307,15 +343,24 @@ def heating_table(
     n = math.ceil(duration_s / step_s - 1e-9)
     times = np.minimum(np.arange(n + 1) * step_s, duration_s)
     start = ambient_c if initial_temperature_c is None else initial_temperature_c
+    air = None
+    if weather is not None:
+        from linewalk.weather.air import MotorAir
+
+        air = MotorAir.constant(weather[0], ambient_c, weather[1], weather[2])
     frames = []
     for current in currents_a:
         tw = np.empty(n + 1)
         ts = np.empty(n + 1)
         tw[0] = ts[0] = start
         for k in range(n):
-            s = thermal.step(net, tw[k], ts[k], current, ambient_c, times[k + 1] - times[k], p0)
+            step_net, air_c = (
+                (net, ambient_c) if air is None else air.network(0.0, net, ts[k], 0.0, 0.0)
+            )
+            s = thermal.step(step_net, tw[k], ts[k], current, air_c, times[k + 1] - times[k], p0)
             tw[k + 1], ts[k + 1] = s.winding_temperature_c, s.housing_temperature_c
-        steady = thermal.steady_state(net, current, ambient_c, p0)
+        steady = thermal.steady_state(net, current, ambient_c, p0) if air is None else None
+        runaway = steady is None and air is None
         frames.append(
             pd.DataFrame(
                 {
@@ -326,7 +371,7 @@ def heating_table(
                     "ambient_temperature_c": float(ambient_c),
                     "no_load_loss_w": p0,
                     "runaway_current_a": runaway_a,
-                    "runaway": steady is None,
+                    "runaway": runaway,
                     "steady_winding_temperature_c": float("nan") if steady is None else steady[0],
                 }
             )

@@ -13,8 +13,8 @@ still-air resistance, as without weather, and per step and motor
 Calm air, no sun and ``robot_speed_cooling = false`` therefore give today's network exactly.
 The factor is evaluated at the housing rise rounded to ``RISE_QUANTUM_K``, the ambient to
 ``AMBIENT_QUANTUM_K`` and the air's speed and angle to ``SPEED_QUANTUM_M_PER_S`` and
-``ANGLE_QUANTUM_RAD`` and remembered (it changes by a few % per 10 K: < 0.3 % from the rounding),
-which makes a mission step cost microseconds instead of ≈ 0.3 ms.
+``ANGLE_QUANTUM_RAD`` and remembered (at most 0.8 % from the rounding at rises above 2 K, 2.3 %
+below, over 600 random operating points), which makes a step cost microseconds, not ≈ 0.3 ms.
 
 Controllers built once per mission (the derated ratings, the supervisor's envelope, the
 allocator's tables and the offline optimum) take :meth:`MotorAir.design`: the drivetrain with
@@ -36,6 +36,7 @@ from linewalk.models.housing import (
     AirFlow,
     HousingSurface,
     air_flow,
+    datasheet_housing_rise_k,
     resistance_factor_to_still_air,
     sol_air_temperature_c,
     solar_gain_w_per_m,
@@ -50,6 +51,7 @@ RISE_QUANTUM_K = 0.25
 AMBIENT_QUANTUM_K = 0.25
 SPEED_QUANTUM_M_PER_S = 0.01
 ANGLE_QUANTUM_RAD = 0.01
+MAX_RISE_K = 300.0
 DESIGN_RISE_K = 40.0
 """Housing rise [K] at which :meth:`MotorAir.design` evaluates the wind's factor (a braking
 descent's housing; the factor changes little with the rise, docs/models.md)."""
@@ -133,9 +135,12 @@ class MotorAir:
         )
 
     def resistance_factor(self, housing_c: float, ambient_c: float, flow: AirFlow) -> float:
-        """R_th2 in ``flow`` over R_th2 in still air [-], at the rounded operating point."""
+        """R_th2 in ``flow`` over R_th2 in still air [-], at the rounded operating point; a
+        housing more than ``MAX_RISE_K`` above the air (a runaway, far beyond any motor's limit)
+        takes the factor at that rise (TB 601's air properties end at a 300 °C film)."""
         if flow.speed_m_per_s == 0.0:
             return 1.0
+        housing_c = min(housing_c, ambient_c + MAX_RISE_K)
         key = (
             round(ambient_c / AMBIENT_QUANTUM_K),
             round((housing_c - ambient_c) / RISE_QUANTUM_K),
@@ -181,6 +186,46 @@ class MotorAir:
         if gain == 0.0:
             return net, ta
         return net, sol_air_temperature_c(ta, net.housing_ambient_resistance_k_per_w, gain)
+
+    def rated_point(
+        self,
+        time_s: float,
+        winding_housing_resistance_k_per_w: float,
+        housing_ambient_resistance_k_per_w: float,
+        max_winding_temperature_c: float,
+        iterations: int = 8,
+    ) -> tuple[float, float]:
+        """(R_th2's factor, sol-air ambient [°C]) at the continuous rating in this weather, the
+        robot at rest: the housing at T_a' + R2'/(R1 + R2')·(T_max − T_a') with R2' = factor·R2
+        and T_a' the sol-air ambient, by fixed point (the factor changes by a few % per 10 K)."""
+        sample = self.at(time_s)
+        ta = sample.ambient_temperature_c
+        gain = self.solar_gain_w(sample.irradiance_w_per_m2)
+        flow = self.flow(sample, 0.0, 0.0)
+        r1 = winding_housing_resistance_k_per_w
+        factor = 1.0
+        for _ in range(iterations):
+            r2 = housing_ambient_resistance_k_per_w * factor
+            ambient = sol_air_temperature_c(ta, r2, gain)
+            rise = datasheet_housing_rise_k(r1, r2, max_winding_temperature_c, ambient)
+            factor = self.resistance_factor(ambient + rise, ta, flow)
+        r2 = housing_ambient_resistance_k_per_w * factor
+        return factor, sol_air_temperature_c(ta, r2, gain)
+
+    @classmethod
+    def constant(
+        cls,
+        surface: HousingSurface,
+        ambient_c: float,
+        wind_across_axis_m_per_s: float,
+        irradiance_w_per_m2: float,
+    ) -> MotorAir:
+        """Constant weather with the wind across the motor axis (along the line), for the motor
+        commands (derating, heating); the robot at rest."""
+        weather = Weather.constant(
+            ambient_c, wind_across_axis_m_per_s, 0.0, irradiance_w_per_m2, 0.0
+        )
+        return cls(weather, surface, robot_speed_cooling=False)
 
     # ----------------------------------------------------------------- the planners' constant
     def design(self, drivetrain: Drivetrain, duration_s: float) -> tuple[Drivetrain, float]:
