@@ -65,6 +65,7 @@ class SimHardware:
             0.0,
             cfg.initial_temperature_c,
             cfg.simulation.seed if seed is None else seed,
+            mission.motor_air(ambient_c),  # the mission's [weather], if any
         )
 
     def measure(self, t_s: float) -> Measurement:

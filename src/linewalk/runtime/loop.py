@@ -36,7 +36,7 @@ from linewalk.mission import Mission, estimator_name
 from linewalk.runtime.hardware import Hardware
 from linewalk.runtime.loop_records import RuntimeRecords, alarm_item
 from linewalk.runtime.loop_records import line_profile as line_profile
-from linewalk.sim.simulator import build_controller, build_estimator
+from linewalk.sim.simulator import build_controller, build_estimator, controller_ambient
 from linewalk.telemetry.commands import CommandRejected, CommandVerifier
 from linewalk.telemetry.outbox import Outbox
 from linewalk.telemetry.schema import COMMANDS
@@ -110,12 +110,12 @@ class RobotRuntime(RuntimeRecords):
         self.max_time_s = cfg.simulation.max_time_s if max_time_s is None else max_time_s
         self.on_record = on_record
         drivetrain = mission.drivetrain()
-        self.controller = build_controller(
-            strategy or cfg.strategy, mission, drivetrain, cfg.ambient_temperature_c
-        )
+        air = mission.motor_air()  # the forecast, where the mission has [weather]
+        model = controller_ambient(mission, drivetrain, cfg.ambient_temperature_c, air)
+        self.controller = build_controller(strategy or cfg.strategy, mission, *model)
         self.controller.period_s = self.step_s
         self.estimator = build_estimator(
-            estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain
+            estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain, air
         )
         self.gate = OperatorGate(self.controller)
         #: an operator stop from an earlier boot still in force (alarmed once the loop starts)
