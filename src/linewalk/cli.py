@@ -1,4 +1,5 @@
-"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets | robot | ground``.
+"""Command line: ``linewalk simulate | compare | check | plan | window | derating | heating |
+presets | robot | ground``.
 
 Every flag spells its unit (``--ambient-c``, ``--step-s``, ``--current-a``). Invalid input (a
 mission or preset that fails validation, a broken tower ledger, a missing file) is reported on
@@ -40,6 +41,7 @@ from linewalk.cli_mission import (
     _cmd_simulate,
     _strategy_list,
     _write_check,
+    add_window_parser,
 )
 from linewalk.cli_motor import _cmd_derating, _cmd_heating, _cmd_presets
 from linewalk.line.ledger import LedgerError
@@ -48,6 +50,7 @@ from linewalk.params import presets
 from linewalk.params.base import ParameterError
 from linewalk.params.records import MotorParams
 from linewalk.sim.result import SimulationResult
+from linewalk.weather.series import WeatherError
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
@@ -181,6 +184,23 @@ def build_parser() -> argparse.ArgumentParser:
             help="motor speed for the no-load loss P_0 = k_t·I_0·ω [rad/s] "
             "(default: the datasheet's nominal speed; 0: no P_0)",
         )
+        p.add_argument(
+            "--wind-m-per-s",
+            type=_non_negative,
+            default=0.0,
+            metavar="X",
+            help="wind across the motor axis [m/s] (CIGRE TB 601 on the housing; 0: still air)",
+        )
+        p.add_argument(
+            "--irradiance-w-per-m2",
+            type=_non_negative,
+            default=0.0,
+            metavar="X",
+            help="sunshine on the housing [W/m²] (TB 601's I_T)",
+        )
+        p.add_argument(
+            "--housing", default="re40", metavar="NAME", help="housing preset (with wind or sun)"
+        )
         p.add_argument("--no-plots", action="store_true", help="write the CSV only")
 
     p = sub.add_parser(
@@ -301,6 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(handler=_cmd_check)
 
+    add_window_parser(sub)
+
     p = sub.add_parser(
         "presets", help="list the bundled presets", formatter_class=DefaultsHelpFormatter
     )
@@ -342,7 +364,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code: int = args.handler(args)
         return code
-    except (ParameterError, LedgerError, _BadInput) as error:
+    except (ParameterError, LedgerError, _BadInput, WeatherError) as error:
         print(f"linewalk {args.command}: error: {error}", file=sys.stderr)
     except FileNotFoundError as error:
         print(

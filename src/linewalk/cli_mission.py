@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -205,3 +206,71 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(format_comparison_table(results))
     print(f"written to {out}")
     return EXIT_OK
+
+
+def _cmd_window(args: argparse.Namespace) -> int:
+    """When to start: the mission run from every start time over the forecast's day, reference
+    simulator with the mission's strategy (or --strategy); a start is clear when the run needs
+    no thermal stop. Writes window.json and window.png; exit 0 if some start is clear, 3 if
+    none is."""
+    from datetime import date
+
+    from linewalk.planning.start_window import start_window
+
+    if args.jobs < 1:
+        raise _BadInput(f"--jobs {args.jobs}: expected at least 1 process")
+    mission = load_mission(args.mission)
+    day = None
+    if args.date is not None:
+        try:
+            day = date.fromisoformat(args.date)
+        except ValueError:
+            raise _BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
+    window = start_window(
+        mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s, args.jobs
+    )
+    for line in window.lines():
+        print(line)
+    if args.out is not None:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "window.json").write_text(
+            json.dumps(window.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
+        )
+        if not args.no_plots:
+            from linewalk.io.plots_window import plot_start_window
+
+            plot_start_window(window, out / "window.png")
+    return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
+
+
+def add_window_parser(sub: Any) -> None:
+    """The ``window`` command's parser (on the command line's subparsers)."""
+    from linewalk.cli_common import DefaultsHelpFormatter, _positive
+
+    p = sub.add_parser(
+        "window",
+        help="when to start: the start times over a forecast day that need no thermal stop",
+        formatter_class=DefaultsHelpFormatter,
+        description=_cmd_window.__doc__,
+    )
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file (with a [weather] table)")
+    p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
+    p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
+    p.add_argument(
+        "--every-min", type=_positive, default=60.0, metavar="X", help="start every X minutes"
+    )
+    p.add_argument(
+        "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
+    )
+    p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        metavar="N",
+        help="runs at a time (processes)",
+    )
+    p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
+    p.add_argument("--no-plots", action="store_true", help="write window.json only")
+    p.set_defaults(handler=_cmd_window)
