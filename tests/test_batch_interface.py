@@ -99,3 +99,18 @@ def test_kernel_and_reference_results_have_the_same_keys():
         set(e) for e in reference.summary["events"]
     ]
     assert kernel.summary["mission_time_s"] == reference.summary["mission_time_s"]
+
+
+def test_weather_missions_go_to_the_reference_simulator():
+    """The kernel runs one constant ambient in still air: a mission with [weather] is handed
+    back with the reason, never run with the weather left out."""
+    from pathlib import Path
+
+    from linewalk.batch.pack import kernel_reason
+    from linewalk.mission import load_mission
+
+    root = Path(__file__).resolve().parents[1]
+    hot = load_mission(root / "examples" / "reference-hot-day.toml")
+    assert "weather" in kernel_reason(hot, "paper")
+    plain = load_mission(root / "examples" / "reference-114-119.toml")
+    assert "weather" not in kernel_reason(plain, "paper")

@@ -42,6 +42,8 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
     est = estimator_name(strategy, mission.config.estimator)
     if est != "paper-mapping":
         return f"estimator {est!r} (the kernel runs the paper's mapping)"
+    if mission.config.weather is not None:
+        return "a [weather] table (the kernel runs one constant ambient in still air)"
     if envelope is not None and bool(np.any(envelope.means >= int(Means.BEYOND))):
         return "a stretch beyond the robot (cannot_proceed: the supervisor halts before it)"
     return ""
