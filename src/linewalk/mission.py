@@ -23,6 +23,9 @@ from linewalk.params.base import ParameterError, Record, build, unknown_name
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
 
 STRATEGIES = ("servo", "baseline", "paper", "optimal", "offline-optimum")
+#: the wire the robot rides: bending under its weight (`line.loaded.LoadedSection`, issue 15) or
+#: the ledger's catenary under the wire's own weight only (`LineSection`, the paper's model)
+LINE_MODELS = ("loaded", "unloaded")
 #: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
 #: "auto" (each strategy's own, STRATEGY_ESTIMATORS)
 ESTIMATORS = ("auto", "paper-mapping", "observer")
@@ -61,6 +64,8 @@ class MissionConfig(Record):
     initial_temperature_c: float | None = Field(default=None, ge=-40.0, le=150.0)
     strategy: str = "paper"
     estimator: str = "auto"
+    line_model: str = "loaded"
+    wire: str = Field(default="gs-7x3.15", min_length=1, description="wire preset or TOML path")
     simulation: SimulationSettings = SimulationSettings()
     safety: SafetyLimits = SafetyLimits()
     supervisor: SupervisorParams = SupervisorParams()
@@ -74,6 +79,8 @@ class Mission:
 
     config: MissionConfig
     line: LineSection
+    """The line as the robot rides it (``config.line_model``): the one source of elevation and
+    slope for the plant, the supervisor, the check before departure and the planners."""
     robot: RobotParams
     front_motor: MotorParams
     rear_motor: MotorParams
@@ -91,6 +98,7 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     for field, value, valid in (
         ("strategy", config.strategy, STRATEGIES),
         ("estimator", config.estimator, ESTIMATORS),
+        ("line_model", config.line_model, LINE_MODELS),
     ):
         if value not in valid:
             raise ParameterError(
@@ -104,14 +112,43 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
             f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: file not found:"
             f" {ledger_path} (expected a tower ledger CSV, relative to the mission file)"
         )
-    line = load_ledger(ledger_path)
     robot: RobotParams = presets.load("robot", config.robot, base_dir)
     # a robot file names its motors and gearhead relative to itself
     robot_dir = (base_dir / config.robot).parent if config.robot.endswith(".toml") else base_dir
     front = presets.load("motor", robot.front_motor, robot_dir)
     rear = presets.load("motor", robot.rear_motor, robot_dir)
     gear = presets.load("gearhead", robot.gearhead, robot_dir)
+    line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
     return Mission(config, line, robot, front, rear, gear, source)
+
+
+def ridden_line(
+    ledger: LineSection,
+    config: MissionConfig,
+    robot: RobotParams,
+    base_dir: Path | None = None,
+    source: str = "<mission>",
+) -> LineSection:
+    """The line the robot rides for ``config.line_model``: ``ledger`` itself when "unloaded",
+    else the ledger's spans bending under the robot's weight on its two wheels, on the wire
+    ``config.wire`` (a preset name, or a TOML path relative to ``base_dir``); the wire must be
+    the ledger's (its weight turns the ledger's catenary constants into tensions)."""
+    if config.line_model not in LINE_MODELS:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - "
+            + unknown_name("line_model", config.line_model, LINE_MODELS)
+        )
+    if config.line_model == "unloaded":
+        return ledger
+    from linewalk.line.loaded.section import LoadedSection
+
+    wire = presets.load("wire", config.wire, base_dir)
+    try:
+        return LoadedSection.build(ledger, robot.mass_kg, robot.wheelbase_m, wire)
+    except ValueError as error:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - line_model = 'loaded': {error}"
+        ) from error
 
 
 def load_mission(path: str | Path) -> Mission:

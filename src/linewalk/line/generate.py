@@ -199,10 +199,12 @@ def generated_mission(
     ambient_c: float,
     strategy: str = "paper",
     name: str = "generated",
+    line_model: str = "loaded",
 ) -> Any:
     """A :class:`linewalk.mission.Mission` over the generated line with the default robot's
-    motors and gearhead (the same presets the default robot names)."""
-    from linewalk.mission import Mission, MissionConfig
+    motors and gearhead (the same presets the default robot names), the robot riding the wire
+    as ``line_model`` says (:data:`linewalk.mission.LINE_MODELS`)."""
+    from linewalk.mission import Mission, MissionConfig, ridden_line
     from linewalk.params import presets
 
     config = build(
@@ -213,12 +215,13 @@ def generated_mission(
             "robot": "<generated>",
             "ambient_temperature_c": ambient_c,
             "strategy": strategy,
+            "line_model": line_model,
         },
         name,
     )
     return Mission(
         config,
-        line_from_spans(spans),
+        ridden_line(line_from_spans(spans), config, robot, source=name),
         robot,
         presets.load("motor", robot.front_motor),
         presets.load("motor", robot.rear_motor),

@@ -2,7 +2,9 @@
 
 Positions along the section are arc lengths [m] along the wire from the first tower; the robot
 travels toward increasing position (from tower to tower in ledger order). See `catenary` for the
-span model and its limits (the robot's own weight is ignored).
+span model and its limits (the robot's own weight is ignored here; `line.loaded.LoadedSection`
+is the same section with the wire bending under the robot, and a mission's `line_model` picks
+which one the robot rides).
 """
 
 from __future__ import annotations
@@ -194,6 +196,18 @@ class LineSection:
         # x = x_0 + c·asinh(...) rounds to a hair outside the span at its towers
         x = min(max(x, 0.0), s.horizontal_length_m)
         return i, elevation, angle, s.start_horizontal_m + x
+
+    def wheel_slopes_at(self, position_m: float) -> tuple[float, float]:
+        """(front, rear) slope [rad] each wheel rests on: on the unloaded wire both are the
+        slope at the position (`geometry_at`); a loaded line's differ (`line.loaded`)."""
+        slope = self.geometry_at(position_m)[2]
+        return slope, slope
+
+    def wire_energy_at(self, position_m: float) -> float:
+        """Energy [J] the robot's weight has stored in the wire at a position: 0 on the
+        unloaded wire (a loaded line's is `LoadedLine.wire_energy_at`)."""
+        self._check_range(position_m)
+        return 0.0
 
     def profile(self, positions_m: ArrayLike) -> Profile:
         """Vectorised geometry at arc-length positions [m] (for plotting and tests).

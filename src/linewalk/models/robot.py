@@ -55,6 +55,7 @@ def normal_loads_n(
     wheel_tangential_force_n: float,
     wheelbase_m: float,
     centre_of_mass_below_wire_m: float,
+    rear_slope_angle_rad: float | None = None,
 ) -> tuple[float, float]:
     """(front, rear) wheel normal loads from the pitch moment balance [N].
 
@@ -63,10 +64,19 @@ def normal_loads_n(
     along-wire parts act at the centre of mass and sum to −F. Moments about the wire between the
     wheels give N_front − N_rear = 2·h·F/a_wb: braking (F < 0) loads the rear wheel, driving
     loads the front.
+
+    Each wheel carries half the weight. With ``rear_slope_angle_rad`` [rad] each wheel rests
+    on its own slope (the wire kinks under each wheel of a loaded span, `line.loaded`):
+    ``slope_angle_rad`` is then the front wheel's contact slope and each half of the weight
+    splits along its own wheel's tangent; without it both wheels rest on ``slope_angle_rad``.
     """
-    weight_normal = mass_kg * GRAVITY_M_PER_S2 * math.cos(slope_angle_rad)
+    weight = mass_kg * GRAVITY_M_PER_S2
+    normal_front = weight * math.cos(slope_angle_rad)
+    normal_rear = (
+        normal_front if rear_slope_angle_rad is None else weight * math.cos(rear_slope_angle_rad)
+    )
     shift = centre_of_mass_below_wire_m * wheel_tangential_force_n / wheelbase_m
-    return 0.5 * weight_normal + shift, 0.5 * weight_normal - shift
+    return 0.5 * normal_front + shift, 0.5 * normal_rear - shift
 
 
 def adhesion_limit_n(adhesion_coefficient: float, normal_load_n: float) -> float:

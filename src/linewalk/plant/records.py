@@ -31,6 +31,7 @@ class EnergyFlows:
     clamp_j: float = 0.0
     potential_gained_j: float = 0.0  # climbing
     battery_stored_j: float = 0.0  # chemical energy put into the battery
+    wire_stored_j: float = 0.0  # signed: energy the robot's weight stored in a loaded wire
 
     def add(self, other: EnergyFlows) -> None:
         for name in _FLOW_NAMES:

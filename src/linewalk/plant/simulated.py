@@ -9,8 +9,7 @@ Each step holds the command constant and integrates, exactly for the model as st
   start;
 - each motor's two-node thermal network exactly (:mod:`linewalk.models.thermal`);
 - flange sensors with lag, sample period, noise and resolution.
-Every energy flow of the step is added to :class:`EnergyFlows` for the audit. The line model
-ignores the robot's own weight deflecting the wire.
+Every energy flow of the step, a loaded wire's stored energy included, is in :class:`EnergyFlows`.
 """
 
 from __future__ import annotations
@@ -76,12 +75,14 @@ class SimulatedPlant(PlantBooks):
         )
         self._w_per_v = drivetrain.motor_speed_per_speed_rad_per_m
         self._m = robot.mass_kg
+        self._pitch_arm_m = (robot.wheelbase_m, robot.centre_of_mass_below_wire_m)
         self._weight = robot.mass_kg * GRAVITY_M_PER_S2
         self._m_eff = drivetrain.effective_mass_kg
         self._k_drag = 0.5 * robot.air_density_kg_per_m3 * robot.drag_area_m2
         self._total_m = line.total_arc_length_m
         self._last_voltage_v = self._battery_ocv()
         self.geometry = line.geometry_at(0.0)  # (span, elevation, slope, horizontal) now
+        self._wire_j = line.wire_energy_at(0.0)  # energy the robot has stored in the wire now
         self._pending_battery_j = 0.0  # energy the mode step delivers to the battery terminals
 
     # ------------------------------------------------------------------ helpers
@@ -124,7 +125,8 @@ class SimulatedPlant(PlantBooks):
             distance, v1 = self._hold(out, v0)
         elif command.mode is Mode.SERVO:
             s.clamped = False
-            distance, v1 = self._servo(out, command, v0, slope, r_front, r_rear, dt_s)
+            wheels = self.line.wheel_slopes_at(mid)
+            distance, v1 = self._servo(out, command, v0, slope, wheels, r_front, r_rear, dt_s)
         else:
             s.clamped = False
             distance, v1 = self._brake(out, command, v0, slope, r_front, r_rear, dt_s)
@@ -134,6 +136,7 @@ class SimulatedPlant(PlantBooks):
         s.speed_m_per_s = v1
         self.geometry = self.line.geometry_at(s.position_m)
         y1 = self.geometry[1]
+        self._wire(flows, s.position_m)
         drop_j = self._weight * (y0 - y1)
         if drop_j >= 0.0:
             flows.potential_released_j += drop_j
@@ -280,6 +283,7 @@ class SimulatedPlant(PlantBooks):
         command: Command,
         v0: float,
         slope: float,
+        wheel_slopes: tuple[float, float],
         r_front: float,
         r_rear: float,
         h: float,
@@ -299,8 +303,8 @@ class SimulatedPlant(PlantBooks):
         if not moving and gravity + rolling <= 0.0 and vset == 0.0:
             out.stalled = True
         force = self._m_eff * (v_goal - v0) / h + resist
-        normal_front, normal_rear = normal_loads_n(
-            self._m, slope, force - rolling, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
+        normal_front, normal_rear = normal_loads_n(  # each wheel on its own slope
+            self._m, wheel_slopes[0], force - rolling, *self._pitch_arm_m, wheel_slopes[1]
         )
         commanded = command.servo_front_share
         split = math.isfinite(commanded)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import random
 
 from linewalk.drivetrain import Drivetrain
+from linewalk.line.section import LineSection
 from linewalk.models import thermal
 from linewalk.models.battery import (
     open_circuit_voltage_v,
@@ -16,7 +17,7 @@ from linewalk.models.channels import (
     battery_current_for_power_a,
 )
 from linewalk.models.sensors import lag_update, quantise
-from linewalk.plant.records import PlantState, StepFlows
+from linewalk.plant.records import EnergyFlows, PlantState, StepFlows
 
 
 class PlantBooks:
@@ -30,6 +31,8 @@ class PlantBooks:
     _w_per_v: float
     _pending_battery_j: float
     _last_voltage_v: float
+    _wire_j: float
+    line: LineSection
 
     def _battery_ocv(self) -> float:
         b = self.dt.robot.battery
@@ -39,6 +42,12 @@ class PlantBooks:
             b.cell_voltage_empty_v,
             b.cell_voltage_full_v,
         )
+
+    def _wire(self, flows: EnergyFlows, position_m: float) -> None:
+        """Book the change of the energy the robot's weight stores in the wire (0 unloaded)."""
+        wire_j = self.line.wire_energy_at(position_m)
+        flows.wire_stored_j += wire_j - self._wire_j
+        self._wire_j = wire_j
 
     # ------------------------------------------------------------------ battery, heat, sensors
     def _battery(self, out: StepFlows, h: float) -> None:

@@ -76,6 +76,10 @@ from linewalk.line.loaded.solve import _LoadedLineSolve
 from linewalk.line.loaded.span_wire import _Piece, _SpanWire, span_wires
 from linewalk.line.section import Profile
 
+#: floats per interval in `_Piece.fast_wheels`: 4 cubic coefficients × (front, rear, tension,
+#: wire energy)
+_WHEEL_STRIDE = 16
+
 # the names this module held before it was split, importable from here as before
 __all__ = [
     "TABLE_TOLERANCES",
@@ -206,7 +210,7 @@ class LoadedLine(_LoadedLineSolve):
         ahead of each wheel, > 0 rising in the travel direction (from the table, ≈ 2 µs)."""
         _, piece, k, t = self._wheel_table(position_m)
         cf = piece.fast_wheels
-        j = 12 * k
+        j = _WHEEL_STRIDE * k
         front = ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
         rear = ((cf[j + 4] * t + cf[j + 5]) * t + cf[j + 6]) * t + cf[j + 7]
         return (
@@ -218,15 +222,18 @@ class LoadedLine(_LoadedLineSolve):
         """Horizontal tension [N] of the span the reference point is on (from the table)."""
         i, piece, k, t = self._wheel_table(position_m)
         cf = piece.fast_wheels
-        j = 12 * k + 8
+        j = _WHEEL_STRIDE * k + 8
         return self._wires[i].unloaded_tension_n + (
             ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
         )
 
     def wire_energy_at(self, position_m: float) -> float:
-        """Gravitational + strain energy [J] the robot has stored in the wire (from the table);
-        0 with the robot's weight on the towers."""
-        return self.state_at(position_m).wire_energy_j
+        """Gravitational + strain energy [J] the robot has stored in the wire (from the table,
+        ≈ 1 µs); 0 with the robot's weight on the towers."""
+        _, piece, k, t = self._wheel_table(position_m)
+        cf = piece.fast_wheels
+        j = _WHEEL_STRIDE * k + 12
+        return ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
 
     def profile(self, positions_m: ArrayLike) -> Profile:
         """`geometry_at` over an array of positions [m], as `LineSection.profile`."""

@@ -95,6 +95,7 @@ class _Piece:
         self.knots_list: list[float] = []
         self.coefficients: NDArray[np.float64] = np.empty(0)  # (4, n, fields)
         self.fast: list[float] = []
+        #: per interval: front and rear contact slope, tension, wire energy (4 cubics each)
         self.fast_wheels: list[float] = []
         self.inverse_step = 0.0
         self.count = 0
@@ -118,9 +119,10 @@ class _Piece:
                 0.5
                 * (c[:, :, col["rear_delta_before_rad"]] + c[:, :, col["rear_delta_after_rad"]]),
                 c[:, :, col["delta_tension_n"]],
+                c[:, :, col["wire_gravity_energy_j"]] + c[:, :, col["wire_strain_energy_j"]],
             ],
             axis=2,
-        )  # the spline of a mean is the mean of the splines
+        )  # the spline of a mean (a sum) is the mean (the sum) of the splines
         self.fast_wheels = np.transpose(wheels, (1, 2, 0)).ravel().tolist()
 
     def interval(self, position_m: float) -> tuple[int, float]:
