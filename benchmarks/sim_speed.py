@@ -5,6 +5,13 @@ shows accurate) on one core and prints the median ratio for each. The target (at
 real time) is set for the digital twin with the paper's strategies (servo, baseline, paper);
 the last line is the smallest of those. The look-ahead strategies (optimal, and offline-optimum
 whose timing includes its whole-mission CasADi solve) are printed too, on their own line.
+
+With ``--loaded`` (issue 15) each run is paired with one on the other line model (the wire
+bending under the robot, ``line_model = "loaded"``, against the mission's own, the reference
+example's "unloaded"), interleaved so that a change of the machine's load hits both alike, and
+the slowdown the loaded span costs (median of the pairs' wall-time ratios; target ≤ 10 %) is
+printed per strategy; the loaded line's one-off table build is printed separately (it is made
+once per mission load, and cached for the same spans, robot and wire).
 """
 
 from __future__ import annotations
@@ -15,43 +22,94 @@ import sys
 import time
 from pathlib import Path
 
-from linewalk.mission import STRATEGIES, load_mission
+from linewalk.mission import STRATEGIES, Mission, load_mission, mission_from_dict
+from linewalk.params import presets
 from linewalk.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_STRATEGIES = ("servo", "baseline", "paper")
 
 
+def other_line_model(path: Path, mission: Mission) -> Mission:
+    data = presets.read_toml(path)
+    data["line_model"] = "loaded" if mission.config.line_model == "unloaded" else "unloaded"
+    return mission_from_dict(data, path.parent, str(path))
+
+
+def timed(mission: Mission, strategy: str) -> tuple[float, float]:
+    start = time.perf_counter()
+    result = simulate(mission, strategy)
+    return time.perf_counter() - start, float(result.signals["time_s"][-1])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--mission", default=str(ROOT / "examples" / "reference-114-119.toml"))
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--strategies", default=",".join(STRATEGIES))
+    parser.add_argument(
+        "--loaded", action="store_true", help="also time the other line model, interleaved"
+    )
     args = parser.parse_args(argv)
-    mission = load_mission(args.mission)
+    path = Path(args.mission)
+    mission = load_mission(path)
+    other = None
+    if args.loaded:
+        start = time.perf_counter()
+        other = other_line_model(path, mission)
+        print(
+            f"{other.config.line_model} line built in {time.perf_counter() - start:.2f} s "
+            f"(once per mission load)"
+        )
     step = mission.config.simulation.step_s
-    print(f"mission {mission.config.name!r}, step {step} s, {args.repeats} runs per strategy")
+    print(
+        f"mission {mission.config.name!r} ({mission.config.line_model}), step {step} s, "
+        f"{args.repeats} runs per strategy"
+    )
     ratios = {}
-    for strategy in STRATEGIES:
+    slowdowns = {}
+    for strategy in args.strategies.split(","):
         simulate(mission, strategy)  # warm-up (imports, caches)
-        walls, simulated = [], 0.0
+        if other is not None:
+            simulate(other, strategy)
+        walls, pairs, simulated = [], [], 0.0
         for _ in range(args.repeats):
-            start = time.perf_counter()
-            result = simulate(mission, strategy)
-            walls.append(time.perf_counter() - start)
-            simulated = float(result.signals["time_s"][-1])
+            wall, simulated = timed(mission, strategy)
+            walls.append(wall)
+            if other is not None:
+                other_wall, other_simulated = timed(other, strategy)
+                # per simulated second: the loaded run's mission time differs a little
+                pairs.append((other_wall / other_simulated) / (wall / simulated))
         wall = statistics.median(walls)
         ratios[strategy] = simulated / wall
         print(
             f"{strategy:15s} simulated {simulated:8.1f} s  median wall {wall:6.3f} s  "
             f"{ratios[strategy]:8.0f}x real time"
         )
+        if pairs:
+            slowdowns[strategy] = statistics.median(pairs) - 1.0
+            print(
+                f"{'':15s} {other.config.line_model if other else ''} line: wall per simulated "
+                f"second {100.0 * slowdowns[strategy]:+.1f} % (median of {len(pairs)} pairs, "
+                f"{100.0 * (min(pairs) - 1.0):+.1f} to {100.0 * (max(pairs) - 1.0):+.1f} %)"
+            )
+    if slowdowns:
+        worst = max(slowdowns, key=lambda k: slowdowns[k])
+        print(
+            f"largest slowdown from the line model: {100.0 * slowdowns[worst]:+.1f} % ({worst}; "
+            f"target ≤ +10 %)"
+        )
     lookahead = {k: v for k, v in ratios.items() if k not in PAPER_STRATEGIES}
     if lookahead:
         slowest = min(lookahead, key=lambda k: lookahead[k])
         print(f"look-ahead strategies (issue 4), smallest: {lookahead[slowest]:.0f}x ({slowest})")
     paper = {k: v for k, v in ratios.items() if k in PAPER_STRATEGIES}
-    smallest = min(paper, key=lambda k: paper[k])
-    print(f"smallest real-time ratio (servo, baseline, paper): {paper[smallest]:.0f}x ({smallest})")
+    if paper:
+        smallest = min(paper, key=lambda k: paper[k])
+        print(
+            f"smallest real-time ratio (servo, baseline, paper): {paper[smallest]:.0f}x "
+            f"({smallest})"
+        )
     return 0
 
 
