@@ -347,7 +347,9 @@ def test_plan_names_the_stretches_beyond_the_robot(tmp_path, capsys):
     make_mission(tmp_path, [("A", 300.0, 400.0), ("B", None, 240.0)])  # writes towers.csv
     path = tmp_path / "steep.toml"
     path.write_text(
-        'name = "steep"\nledger = "towers.csv"\nambient_temperature_c = 25.0\n', encoding="utf-8"
+        'name = "steep"\nledger = "towers.csv"\nambient_temperature_c = 25.0\n'
+        'line_model = "unloaded"\n',  # the figures below are the ledger catenary's
+        encoding="utf-8",
     )
     code = main(["plan", str(path), "--out", str(tmp_path / "plan"), "--grid-m", "20"])
     captured = capsys.readouterr()

@@ -19,10 +19,13 @@ def _ridge(tmp_path: Path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from conftest import make_mission
 
-    # 19° descents the unpowered channels cannot hold, then a 17° climb beyond the drives
+    # 19° descents the unpowered channels cannot hold, then a 17° climb beyond the drives (on
+    # the ledger's catenary, which the stretches below are; the loaded wire eases the last
+    # 10 m before R2 to above_rating)
     return make_mission(
         tmp_path,
         [("R1", 400.0, 500.0), ("R2", 400.0, 390.0), ("R3", 400.0, 280.0), ("R4", None, 370.0)],
+        line_model="unloaded",
     )
 
 

@@ -119,7 +119,7 @@ class LoadedLine(_LoadedLineSolve):
         i = bisect_right(self._starts, position_m) - 1
         start, h_a, x0, c, chainage, length, pieces = self._fast[i]
         x, elevation, angle = catenary.point_at_arc(position_m - start, h_a, x0, c)
-        for piece_start, inverse_step, last, knots, coefficients in pieces:  # noqa: B007 - the piece found is used after the break
+        for piece_start, inverse_step, last, knots, coefficients, _ in pieces:  # noqa: B007 - the piece found is used after the break
             if position_m >= piece_start:
                 break
         k = int((position_m - piece_start) * inverse_step)
@@ -189,10 +189,15 @@ class LoadedLine(_LoadedLineSolve):
         if not 0.0 <= position_m <= self._total:  # NaN fails too
             self._check_range(position_m)
         i = bisect_right(self._starts, position_m) - 1
-        piece = self._piece_of(i, position_m)
-        k = int((position_m - piece.start_m) * piece.inverse_step)
-        k = min(max(k, 0), piece.count - 1)
-        return i, piece, k, position_m - piece.knots_list[k]
+        for piece_start, inverse_step, last, knots, _, piece in self._fast[i][6]:  # noqa: B007 - the piece found is used after the break
+            if position_m >= piece_start:
+                break
+        k = int((position_m - piece_start) * inverse_step)
+        if k > last:
+            k = last
+        elif k < 0:
+            k = 0
+        return i, piece, k, position_m - knots[k]
 
     def _ledger_slope(self, span_index: int | None, arc_m: float, first: bool) -> float:
         """The ledger's slope [rad] where a wheel at section position `arc_m` is reported."""

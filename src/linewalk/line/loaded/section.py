@@ -44,6 +44,13 @@ class LoadedSection(LineSection):
 
     loaded: LoadedLine = field(compare=False, repr=False)
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # the plant asks these every step: bound straight to the table's lookups (the methods
+        # below say the same, one call deeper)
+        for name in ("geometry_at", "wheel_slopes_at", "wire_energy_at"):
+            object.__setattr__(self, name, getattr(self.loaded, name))
+
     @classmethod
     def build(
         cls, line: LineSection, robot_mass_kg: float, wheelbase_m: float, wire: WireParams

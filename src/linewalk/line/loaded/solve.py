@@ -92,7 +92,7 @@ class _LoadedLineSolve:
                 s.start_horizontal_m,
                 s.horizontal_length_m,
                 [
-                    (p.start_m, p.inverse_step, p.count - 1, p.knots.tolist(), p.fast)
+                    (p.start_m, p.inverse_step, p.count - 1, p.knots.tolist(), p.fast, p)
                     for p in reversed(pieces)
                 ],
             )
