@@ -9,7 +9,8 @@ whose timing includes its whole-mission CasADi solve) are printed too, on their 
 With ``--loaded`` (issue 15) each run is paired with one on the other line model (the wire
 bending under the robot, ``line_model = "loaded"``, against the mission's own, the reference
 example's "unloaded"), interleaved so that a change of the machine's load hits both alike, and
-the slowdown the loaded span costs (median of the pairs' wall-time ratios; target ≤ 10 %) is
+the slowdown the loaded span costs (median of the pairs' ratios of CPU time per simulated
+second; target ≤ 10 %) is
 printed per strategy; the loaded line's one-off table build is printed separately (it is made
 once per mission load, and cached for the same spans, robot and wire).
 """
@@ -36,10 +37,15 @@ def other_line_model(path: Path, mission: Mission) -> Mission:
     return mission_from_dict(data, path.parent, str(path))
 
 
-def timed(mission: Mission, strategy: str) -> tuple[float, float]:
-    start = time.perf_counter()
+def timed(mission: Mission, strategy: str) -> tuple[float, float, float]:
+    """(wall time [s], this process's CPU time [s], simulated time [s]) of one run."""
+    start, cpu = time.perf_counter(), time.process_time()
     result = simulate(mission, strategy)
-    return time.perf_counter() - start, float(result.signals["time_s"][-1])
+    return (
+        time.perf_counter() - start,
+        time.process_time() - cpu,
+        float(result.signals["time_s"][-1]),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,12 +80,13 @@ def main(argv: list[str] | None = None) -> int:
             simulate(other, strategy)
         walls, pairs, simulated = [], [], 0.0
         for _ in range(args.repeats):
-            wall, simulated = timed(mission, strategy)
+            wall, cpu, simulated = timed(mission, strategy)
             walls.append(wall)
             if other is not None:
-                other_wall, other_simulated = timed(other, strategy)
-                # per simulated second: the loaded run's mission time differs a little
-                pairs.append((other_wall / other_simulated) / (wall / simulated))
+                _, other_cpu, other_simulated = timed(other, strategy)
+                # CPU time per simulated second: the loaded run's mission time differs a little,
+                # and CPU time is less disturbed than wall time by the machine's other jobs
+                pairs.append((other_cpu / other_simulated) / (cpu / simulated))
         wall = statistics.median(walls)
         ratios[strategy] = simulated / wall
         print(
@@ -89,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         if pairs:
             slowdowns[strategy] = statistics.median(pairs) - 1.0
             print(
-                f"{'':15s} {other.config.line_model if other else ''} line: wall per simulated "
-                f"second {100.0 * slowdowns[strategy]:+.1f} % (median of {len(pairs)} pairs, "
+                f"{'':15s} {other.config.line_model if other else ''} line: CPU time per "
+                f"simulated second {100.0 * slowdowns[strategy]:+.1f} % (median of {len(pairs)} pairs, "
                 f"{100.0 * (min(pairs) - 1.0):+.1f} to {100.0 * (max(pairs) - 1.0):+.1f} %)"
             )
     if slowdowns:

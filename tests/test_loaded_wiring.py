@@ -268,3 +268,24 @@ def test_a_weightless_robot_on_the_loaded_line_runs_as_on_the_unloaded(tmp_path:
     ):
         assert b[key] == pytest.approx(a[key], abs=0.1), key
     assert b["energy_to_battery_wh"] == pytest.approx(a["energy_to_battery_wh"], rel=5e-3)
+
+
+def test_a_weightless_robots_table_is_the_ledger_catenary_to_rounding() -> None:
+    """The unloaded limit of the table the missions ride (issue 15: "reproduces today's
+    catenary exactly"): every output is the ledger's value plus a change that vanishes with
+    the mass, so a weightless robot's table is the ledger's catenary to rounding (measured:
+    1.4e-12 m, and the wire energy 3e-9 J)."""
+    ledger = load_ledger(ROOT / "examples" / "reference-114-119-towers.csv")
+    weightless = LoadedSection.build(ledger, 0.0, 0.6, presets.load("wire", "gs-7x3.15"))
+    towers = ledger.tower_arc_positions_m
+    positions = np.concatenate(
+        [np.linspace(0.0, ledger.total_arc_length_m, 3001), towers, np.array(towers[1:-1]) - 1e-9]
+    )
+    for s in positions.tolist():
+        got, want = weightless.geometry_at(s), ledger.geometry_at(s)
+        assert got[0] == want[0]
+        assert got[1:] == pytest.approx(want[1:], rel=0, abs=1e-10)
+        assert abs(weightless.wire_energy_at(s)) < 1e-6
+        if all(abs(s - t) > 0.3 + 1e-6 for t in towers):  # both wheels on the span: its slopes
+            wheels = (ledger.geometry_at(s + 0.3)[2], ledger.geometry_at(s - 0.3)[2])
+            assert weightless.wheel_slopes_at(s) == pytest.approx(wheels, rel=0, abs=1e-10)
