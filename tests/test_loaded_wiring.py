@@ -289,3 +289,35 @@ def test_a_weightless_robots_table_is_the_ledger_catenary_to_rounding() -> None:
         if all(abs(s - t) > 0.3 + 1e-6 for t in towers):  # both wheels on the span: its slopes
             wheels = (ledger.geometry_at(s + 0.3)[2], ledger.geometry_at(s - 0.3)[2])
             assert weightless.wheel_slopes_at(s) == pytest.approx(wheels, rel=0, abs=1e-10)
+
+
+def test_the_check_sees_the_steepest_climb_where_the_front_wheel_reaches_a_tower() -> None:
+    """On a loaded line the robot's slope is steepest just before its front wheel reaches a
+    tower (the wire between it and the tower is pulled down by both wheels) and jumps there
+    (`slope_jumps_m`); the envelope of the check before departure counts both sides of every
+    jump. Regression: fuzz seed 114's first two spans (46 kg): the climb to the second tower
+    peaks at 13.9° 0.3 m before it (12.3° at the tower, 12.2° unloaded), beyond the drives; the
+    run's drive shortfall there was in no listed stretch of the check (check_agreement)."""
+    from linewalk.line import generate as gen
+    from linewalk.planning.check import check_mission
+    from linewalk.sim.verify import violations
+
+    spans, robot, ambient = gen.random_case(114)
+    mission = gen.generated_mission(spans[:2], robot, ambient, "paper")
+    line = mission.line
+    tower = line.tower_arc_positions_m[1]
+    half = 0.5 * robot.wheelbase_m
+    assert tower - half in line.slope_jumps_m and tower + half in line.slope_jumps_m
+    peak = line.geometry_at(tower - half - 1e-6)[2]
+    assert peak > line.geometry_at(tower - 1e-6)[2] + math.radians(1.0)
+    result = simulate(mission)
+    check = check_mission(mission, run=result)
+    assert violations(mission, result, check) == []
+    stretch = next(s for s in check.stretches if s.start_m < tower - half < s.end_m + 1e-6)
+    assert stretch.kind == "cannot_proceed" and "climb of 13.9°" in stretch.reason
+    # the unloaded wire has no jump between the towers
+    assert make_unloaded(mission).line.slope_jumps_m == ()
+
+
+def make_unloaded(mission):
+    return dataclasses.replace(mission, line=mission.line.unloaded)

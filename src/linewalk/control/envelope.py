@@ -175,6 +175,15 @@ def build_envelope(
     at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
     steepest_down = np.minimum(np.minimum(at_start, at_end), slopes)
     steepest_up = np.maximum(np.maximum(at_start, at_end), slopes)
+    # on a loaded line the slope also jumps inside a segment, where a wheel crosses a tower,
+    # and is steepest on one side of the jump: both sides count too
+    jumps = np.asarray(line.slope_jumps_m, dtype=float)
+    for side in (-1e-6, 1e-6):
+        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
+        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
+        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
+        np.minimum.at(steepest_down, inside, beside)
+        np.maximum.at(steepest_up, inside, beside)
     hot = max(dt.front.max_winding_temperature_c, dt.rear.max_winding_temperature_c)
     threshold = brake_threshold_n(model)
     b = robot.battery

@@ -197,6 +197,12 @@ class LineSection:
         x = min(max(x, 0.0), s.horizontal_length_m)
         return i, elevation, angle, s.start_horizontal_m + x
 
+    @property
+    def slope_jumps_m(self) -> tuple[float, ...]:
+        """Positions [m] between the towers where the slope jumps: none on the unloaded wire
+        (it jumps only at the towers); a loaded line's where a wheel crosses a tower."""
+        return ()
+
     def wheel_slopes_at(self, position_m: float) -> tuple[float, float]:
         """(front, rear) slope [rad] each wheel rests on: on the unloaded wire both are the
         slope at the position (`geometry_at`); a loaded line's differ (`line.loaded`)."""

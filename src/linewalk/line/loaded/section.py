@@ -70,6 +70,18 @@ class LoadedSection(LineSection):
         """The table's largest midpoint error per field [unit of the field's name]."""
         return self.loaded.table_errors
 
+    @property
+    def slope_jumps_m(self) -> tuple[float, ...]:
+        """Positions [m] where a wheel crosses a tower (tower ± wheelbase/2, inside the
+        section): the robot's slope jumps there, and is steepest on one side of the jump."""
+        half = 0.5 * self.loaded.wheelbase_m
+        total = self.total_arc_length_m
+        if half == 0.0:
+            return ()
+        return tuple(
+            x for t in self.tower_arc_positions_m for x in (t - half, t + half) if 0.0 < x < total
+        )
+
     def geometry_at(self, position_m: float) -> tuple[int, float, float, float]:
         """(span_index, elevation_m [m], slope_angle_rad [rad], horizontal_m [m]) of the
         robot's reference point on the loaded wire (`LoadedLine.geometry_at`)."""
