@@ -10,6 +10,14 @@ printed beside it. The target (at least 10^5x real time) is set for servo, basel
 paper: the last line is the smallest of those, each on its faster engine. The look-ahead
 strategies (optimal, and offline-optimum whose timing includes its whole-mission CasADi
 solve) are printed too, on their own line.
+
+With ``--loaded`` (issue 15) each run is paired with one on the other line model (the wire
+bending under the robot, ``line_model = "loaded"``, against the mission's own, the reference
+example's "unloaded"), interleaved so that a change of the machine's load hits both alike, and
+the slowdown the loaded span costs (median of the pairs' ratios of CPU time per simulated
+second; target ≤ 10 %) is
+printed per strategy; the loaded line's one-off table build is printed separately (it is made
+once per mission load, and cached for the same spans, robot and wire).
 """
 
 from __future__ import annotations
@@ -21,11 +29,29 @@ import time
 from pathlib import Path
 from typing import Any
 
-from linewalk.mission import STRATEGIES, load_mission
+from linewalk.mission import STRATEGIES, Mission, load_mission, mission_from_dict
+from linewalk.params import presets
 from linewalk.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_STRATEGIES = ("servo", "baseline", "paper")
+
+
+def other_line_model(path: Path, mission: Mission) -> Mission:
+    data = presets.read_toml(path)
+    data["line_model"] = "loaded" if mission.config.line_model == "unloaded" else "unloaded"
+    return mission_from_dict(data, path.parent, str(path))
+
+
+def timed(mission: Mission, strategy: str) -> tuple[float, float, float]:
+    """(wall time [s], this process's CPU time [s], simulated time [s]) of one run."""
+    start, cpu = time.perf_counter(), time.process_time()
+    result = simulate(mission, strategy)
+    return (
+        time.perf_counter() - start,
+        time.process_time() - cpu,
+        float(result.signals["time_s"][-1]),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,25 +61,58 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--strategies", default=",".join(STRATEGIES), help="comma-separated (default: all)"
     )
+    parser.add_argument(
+        "--loaded", action="store_true", help="also time the other line model, interleaved"
+    )
     args = parser.parse_args(argv)
-    mission = load_mission(args.mission)
+    path = Path(args.mission)
+    mission = load_mission(path)
+    other = None
+    if args.loaded:
+        start = time.perf_counter()
+        other = other_line_model(path, mission)
+        print(
+            f"{other.config.line_model} line built in {time.perf_counter() - start:.2f} s "
+            f"(once per mission load)"
+        )
     step = mission.config.simulation.step_s
-    print(f"mission {mission.config.name!r}, step {step} s, {args.repeats} runs per strategy")
+    print(
+        f"mission {mission.config.name!r} ({mission.config.line_model}), step {step} s, "
+        f"{args.repeats} runs per strategy"
+    )
     ratios = {}
-    chosen = [s for s in args.strategies.split(",") if s]
-    for strategy in chosen:
+    slowdowns = {}
+    for strategy in [s for s in args.strategies.split(",") if s]:
         simulate(mission, strategy)  # warm-up (imports, caches)
-        walls, simulated = [], 0.0
+        if other is not None:
+            simulate(other, strategy)
+        walls, pairs, simulated = [], [], 0.0
         for _ in range(args.repeats):
-            start = time.perf_counter()
-            result = simulate(mission, strategy)
-            walls.append(time.perf_counter() - start)
-            simulated = float(result.signals["time_s"][-1])
+            wall, cpu, simulated = timed(mission, strategy)
+            walls.append(wall)
+            if other is not None:
+                _, other_cpu, other_simulated = timed(other, strategy)
+                # CPU time per simulated second: the loaded run's mission time differs a little,
+                # and CPU time is less disturbed than wall time by the machine's other jobs
+                pairs.append((other_cpu / other_simulated) / (cpu / simulated))
         wall = statistics.median(walls)
         ratios[strategy] = simulated / wall
         print(
             f"{strategy:15s} simulated {simulated:8.1f} s  median wall {wall:6.3f} s  "
             f"{ratios[strategy]:8.0f}x real time"
+        )
+        if pairs:
+            slowdowns[strategy] = statistics.median(pairs) - 1.0
+            print(
+                f"{'':15s} {other.config.line_model if other else ''} line: CPU time per "
+                f"simulated second {100.0 * slowdowns[strategy]:+.1f} % (median of {len(pairs)} pairs, "
+                f"{100.0 * (min(pairs) - 1.0):+.1f} to {100.0 * (max(pairs) - 1.0):+.1f} %)"
+            )
+    if slowdowns:
+        worst = max(slowdowns, key=lambda k: slowdowns[k])
+        print(
+            f"largest slowdown from the line model: {100.0 * slowdowns[worst]:+.1f} % ({worst}; "
+            f"target ≤ +10 %)"
         )
     lookahead = {k: v for k, v in ratios.items() if k not in PAPER_STRATEGIES}
     if lookahead:
