@@ -146,7 +146,9 @@ def scaling(mission) -> None:
     rng = np.random.default_rng(5)
     spans = random_spans(rng, 40, 12.0)
     for count in (5, 10, 20, 40):
-        m = generated_mission(spans[:count], robot, 30.0, "paper", f"{count} spans")
+        m = generated_mission(
+            spans[:count], robot, 30.0, "paper", f"{count} spans", line_model="unloaded"
+        )
         items = [(i, Scenario(m, "paper", ambient_c=20.0 + 0.1 * i)) for i in range(100)]
         packed, others = pack(items)
         out, wall, cpu = timed(packed)

@@ -57,7 +57,12 @@ def _scenarios() -> list[Scenario]:
         spans = [_short_span(rng) for _ in range(int(rng.integers(1, 3)))]
         strategy = STRATEGIES[seed % 3]
         mission = generated_mission(
-            spans, random_robot(rng, base), random_ambient_c(rng), strategy, f"gen-{seed}"
+            spans,
+            random_robot(rng, base),
+            random_ambient_c(rng),
+            strategy,
+            f"gen-{seed}",
+            line_model="unloaded",  # the kernel's line (a loaded one is handed back)
         )
         out.append(Scenario(mission, strategy, name=f"gen-{seed}"))
     return out

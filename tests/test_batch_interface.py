@@ -4,6 +4,7 @@ rows, failures as results; a scenario run by the batch equals simulate() on its 
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -50,6 +51,7 @@ def _short_mission():
         presets.load("robot", "default"),
         30.0,
         "paper",
+        line_model="unloaded",
     )
 
 
@@ -113,4 +115,6 @@ def test_weather_missions_go_to_the_reference_simulator():
     hot = load_mission(root / "examples" / "reference-hot-day.toml")
     assert "weather" in kernel_reason(hot, "paper")
     plain = load_mission(root / "examples" / "reference-114-119.toml")
-    assert "weather" not in kernel_reason(plain, "paper")
+    assert kernel_reason(plain, "paper") == ""  # the reference example rides the unloaded wire
+    loaded = _short_mission().config.model_copy(update={"line_model": "loaded"})
+    assert "line_model" in kernel_reason(SimpleNamespace(config=loaded), "paper")

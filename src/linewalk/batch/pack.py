@@ -42,6 +42,11 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
     est = estimator_name(strategy, mission.config.estimator)
     if est != "paper-mapping":
         return f"estimator {est!r} (the kernel runs the paper's mapping)"
+    if mission.config.line_model != "unloaded":
+        return (
+            f"line_model = {mission.config.line_model!r} (the kernel runs the ledger's catenary, "
+            "line_model = 'unloaded')"
+        )
     if mission.config.weather is not None:
         return "a [weather] table (the kernel runs one constant ambient in still air)"
     if envelope is not None and bool(np.any(envelope.means >= int(Means.BEYOND))):
