@@ -1,4 +1,5 @@
-"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets | robot | ground``.
+"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets |
+calibrate | robot | ground``.
 
 Every flag spells its unit (``--ambient-c``, ``--step-s``, ``--current-a``). Invalid input (a
 mission or preset that fails validation, a broken tower ledger, a missing file) is reported on
@@ -14,6 +15,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from linewalk.cli_calibrate import add_calibrate_parser
 from linewalk.cli_common import (
     DERATING_AMBIENT_RANGE_C,
     DERATING_AMBIENT_STEP_K,
@@ -305,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
         "presets", help="list the bundled presets", formatter_class=DefaultsHelpFormatter
     )
     p.set_defaults(handler=_cmd_presets)
+    add_calibrate_parser(sub)
 
     # the robot runtime and the ground station have their own parsers (linewalk.runtime.cli)
     for name, text in (
