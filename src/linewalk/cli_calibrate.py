@@ -37,9 +37,9 @@ def add_calibrate_parser(sub: Any) -> None:
     p.add_argument(
         "--thermometer-std-k",
         type=_positive,
-        default=0.5,
         metavar="X",
-        help="standard deviation of the winding thermometer's readings [K]",
+        help="standard deviation of the winding thermometer's readings [K] (default: from the "
+        "robot's [winding_thermometer], else 0.5 K)",
     )
     p.set_defaults(handler=_cmd_calibrate)
 

@@ -79,6 +79,10 @@ class Measurement:
     state_of_charge: float
     ambient_temperature_c: float
     clamped: bool
+    # the winding thermometer's latest readings while clamped (NaN: none, or no thermometer)
+    winding_reading_front_c: float = float("nan")
+    winding_reading_rear_c: float = float("nan")
+    winding_reading_time_s: float = float("-inf")
 
 
 @dataclass(frozen=True, slots=True)

@@ -51,6 +51,9 @@ class SimulationSettings(Record):
     step_s: float = Field(default=0.5, gt=0.0, le=5.0, allow_inf_nan=False)
     max_time_s: float = Field(default=86_400.0, gt=0.0, allow_inf_nan=False)
     seed: int = 0
+    final_hold_s: float = Field(default=0.0, ge=0.0, le=86_400.0, allow_inf_nan=False)
+    """after the mission completes, stay clamped at the last tower this long [s] (a cool-down
+    hold: with a winding thermometer, the excitation that shows the winding's own node)"""
 
 
 class MissionConfig(Record):

@@ -13,6 +13,7 @@ from linewalk.calibrate.model import PARAMETERS, slow_time_constant_s, unit_for
 from linewalk.calibrate.report import MotorReport, motor_report, render_text
 from linewalk.calibrate.signals import MOTORS, LogTable, segment
 from linewalk.drivetrain import Drivetrain
+from linewalk.models.thermometer import reading_std_k
 from linewalk.params import presets
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
 
@@ -61,10 +62,16 @@ def calibrate(
     tables: list[LogTable],
     robot: str | Path,
     ambient_c: float | None = None,
-    thermometer_std_k: float = DEFAULT_THERMOMETER_STD_K,
+    thermometer_std_k: float | None = None,
 ) -> Calibration:
-    """Fit both motors of ``robot`` to the log tables (see :mod:`linewalk.calibrate`)."""
+    """Fit both motors of ``robot`` to the log tables (see :mod:`linewalk.calibrate`).
+
+    ``thermometer_std_k``: σ of the winding thermometer's readings [K]; by default the robot's
+    thermometer's (:func:`linewalk.models.thermometer.reading_std_k`), else
+    :data:`~linewalk.calibrate.fit.DEFAULT_THERMOMETER_STD_K`."""
     params, motors, gear, _ = load_robot(robot)
+    if thermometer_std_k is None:
+        thermometer_std_k = _thermometer_std_k(params, motors["front"])
     drivetrain = Drivetrain.build(params, motors["front"], motors["rear"], gear)
     segments = [segment(table, drivetrain, ambient_c) for table in tables]
     factor = params.housing_ambient_thermal_resistance_factor
@@ -78,6 +85,19 @@ def calibrate(
         reports[motor] = motor_report(fit, tau)
     return Calibration(
         params, gear, motors, fitted, reports, tuple(table.source for table in tables)
+    )
+
+
+def _thermometer_std_k(robot: RobotParams, motor: MotorParams) -> float:
+    p = robot.winding_thermometer
+    if p is None:
+        return DEFAULT_THERMOMETER_STD_K
+    return reading_std_k(
+        p.test_current_a,
+        p.voltage_noise_std_v,
+        p.voltage_resolution_v,
+        motor.terminal_resistance_ohm,
+        motor.copper_temperature_coefficient_per_k,
     )
 
 

@@ -202,6 +202,18 @@ class FlangeSensorParams(Record):
     sample_period_s: Positive
 
 
+class WindingThermometerParams(Record):
+    """Resistance thermometry of the windings while clamped (:mod:`linewalk.models.thermometer`):
+    test currents I and 2·I, terminal voltages read with a resolution and noise."""
+
+    test_current_a: Positive = 1.0
+    voltage_resolution_v: NonNegative = 1.0e-3
+    voltage_noise_std_v: NonNegative = 0.5e-3
+    sample_period_s: Positive = 10.0
+    brush_voltage_drop_v: NonNegative = 0.3
+    """graphite brushes' contact drop (ESTIMATE; it cancels in the two-current reading)"""
+
+
 class ClampParams(Record):
     """Pressing mechanism that holds the robot at rest on the wire during a stop."""
 
@@ -242,6 +254,8 @@ class RobotParams(Record):
     brake_chopper: BrakeChopperParams
     flange_sensor: FlangeSensorParams
     clamp: ClampParams
+    winding_thermometer: WindingThermometerParams | None = None
+    """optional: read the windings' resistance during clamped holds (none: no such routine)"""
 
     @model_validator(mode="after")
     def _consistent(self) -> RobotParams:

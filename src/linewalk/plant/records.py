@@ -65,6 +65,11 @@ class PlantState:
     sample_time_front_s: float = -math.inf
     sample_time_rear_s: float = -math.inf
     next_sample_s: float = 0.0
+    # winding thermometer (linewalk.models.thermometer), read while clamped
+    winding_reading_front_c: float = math.nan
+    winding_reading_rear_c: float = math.nan
+    winding_reading_time_s: float = -math.inf
+    next_winding_reading_s: float = -math.inf
 
 
 @dataclass(slots=True)

@@ -84,28 +84,6 @@ class SimulatedPlant(PlantBooks):
         self.geometry = line.geometry_at(0.0)  # (span, elevation, slope, horizontal) now
         self._pending_battery_j = 0.0  # energy the mode step delivers to the battery terminals
 
-    # ------------------------------------------------------------------ helpers
-    def measure(self, t_s: float) -> Measurement:
-        """Sensor readings now (also used for the initial measurement)."""
-        s = self.state
-        slope = self.geometry[2]
-        return Measurement(
-            time_s=t_s,
-            position_m=s.position_m,
-            speed_m_per_s=s.speed_m_per_s,
-            slope_angle_rad=slope,
-            flange_temperature_front_c=s.sample_front_c,
-            flange_temperature_rear_c=s.sample_rear_c,
-            flange_sample_time_front_s=s.sample_time_front_s,
-            flange_sample_time_rear_s=s.sample_time_rear_s,
-            armature_current_front_a=self.last.current_front_a,
-            armature_current_rear_a=self.last.current_rear_a,
-            battery_voltage_v=self._last_voltage_v,
-            state_of_charge=s.state_of_charge,
-            ambient_temperature_c=self.ambient_c,
-            clamped=s.clamped,
-        )
-
     # ------------------------------------------------------------------ step
     def step(self, t_s: float, dt_s: float, command: Command) -> Measurement:
         s = self.state
@@ -118,8 +96,11 @@ class SimulatedPlant(PlantBooks):
         r_front = self.dt.front.resistance_ohm(s.winding_front_c)
         r_rear = self.dt.rear.resistance_ohm(s.winding_rear_c)
 
+        # the robot clamps when slow enough, and at the last tower (its end stop) at any speed
         if command.mode is Mode.HOLD and (
-            s.clamped or abs(v0) <= self.dt.robot.clamp.max_engage_speed_m_per_s
+            s.clamped
+            or abs(v0) <= self.dt.robot.clamp.max_engage_speed_m_per_s
+            or s.position_m >= self._total_m
         ):
             distance, v1 = self._hold(out, v0)
         elif command.mode is Mode.SERVO:

@@ -7,7 +7,8 @@ from __future__ import annotations
 import random
 
 from linewalk.drivetrain import Drivetrain
-from linewalk.models import thermal
+from linewalk.interface import Measurement
+from linewalk.models import thermal, thermometer
 from linewalk.models.battery import (
     open_circuit_voltage_v,
     state_of_charge_after,
@@ -30,6 +31,8 @@ class PlantBooks:
     _w_per_v: float
     _pending_battery_j: float
     _last_voltage_v: float
+    geometry: tuple[int, float, float, float]
+    last: StepFlows
 
     def _battery_ocv(self) -> float:
         b = self.dt.robot.battery
@@ -38,6 +41,30 @@ class PlantBooks:
             b.cells_in_series,
             b.cell_voltage_empty_v,
             b.cell_voltage_full_v,
+        )
+
+    def measure(self, t_s: float) -> Measurement:
+        """Sensor readings now (also used for the initial measurement)."""
+        s = self.state
+        slope = self.geometry[2]
+        return Measurement(
+            time_s=t_s,
+            position_m=s.position_m,
+            speed_m_per_s=s.speed_m_per_s,
+            slope_angle_rad=slope,
+            flange_temperature_front_c=s.sample_front_c,
+            flange_temperature_rear_c=s.sample_rear_c,
+            flange_sample_time_front_s=s.sample_time_front_s,
+            flange_sample_time_rear_s=s.sample_time_rear_s,
+            armature_current_front_a=self.last.current_front_a,
+            armature_current_rear_a=self.last.current_rear_a,
+            battery_voltage_v=self._last_voltage_v,
+            state_of_charge=s.state_of_charge,
+            ambient_temperature_c=self.ambient_c,
+            clamped=s.clamped,
+            winding_reading_front_c=s.winding_reading_front_c,
+            winding_reading_rear_c=s.winding_reading_rear_c,
+            winding_reading_time_s=s.winding_reading_time_s,
         )
 
     # ------------------------------------------------------------------ battery, heat, sensors
@@ -109,3 +136,35 @@ class PlantBooks:
             s.sample_time_front_s = t_s
             s.sample_time_rear_s = t_s
             s.next_sample_s = max(s.next_sample_s + p.sample_period_s, t_s)
+        if self.dt.robot.winding_thermometer is not None:
+            self._winding_thermometer(t_s)
+
+    def _winding_thermometer(self, t_s: float) -> None:
+        """Readings of both windings every sample period while clamped (at rest, no EMF)."""
+        s = self.state
+        p = self.dt.robot.winding_thermometer
+        assert p is not None
+        if not s.clamped:
+            s.next_winding_reading_s = -float("inf")
+            return
+        if t_s + 1e-9 < s.next_winding_reading_s:
+            return
+        noise = p.voltage_noise_std_v
+        readings = []
+        for unit, winding in ((self.dt.front, s.winding_front_c), (self.dt.rear, s.winding_rear_c)):
+            readings.append(
+                thermometer.reading_c(
+                    winding,
+                    p.test_current_a,
+                    p.brush_voltage_drop_v,
+                    p.voltage_resolution_v,
+                    self._rng.gauss(0.0, noise),
+                    self._rng.gauss(0.0, noise),
+                    unit.resistance_ref_ohm,
+                    unit.reference_temperature_c,
+                    unit.temperature_coefficient_per_k,
+                )
+            )
+        s.winding_reading_front_c, s.winding_reading_rear_c = readings
+        s.winding_reading_time_s = t_s
+        s.next_winding_reading_s = t_s + p.sample_period_s

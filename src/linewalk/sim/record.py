@@ -40,6 +40,9 @@ SIGNAL_UNITS = {
     "estimated_winding_temperature_rear_c": "°C",
     "measured_flange_temperature_front_c": "°C",
     "measured_flange_temperature_rear_c": "°C",
+    # the winding thermometer's reading at the row it was taken (NaN elsewhere)
+    "measured_winding_temperature_front_c": "°C",
+    "measured_winding_temperature_rear_c": "°C",
     "winding_temperature_difference_k": "K",
     "state_of_charge": "-",
     "battery_voltage_v": "V",
@@ -114,6 +117,8 @@ class Recorder:
                 estimate.winding_rear_c,
                 st.sample_front_c,
                 st.sample_rear_c,
+                st.winding_reading_front_c if st.winding_reading_time_s == t else math.nan,
+                st.winding_reading_rear_c if st.winding_reading_time_s == t else math.nan,
                 st.winding_front_c - st.winding_rear_c,
                 st.state_of_charge,
                 measurement.battery_voltage_v,

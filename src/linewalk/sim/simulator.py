@@ -22,7 +22,7 @@ from linewalk.closed_loop import ClosedLoop
 from linewalk.control.controller import SupervisedController
 from linewalk.control.safety import SafetyState
 from linewalk.control.supervisor import Supervised
-from linewalk.interface import Estimator
+from linewalk.interface import Command, Estimator, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission, estimator_name
 from linewalk.plant.simulated import EnergyFlows, SimulatedPlant
 from linewalk.sim.build import (
@@ -60,6 +60,13 @@ class Ending(NamedTuple):
 
     kind: EventKind | None
     detail: str = ""
+
+
+class _FinalHold:
+    """The controller of the final hold: stay clamped at the last tower."""
+
+    def step(self, t_s: float, measurement: Measurement, estimate: WindingEstimate) -> Command:
+        return Command(Mode.HOLD)
 
 
 class _Progress:
@@ -157,16 +164,20 @@ def simulate(
     recorder.record(
         loop.time_s, plant, loop.measurement, loop.command, loop.estimate, SafetyState.RUN
     )
-    for _ in range(math.ceil(cfg.simulation.max_time_s / h)):
+    hold_until_s = math.inf  # the final hold's end, once the mission is complete
+    for _ in range(math.ceil((cfg.simulation.max_time_s + cfg.simulation.final_hold_s) / h)):
         t_before, pos_before, span_before = loop.time_s, plant.state.position_m, plant.geometry[0]
         step = loop.step(h)
-        # what the supervisor decided for this step, where it decided it
-        book_supervisor_events(log, episode, supervised, t_before, pos_before, span_before)
         t, last = step.time_s, plant.last
+        holding = math.isfinite(hold_until_s)
+        if not holding:
+            # what the supervisor decided for this step, where it decided it
+            book_supervisor_events(log, episode, supervised, t_before, pos_before, span_before)
         per_span[last.span_index].add(last.flows)
         recovered[last.span_index] += last.recovered_j
         episode.add(last.flows)
-        watch.safety(supervised, t, plant.state.position_m, last.span_index)
+        if not holding:
+            watch.safety(supervised, t, plant.state.position_m, last.span_index)
         watch.plant(plant, step.measurement, t)
         recorder.record(
             t,
@@ -180,10 +191,18 @@ def simulate(
         bar.update(plant.state.position_m, len(recorder.rows))
         if on_step is not None:
             on_step(t, recorder.last())
+        if holding:
+            if t + 1e-9 >= hold_until_s:
+                break
+            continue
         ending = endings.check()
         if ending is not None:
             if ending.kind is not None:
                 log.emit(ending.kind, t, plant.state.position_m, last.span_index, ending.detail)
+            if ending.kind is EventKind.MISSION_COMPLETE and cfg.simulation.final_hold_s > 0.0:
+                hold_until_s = t + cfg.simulation.final_hold_s
+                loop.controller = _FinalHold()
+                continue
             break
     else:
         log.emit(
