@@ -81,9 +81,14 @@ def test_mission_completes_without_nan(reference_runs):
                 "servo_front_share",
                 "measured_flange_temperature_front_c",
                 "measured_flange_temperature_rear_c",
+                "measured_winding_temperature_front_c",
+                "measured_winding_temperature_rear_c",
             ):
                 continue
             assert np.all(np.isfinite(values)), name
+        # no winding thermometer on the default robot: no readings
+        for motor in ("front", "rear"):
+            assert np.all(np.isnan(result.signals[f"measured_winding_temperature_{motor}_c"]))
         # the two shares are NaN exactly outside their own mode (λ: brake; split: servo)
         s = result.signals
         moving_servo = (s["mode_code"] == 1) & (s["speed_m_per_s"] > 0.0)

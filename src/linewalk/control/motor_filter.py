@@ -190,3 +190,13 @@ class MotorFilter:
         n11, n12, n13 = p11 - k1 * p13, p12 - k1 * p23, p13 - k1 * p33
         n22, n23, n33 = p22 - k2 * p23, p23 - k2 * p33, p33 - k3 * p33
         self.p = [[n11, n12, n13], [n12, n22, n23], [n13, n23, n33]]
+
+    def update_winding(self, value_c: float, noise_var_k2: float) -> None:
+        """Kalman update with a reading of the winding itself, y = T_w + v (the winding
+        thermometer), var(v) = R [K²]."""
+        p = self.p
+        s = p[0][0] + noise_var_k2
+        gain = [p[i][0] / s for i in range(3)]
+        nu = value_c - self.x[0]
+        self.x = [self.x[i] + gain[i] * nu for i in range(3)]
+        self.p = [[p[i][j] - gain[i] * p[0][j] for j in range(3)] for i in range(3)]

@@ -14,6 +14,10 @@ armature currents, odometry (no-load loss k_f·ω), ambient, and the flange samp
 new when its sample time changed). The rear RMS current follows from the measured mean and the
 commanded duty through the chopper waveform at the estimated winding resistance.
 
+Winding-thermometer readings (:mod:`linewalk.models.thermometer`, taken while the robot is
+clamped) are a second measurement, y = T_w + noise, folded in when new: they pin the winding
+node that the flange sees only through R_th1.
+
 Process noise covers relative errors ``parameter_uncertainty`` of every thermal resistance and
 capacity and ``heat_uncertainty`` of the heat input: per step, the first-order change of each
 node's rate with those errors, treated as noise correlated over ``correlation_time_s``.
@@ -46,6 +50,7 @@ from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.models.thermal import transition
+from linewalk.models.thermometer import reading_std_k
 
 #: MotorFilter, ObserverTuning (motor_filter.py) and transition (models.thermal) lived here
 __all__ = ["MotorFilter", "ObserverTuning", "WindingObserver", "transition"]
@@ -54,6 +59,28 @@ _Inputs = tuple[
     float, float, float, float
 ]  # step [s], RMS current [A], no-load loss [W], ambient [°C]
 _HistoryEntry = tuple[float, _Snapshot, _Inputs | None]
+
+
+#: innovations of a winding-thermometer reading beyond this many σ are not used
+WINDING_READING_GATE = 5.0
+#: σ of a winding reading when the robot names no thermometer [K]
+DEFAULT_WINDING_READING_STD_K = 0.5
+
+
+def _winding_reading_var_k2(drivetrain: Drivetrain) -> float:
+    """Variance of one winding-thermometer reading [K²] (:func:`thermometer.reading_std_k`)."""
+    p = drivetrain.robot.winding_thermometer
+    if p is None:
+        return DEFAULT_WINDING_READING_STD_K**2
+    unit = drivetrain.front
+    std = reading_std_k(
+        p.test_current_a,
+        p.voltage_noise_std_v,
+        p.voltage_resolution_v,
+        unit.resistance_ref_ohm,
+        unit.temperature_coefficient_per_k,
+    )
+    return max(std, 1e-3) ** 2
 
 
 class WindingObserver:
@@ -76,6 +103,8 @@ class WindingObserver:
         sensor = drivetrain.robot.flange_sensor
         self.sensor = sensor
         self.noise_var_k2 = sensor.noise_std_k**2 + sensor.resolution_k**2 / 12.0
+        self.winding_reading_var_k2 = _winding_reading_var_k2(drivetrain)
+        self._winding_reading_time_s = -math.inf
         self.monitor = FlangeFaultMonitor(sensor, fault_settings)
         self._initial = initial_c
         chop = drivetrain.robot.brake_chopper
@@ -168,6 +197,7 @@ class WindingObserver:
                     for run in self.open_loop[motor]:
                         run.x = list(self.filters[motor].x)
         self._correct(t_s, m, h)
+        self._fuse_winding_readings(m)
         self._remember(t_s, h)
         wf, sf_ = self._reported("front", t_s)
         wr, sr_ = self._reported("rear", t_s)
@@ -205,6 +235,21 @@ class WindingObserver:
             else:
                 self.rejected_samples[motor] += 1
             self._last_reading[motor] = filt.x[2]
+
+    def _fuse_winding_readings(self, m: Measurement) -> None:
+        """Fold in the winding thermometer's new readings (taken while clamped); a reading more
+        than :data:`WINDING_READING_GATE` innovation σ off is not used."""
+        if not m.winding_reading_time_s > self._winding_reading_time_s:
+            return
+        self._winding_reading_time_s = m.winding_reading_time_s
+        readings = {"front": m.winding_reading_front_c, "rear": m.winding_reading_rear_c}
+        for motor, value in readings.items():
+            filt = self.filters[motor]
+            if not math.isfinite(value) or self.monitor.faulted(motor):
+                continue
+            s = filt.p[0][0] + self.winding_reading_var_k2
+            if abs(value - filt.x[0]) <= WINDING_READING_GATE * math.sqrt(s):
+                filt.update_winding(value, self.winding_reading_var_k2)
 
     def _remember(self, t_s: float, h: float) -> None:
         """Enter a faulted motor's fallback; keep the rollback window's history."""
