@@ -1,0 +1,223 @@
+"""Calibration from logs (issue 13): robots whose motors differ from the datasheet, calibrated
+from one reference-mission log each, then used by the observer and the planner.
+
+    PYTHONPATH=src python benchmarks/calibration.py [--seeds 5] [--first-seed 1] [--no-optimal]
+
+Per seed: a true robot whose motors' R_th1, R_th2, C_w, C_s and no-load current are each drawn
+uniformly within ±30 % of the datasheet (independently per motor); the reference mission
+#114–#119 run on it (the paper's strategy, default flange sensors, the seed's sensor noise);
+``linewalk calibrate``'s fit of that log. Then, on a different mission (a generated line,
+``linewalk.line.generate`` seed 100 + seed, at 25 °C, the true plant), the observer with the
+fitted model and the observer with the datasheet model watch the same measurements
+(:class:`~linewalk.plant.sensor_faults.SensorHarness`); and ``optimal`` at 2 K runs on the
+reference mission's true plant with the fitted model as its controller's and observer's model.
+
+Targets: every parameter the report calls identified within 5 % of the truth; the observer with
+the fitted model: worst winding error ≤ 1.5 K; ``optimal`` with the fitted model: max |ΔT| on
+the true plant ≤ 2 K (printed beside the datasheet model's). The last line:
+``worst winding error after calibration: X K (uncalibrated: Y K)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from linewalk.calibrate import IDENTIFIED, Calibration, LogTable, ThermalValues, calibrate
+from linewalk.calibrate.model import NAMES
+from linewalk.control.allocator import build_optimal_controller
+from linewalk.control.observer import WindingObserver
+from linewalk.drivetrain import Drivetrain
+from linewalk.line import generate as gen
+from linewalk.mission import Mission, load_mission
+from linewalk.params.records import MotorParams, WindingThermometerParams
+from linewalk.plant.sensor_faults import SensorHarness
+from linewalk.sim.simulator import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+SPREAD = 0.3
+TOLERANCE = 0.05
+OBSERVER_TARGET_K = 1.5
+BOUND_K = 2.0
+OTHER_AMBIENT_C = 25.0
+FINAL_HOLD_S = 1200.0
+
+
+def true_motor(datasheet: MotorParams, factors: np.ndarray, mounting: float) -> MotorParams:
+    """The datasheet motor with its five thermal quantities scaled by ``factors``."""
+    values = ThermalValues.of_motor(datasheet, mounting).as_array() * factors
+    return ThermalValues.from_array(values).motor(datasheet, mounting)
+
+
+def with_motors(mission: Mission, front: MotorParams, rear: MotorParams) -> Mission:
+    return dataclasses.replace(mission, front_motor=front, rear_motor=rear)
+
+
+def worst_errors_k(result, harness: SensorHarness, label: str) -> float:  # type: ignore[no-untyped-def]
+    history = harness.history[label]
+    n = len(history)
+    worst = 0.0
+    for motor in ("front", "rear"):
+        true = result.signals[f"winding_temperature_{motor}_c"][:n]
+        est = np.array([getattr(e, f"winding_{motor}_c") for _, e in history])
+        worst = max(worst, float(np.max(np.abs(est - true))))
+    return worst
+
+
+def other_mission(seed: int) -> Mission:
+    rng = np.random.default_rng(100 + seed)
+    spans = gen.random_spans(rng, int(rng.integers(3, 6)), 12.0)
+    reference = load_mission(ROOT / "examples" / "reference-114-119.toml")
+    return gen.generated_mission(
+        spans, reference.robot, OTHER_AMBIENT_C, "paper", f"generated seed {100 + seed}"
+    )
+
+
+def reference_log(truth: Mission, seed: int, thermometer: bool) -> LogTable:
+    """The reference mission on the true robot with the seed's sensor noise; with the winding
+    thermometer, also its readings during a final hold of FINAL_HOLD_S at the last tower."""
+    simulation = truth.config.simulation.model_copy(
+        update={"seed": seed, "final_hold_s": FINAL_HOLD_S if thermometer else 0.0}
+    )
+    robot = truth.robot
+    if thermometer:
+        robot = robot.model_copy(update={"winding_thermometer": WindingThermometerParams()})
+    run = dataclasses.replace(
+        truth, robot=robot, config=truth.config.model_copy(update={"simulation": simulation})
+    )
+    log = simulate(run, "paper")
+    label = f"reference seed {seed}{' + thermometer hold' if thermometer else ''}"
+    return LogTable(label, dict(log.signals), truth.config.ambient_temperature_c)
+
+
+def parameter_errors(
+    cal: Calibration, motors: dict[str, MotorParams], mounting: float
+) -> tuple[dict[str, tuple[float, str]], list[str], float]:
+    """Per motor.parameter: (fitted / true − 1, status); the identified ones beyond TOLERANCE;
+    the largest identified error."""
+    errors: dict[str, tuple[float, str]] = {}
+    misses = []
+    worst = 0.0
+    for motor, true in motors.items():
+        truth_values = ThermalValues.of_motor(true, mounting).as_array()
+        for p, t in zip(cal.reports[motor].parameters, truth_values, strict=True):
+            err = p.value / t - 1.0
+            errors[f"{motor}.{p.name}"] = (err, p.status)
+            if p.status == IDENTIFIED:
+                worst = max(worst, abs(err))
+                if abs(err) > TOLERANCE:
+                    misses.append(f"{motor} {p.name} {100 * err:+.1f} %")
+    return errors, misses, worst
+
+
+def run_seed(seed: int, reference: Mission, optimal: bool) -> dict[str, Any]:
+    rng = np.random.default_rng(seed)
+    mounting = reference.robot.housing_ambient_thermal_resistance_factor
+    factors = {m: rng.uniform(1.0 - SPREAD, 1.0 + SPREAD, len(NAMES)) for m in ("front", "rear")}
+    motors = {
+        "front": true_motor(reference.front_motor, factors["front"], mounting),
+        "rear": true_motor(reference.rear_motor, factors["rear"], mounting),
+    }
+    truth = with_motors(reference, motors["front"], motors["rear"])
+    start = time.perf_counter()
+    out: dict[str, Any] = {}
+    models = {"datasheet": reference.drivetrain()}
+    for label, thermometer in (("flange", False), ("thermometer", True)):
+        cal = calibrate([reference_log(truth, seed, thermometer)], "default")
+        errors, misses, worst = parameter_errors(cal, motors, mounting)
+        out[label] = {"errors": errors, "misses": misses, "worst_identified": worst}
+        models[label] = Drivetrain.build(
+            reference.robot, cal.fitted["front"], cal.fitted["rear"], reference.gearhead
+        )
+    other = with_motors(other_mission(seed), motors["front"], motors["rear"])
+    harness = SensorHarness(
+        {label: WindingObserver(model) for label, model in models.items()}, driver="thermometer"
+    )
+    run = simulate(other, "paper", estimator=harness)
+    out["observer_k"] = {label: worst_errors_k(run, harness, label) for label in models}
+    if optimal:
+        ambient = truth.config.ambient_temperature_c
+        out["optimal_k"] = {}
+        for label, model in models.items():
+            ctrl = build_optimal_controller(
+                truth, model, ambient, bound_k=BOUND_K, params=truth.config.optimal
+            )
+            res = simulate(truth, "optimal", controller=ctrl, estimator=WindingObserver(model))
+            out["optimal_k"][label] = res.summary()["max_abs_winding_temperature_difference_k"]
+    out["wall_s"] = time.perf_counter() - start
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--first-seed", type=int, default=1)
+    parser.add_argument("--no-optimal", action="store_true", help="skip the planner runs")
+    args = parser.parse_args(argv)
+    reference = load_mission(ROOT / "examples" / "reference-114-119.toml")
+    rows = []
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
+        row = run_seed(seed, reference, not args.no_optimal)
+        rows.append(row)
+        print(f"seed {seed} ({row['wall_s']:.0f} s):")
+        for label in ("flange", "thermometer"):
+            cells = [
+                f"{100 * err:+5.1f}{'*' if status == IDENTIFIED else ' '}"
+                for err, status in row[label]["errors"].values()
+            ]
+            print(
+                f"  {label:<12} fit error % front | rear: "
+                + " ".join(cells[:5])
+                + " | "
+                + " ".join(cells[5:])
+            )
+            if row[label]["misses"]:
+                print(
+                    f"  MISS identified beyond {100 * TOLERANCE:g} %: "
+                    + "; ".join(row[label]["misses"])
+                )
+        print(
+            "  observer worst |T_w error| [K]: "
+            + ", ".join(f"{label} {value:.2f}" for label, value in row["observer_k"].items())
+        )
+        if "optimal_k" in row:
+            print(
+                f"  optimal@{BOUND_K:g}K max |dT| on the true plant [K]: "
+                + ", ".join(f"{label} {value:.2f}" for label, value in row["optimal_k"].items())
+            )
+    print(f"(* identified; parameters in the order {', '.join(NAMES)})")
+    for label in ("flange", "thermometer"):
+        worst = max(r[label]["worst_identified"] for r in rows)
+        count = sum(status == IDENTIFIED for r in rows for _, status in r[label]["errors"].values())
+        print(
+            f"{label}: {count} of {len(rows) * 2 * len(NAMES)} parameters identified, worst "
+            f"{100 * worst:.2f} % off the truth (target {100 * TOLERANCE:g} %)"
+        )
+    worst = {label: max(r["observer_k"][label] for r in rows) for label in rows[0]["observer_k"]}
+    print(
+        "observer on the other missions, worst winding error: "
+        + ", ".join(f"{label} model {value:.2f} K" for label, value in worst.items())
+        + f" (target {OBSERVER_TARGET_K:g} K)"
+    )
+    if not args.no_optimal:
+        opt = {label: max(r["optimal_k"][label] for r in rows) for label in rows[0]["optimal_k"]}
+        print(
+            f"optimal@{BOUND_K:g}K on the true plant, max |dT|: "
+            + ", ".join(f"{label} model {value:.2f} K" for label, value in opt.items())
+            + f" (bound {BOUND_K:g} K)"
+        )
+    print(
+        f"worst winding error after calibration: {worst['thermometer']:.2f} K "
+        f"(uncalibrated: {worst['datasheet']:.2f} K)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
