@@ -4,18 +4,28 @@ from one reference-mission log each, then used by the observer and the planner.
     PYTHONPATH=src python benchmarks/calibration.py [--seeds 5] [--first-seed 1] [--no-optimal]
 
 Per seed: a true robot whose motors' R_th1, R_th2, C_w, C_s and no-load current are each drawn
-uniformly within ±30 % of the datasheet (independently per motor); the reference mission
-#114–#119 run on it (the paper's strategy, default flange sensors, the seed's sensor noise);
-``linewalk calibrate``'s fit of that log. Then, on a different mission (a generated line,
-``linewalk.line.generate`` seed 100 + seed, at 25 °C, the true plant), the observer with the
-fitted model and the observer with the datasheet model watch the same measurements
-(:class:`~linewalk.plant.sensor_faults.SensorHarness`); and ``optimal`` at 2 K runs on the
-reference mission's true plant with the fitted model as its controller's and observer's model.
+uniformly within ±30 % of the datasheet (independently per motor). Its log is the reference
+mission #114–#119 at 38 °C with the paper's strategy and the default flange sensors (the
+seed's noise), fitted by ``linewalk calibrate`` twice:
 
-Targets: every parameter the report calls identified within 5 % of the truth; the observer with
-the fitted model: worst winding error ≤ 1.5 K; ``optimal`` with the fitted model: max |ΔT| on
-the true plant ≤ 2 K (printed beside the datasheet model's). The last line:
-``worst winding error after calibration: X K (uncalibrated: Y K)``.
+- ``flange``: the log as it is (flange readings, currents, speed);
+- ``thermometer``: the same robot with the winding thermometer
+  (:class:`~linewalk.params.records.WindingThermometerParams` defaults: 1 A test current, 1 mV
+  resolution, 0.5 mV noise) and a 20 min clamped hold at the last tower after the mission
+  (``[simulation] final_hold_s``), the thermometer reading every 10 s during it.
+
+Then with each model (the datasheet's, the two fitted ones and, as the floor, the true one):
+the observer on the reference line at 25 °C with the baseline strategy (other currents and
+temperatures than the log's) and on a generated line (``linewalk.line.generate`` seed
+100 + seed, 25 °C, the paper's strategy), all models watching the same measurements
+(:class:`~linewalk.plant.sensor_faults.SensorHarness`); and ``optimal`` at 2 K on the
+reference mission's true plant with the model as its controller's and its observer's.
+
+Targets: every parameter the report calls identified within 5 % of the truth; the observer
+with the fitted model: worst winding error ≤ 1.5 K (on the reference line at 25 °C); ``optimal``
+with the fitted model holds its 2 K bound on the true plant. The last line:
+``worst winding error after calibration: X K (uncalibrated: Y K)`` (the thermometer fit and the
+datasheet model, observer on the reference line at 25 °C).
 """
 
 from __future__ import annotations
@@ -116,6 +126,13 @@ def parameter_errors(
     return errors, misses, worst
 
 
+def other_reference(truth: Mission) -> Mission:
+    """The reference line on the true robot, but at OTHER_AMBIENT_C (the baseline strategy is
+    run on it: other currents, other temperatures than the calibration log's)."""
+    config = truth.config.model_copy(update={"ambient_temperature_c": OTHER_AMBIENT_C})
+    return dataclasses.replace(truth, config=config)
+
+
 def run_seed(seed: int, reference: Mission, optimal: bool) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     mounting = reference.robot.housing_ambient_thermal_resistance_factor
@@ -135,12 +152,18 @@ def run_seed(seed: int, reference: Mission, optimal: bool) -> dict[str, Any]:
         models[label] = Drivetrain.build(
             reference.robot, cal.fitted["front"], cal.fitted["rear"], reference.gearhead
         )
-    other = with_motors(other_mission(seed), motors["front"], motors["rear"])
-    harness = SensorHarness(
-        {label: WindingObserver(model) for label, model in models.items()}, driver="thermometer"
-    )
-    run = simulate(other, "paper", estimator=harness)
-    out["observer_k"] = {label: worst_errors_k(run, harness, label) for label in models}
+    models["true"] = truth.drivetrain()
+    out["observer_k"], out["observer_generated_k"] = {}, {}
+    for key, mission in (
+        ("observer_k", other_reference(truth)),
+        ("observer_generated_k", with_motors(other_mission(seed), *motors.values())),
+    ):
+        harness = SensorHarness(
+            {label: WindingObserver(model) for label, model in models.items()},
+            driver="thermometer",
+        )
+        run = simulate(mission, "baseline" if key == "observer_k" else "paper", estimator=harness)
+        out[key] = {label: worst_errors_k(run, harness, label) for label in models}
     if optimal:
         ambient = truth.config.ambient_temperature_c
         out["optimal_k"] = {}
@@ -201,9 +224,18 @@ def main(argv: list[str] | None = None) -> int:
         )
     worst = {label: max(r["observer_k"][label] for r in rows) for label in rows[0]["observer_k"]}
     print(
-        "observer on the other missions, worst winding error: "
+        "observer on the reference line at 25 °C (baseline), worst winding error: "
         + ", ".join(f"{label} model {value:.2f} K" for label, value in worst.items())
         + f" (target {OBSERVER_TARGET_K:g} K)"
+    )
+    generated = {
+        label: max(r["observer_generated_k"][label] for r in rows)
+        for label in rows[0]["observer_generated_k"]
+    }
+    print(
+        "observer on the generated lines (paper), worst winding error: "
+        + ", ".join(f"{label} model {value:.2f} K" for label, value in generated.items())
+        + " (no target: the true model's own error is the floor)"
     )
     if not args.no_optimal:
         opt = {label: max(r["optimal_k"][label] for r in rows) for label in rows[0]["optimal_k"]}

@@ -93,6 +93,9 @@ class WindingEstimate:
     winding_rear_c: float
     housing_front_c: float
     housing_rear_c: float
+    # the observer's adapted housing-to-ambient resistance R_th2,mod [K/W] (NaN: not adapted)
+    housing_ambient_resistance_front_k_per_w: float = float("nan")
+    housing_ambient_resistance_rear_k_per_w: float = float("nan")
 
 
 class Estimator(Protocol):

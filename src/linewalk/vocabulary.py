@@ -41,6 +41,8 @@ class EventKind(enum.StrEnum):
     TIMEOUT = "timeout"
     MISSION_COMPLETE = "mission_complete"
     #: the look-ahead strategy's plan failed or is too old: the paper's rule brakes meanwhile
+    # the observer's adapted housing-to-ambient resistance left its plausible band
+    HOUSING_RESISTANCE_OUT_OF_RANGE = "housing_resistance_out_of_range"
     PLANNER_FALLBACK = "planner_fallback"
     #: the robot runtime's own
     OPERATOR_STOP = "operator_stop"

@@ -45,7 +45,9 @@ import math
 from collections import deque
 
 from linewalk.control.faults import MOTORS, FaultSettings, FlangeFaultMonitor
+from linewalk.control.housing_adaptation import AdaptationTuning, HousingAdaptation
 from linewalk.control.motor_filter import MotorFilter, ObserverTuning, _scaled, _Snapshot
+from linewalk.control.supervisor_records import SupervisorEvent
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.models.channels import chopper_waveform, rear_rms_from_mean_a
@@ -97,8 +99,11 @@ class WindingObserver:
         tuning: ObserverTuning | None = None,
         fault_settings: FaultSettings | None = None,
         initial_c: dict[str, tuple[float, float]] | None = None,
+        adaptation: AdaptationTuning | None = None,
     ) -> None:
         self.dt = drivetrain
+        # the housing-to-ambient resistance tracked online (None: not tracked)
+        self.adaptation = HousingAdaptation(drivetrain, adaptation) if adaptation else None
         self.tuning = tuning or ObserverTuning()
         sensor = drivetrain.robot.flange_sensor
         self.sensor = sensor
@@ -185,6 +190,9 @@ class WindingObserver:
             self._start(t_s, m)
             self._t = self._t_start = t_s
             h = 0.0
+            if self.adaptation is not None:
+                x = {mo: self.filters[mo].x for mo in MOTORS}
+                self.adaptation.start({mo: (v[0], v[1], v[2]) for mo, v in x.items()})
         else:
             h = t_s - self._t
             self._t = t_s
@@ -201,7 +209,16 @@ class WindingObserver:
         self._remember(t_s, h)
         wf, sf_ = self._reported("front", t_s)
         wr, sr_ = self._reported("rear", t_s)
-        return WindingEstimate(wf, wr, sf_, sr_)
+        if self.adaptation is None:
+            return WindingEstimate(wf, wr, sf_, sr_)
+        if h > 0.0:
+            self.adaptation.predict(self._inputs)
+        self.adaptation.observe(m, self.noise_var_k2, self.winding_reading_var_k2)
+        return WindingEstimate(wf, wr, sf_, sr_, *self.adaptation.resistances_k_per_w())
+
+    def pop_events(self) -> list[SupervisorEvent]:
+        """The adaptation's events since the last call (the simulator books them)."""
+        return self.adaptation.pop_events() if self.adaptation is not None else []
 
     def _correct(self, t_s: float, m: Measurement, h: float) -> None:
         """Screen the flange samples that are new and fold the usable ones in."""

@@ -26,7 +26,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 from linewalk.interface import Command, Estimator, Measurement, WindingEstimate
 
@@ -196,3 +196,8 @@ class SensorHarness:
             self.history[label].append((t_s, estimate))
             out[label] = estimate
         return out[self.driver]
+
+    def pop_events(self) -> list[Any]:
+        """The driving estimator's own events, if it has any (the simulator books them)."""
+        own = getattr(self.estimators[self.driver], "pop_events", None)
+        return list(own()) if own is not None else []

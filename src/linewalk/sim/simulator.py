@@ -165,6 +165,7 @@ def simulate(
         loop.time_s, plant, loop.measurement, loop.command, loop.estimate, SafetyState.RUN
     )
     hold_until_s = math.inf  # the final hold's end, once the mission is complete
+    estimator_events = getattr(estimator, "pop_events", None) or tuple
     for _ in range(math.ceil((cfg.simulation.max_time_s + cfg.simulation.final_hold_s) / h)):
         t_before, pos_before, span_before = loop.time_s, plant.state.position_m, plant.geometry[0]
         step = loop.step(h)
@@ -173,6 +174,8 @@ def simulate(
         if not holding:
             # what the supervisor decided for this step, where it decided it
             book_supervisor_events(log, episode, supervised, t_before, pos_before, span_before)
+        for ev in estimator_events():  # the estimator's own (the observer's adaptation)
+            log.emit(ev.kind, ev.time_s, ev.position_m, last.span_index, ev.detail, ev.data)
         per_span[last.span_index].add(last.flows)
         recovered[last.span_index] += last.recovered_j
         episode.add(last.flows)

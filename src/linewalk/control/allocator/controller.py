@@ -29,6 +29,9 @@ from linewalk.line.section import LineSection
 from linewalk.params.allocator import AllocatorParams
 from linewalk.vocabulary import Binding, EventKind
 
+#: the observer's adapted R_th2,mod replaces the plans' once it differs by more than this
+RETUNE_FRACTION = 0.03
+
 if TYPE_CHECKING:
     from linewalk.mission import Mission
 
@@ -295,6 +298,7 @@ class OptimalController:
     def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
         start = time.perf_counter()
         solves = len(self.scheduler.solve_times_s)
+        self._adapt_housing(est)
         self.allocator.update(self.period_s, m, self._last, self._speed_prev)
         self._policy.reason = ""
         cmd = self.inner.step(t_s, m, est)
@@ -313,6 +317,22 @@ class OptimalController:
         solved = sum(self.scheduler.solve_times_s[solves:])
         self.compute_times_s.append(time.perf_counter() - start - solved)
         return cmd
+
+    def _adapt_housing(self, est: WindingEstimate) -> None:
+        """Plan with the observer's adapted R_th2,mod once it moved by RETUNE_FRACTION."""
+        adapted = (
+            est.housing_ambient_resistance_front_k_per_w,
+            est.housing_ambient_resistance_rear_k_per_w,
+        )
+        if not all(math.isfinite(v) and v > 0.0 for v in adapted):
+            return
+        dt = self.allocator.dt
+        now = (
+            dt.front.thermal.housing_ambient_resistance_k_per_w,
+            dt.rear.thermal.housing_ambient_resistance_k_per_w,
+        )
+        if any(abs(a / b - 1.0) > RETUNE_FRACTION for a, b in zip(adapted, now, strict=True)):
+            self.allocator.retune_housing(*adapted)
 
 
 def build_optimal_controller(

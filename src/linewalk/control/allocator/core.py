@@ -4,6 +4,7 @@ the plan searches and the servo split for the step now. Plain numbers in and out
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from linewalk.control.allocator.chopper import ChopperTable
 from linewalk.control.allocator.estimator import AllocatorEstimator
@@ -92,6 +93,21 @@ class OptimalAllocator:
     def predictions(self) -> int:
         """How many rollouts the plans have run."""
         return self.predictor.predictions
+
+    def retune_housing(self, front_k_per_w: float, rear_k_per_w: float) -> None:
+        """Plan with these housing-to-ambient resistances R_th2,mod [K/W] from now on (the
+        observer's adapted values): the own model, the propagators and the predictor's steps.
+        The nlp planner keeps the model it was built with."""
+        units = {}
+        for name, value in (("front", front_k_per_w), ("rear", rear_k_per_w)):
+            unit = getattr(self.dt, name)
+            network = replace(unit.thermal, housing_ambient_resistance_k_per_w=value)
+            units[name] = replace(unit, thermal=network)
+        self.dt = replace(self.dt, front=units["front"], rear=units["rear"])
+        self.estimator.dt = self.predictor.dt = self.dt
+        self._prop_f.retune(self.dt.front)
+        self._prop_r.retune(self.dt.rear)
+        self.predictor.refresh_steps()
 
     def _chopper(self, rear_winding_c: float) -> ChopperTable:
         return self.predictor.chopper.at(rear_winding_c)

@@ -96,7 +96,11 @@ class Predictor:
             for q in range(1, FRACTION_STEPS + 1):
                 self._prop_f.coefficients(dur * q / FRACTION_STEPS)
                 self._prop_r.coefficients(dur * q / FRACTION_STEPS)
-        # each whole segment's step (thermal.held_loss_coefficients, from the caches)
+        self.refresh_steps()
+
+    def refresh_steps(self) -> None:
+        """Each whole segment's step (thermal.held_loss_coefficients, from the propagators'
+        caches); again after the propagators are retuned."""
         self._l_step_f = [self._prop_f.coefficients(dur) for dur in self.segment_duration_s]
         self._l_step_r = [self._prop_r.coefficients(dur) for dur in self.segment_duration_s]
 

@@ -38,3 +38,8 @@ class Propagator:
             hit = StepCoefficients(*held_loss_coefficients(self.network, dt_s))
             self._cache[key] = hit
         return hit
+
+    def retune(self, unit: MotorUnit) -> None:
+        """Use ``unit``'s network from now on (the observer's adapted R_th2,mod)."""
+        self.network = unit.thermal
+        self._cache.clear()
