@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         row = run_seed(seed, reference, not args.no_optimal)
         rows.append(row)
-        print(f"seed {seed} ({row['wall_s']:.0f} s):")
+        print(f"seed {seed} ({row['wall_s']:.0f} s):", flush=True)
         for label in ("flange", "thermometer"):
             cells = [
                 f"{100 * err:+5.1f}{'*' if status == IDENTIFIED else ' '}"
@@ -205,10 +205,14 @@ def main(argv: list[str] | None = None) -> int:
                     f"  MISS identified beyond {100 * TOLERANCE:g} %: "
                     + "; ".join(row[label]["misses"])
                 )
-        print(
-            "  observer worst |T_w error| [K]: "
-            + ", ".join(f"{label} {value:.2f}" for label, value in row["observer_k"].items())
-        )
+        for key, where in (
+            ("observer_k", "reference line at 25 °C, baseline"),
+            ("observer_generated_k", "generated line, paper"),
+        ):
+            print(
+                f"  observer worst |T_w error| [K], {where}: "
+                + ", ".join(f"{label} {value:.2f}" for label, value in row[key].items())
+            )
         if "optimal_k" in row:
             print(
                 f"  optimal@{BOUND_K:g}K max |dT| on the true plant [K]: "
@@ -243,6 +247,19 @@ def main(argv: list[str] | None = None) -> int:
             f"optimal@{BOUND_K:g}K on the true plant, max |dT|: "
             + ", ".join(f"{label} model {value:.2f} K" for label, value in opt.items())
             + f" (bound {BOUND_K:g} K)"
+        )
+        # as the planner suite judges a bound: 2 K, or what the true model itself achieves
+        # + 0.1 K where the true robot cannot hold 2 K on this line
+        held = {
+            label: sum(
+                r["optimal_k"][label] <= max(BOUND_K, r["optimal_k"]["true"] + 0.1) + 1e-9
+                for r in rows
+            )
+            for label in rows[0]["optimal_k"]
+        }
+        print(
+            "optimal holds max(2 K, the true model's + 0.1 K) on: "
+            + ", ".join(f"{label} model {n} of {len(rows)}" for label, n in held.items())
         )
     print(
         f"worst winding error after calibration: {worst['thermometer']:.2f} K "
