@@ -67,6 +67,7 @@ class RuntimeRecords:
     gate: OperatorGate
     _edges: dict[str, bool]
     t_s: float
+    _winding_reading_sent_s: float = -math.inf  # the winding thermometer's last reading sent
 
     def _safety_name(self) -> str:
         if self.gate.stopped:
@@ -112,6 +113,17 @@ class RuntimeRecords:
             "temperature_difference_limit_k": dt_max,
             "state_of_charge": m.state_of_charge,
             "battery_voltage_v": _opt(m.battery_voltage_v),
+            **self._winding_readings(m),
+        }
+
+    def _winding_readings(self, m: Measurement) -> dict[str, float | None]:
+        """The winding thermometer's readings, once: in the first record after they were taken."""
+        if not m.winding_reading_time_s > self._winding_reading_sent_s:
+            return {}
+        self._winding_reading_sent_s = m.winding_reading_time_s
+        return {
+            "measured_winding_temperature_front_c": _opt(m.winding_reading_front_c),
+            "measured_winding_temperature_rear_c": _opt(m.winding_reading_rear_c),
         }
 
     def _edge(self, key: str, active: bool) -> bool:

@@ -69,6 +69,19 @@ FIELDS: dict[str, dict[str, FieldSpec]] = {
         "measured_flange_temperature_rear_c": _f(
             "rear flange sensor (null before a sample)", _T_LO, _T_HI, nullable=True
         ),
+        # optional within version 1: sent only in the record after a reading was taken
+        **{
+            f"measured_winding_temperature_{motor}_c": FieldSpec(
+                float,
+                f"{motor} winding thermometer reading taken since the previous record "
+                "(absent: none; optional)",
+                _T_LO,
+                _T_HI,
+                nullable=True,
+                required=False,
+            )
+            for motor in ("front", "rear")
+        },
         "winding_temperature_difference_k": _f(
             "ΔT, estimated front − rear winding", -400.0, 400.0, nullable=True
         ),
