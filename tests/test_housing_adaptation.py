@@ -68,7 +68,7 @@ def test_retune_gives_the_new_networks_steps(mission):
     allocator = ctrl.allocator
     allocator.retune_housing(6.0, 7.0)
     assert allocator.dt.front.thermal.housing_ambient_resistance_k_per_w == 6.0
-    assert allocator.estimator.dt.rear.thermal.housing_ambient_resistance_k_per_w == 7.0
+    assert allocator.start.dt.rear.thermal.housing_ambient_resistance_k_per_w == 7.0
     assert allocator.predictor.dt is allocator.dt
     for dt_s in (0.5, 12.0, 300.0):
         assert tuple(allocator._prop_f.coefficients(dt_s)) == held_loss_coefficients(
