@@ -34,7 +34,8 @@ def _mounted(mission, factor):
 def test_adapted_resistance_follows_the_true_one(mission, factor):
     """The model says 4.65 K/W; the plant's housing loses heat through factor × that. After
     the descent and the climb the adapted value is within 5 % of the truth, and σ < 10 %; the
-    observer's own winding estimate is the same with or without the adaptation."""
+    observer stepping with it is no worse than without it, and where the plain observer's
+    fault monitor reads the wrong resistance as a drifting sensor, the adapting one does not."""
     truth = _mounted(mission, factor)
     observer = WindingObserver(mission.drivetrain(), adaptation=AdaptationTuning())
     result = simulate(truth, "paper", estimator=observer)
@@ -43,11 +44,25 @@ def test_adapted_resistance_follows_the_true_one(mission, factor):
         assert tracker.resistance_k_per_w == pytest.approx(DATASHEET_R2 * factor, rel=0.05)
         assert tracker.relative_std < 0.1
     assert not result.events_of(EventKind.HOUSING_RESISTANCE_OUT_OF_RANGE)
-    plain = simulate(truth, "paper", estimator=WindingObserver(mission.drivetrain()))
-    assert np.array_equal(
-        result.signals["estimated_winding_temperature_front_c"],
-        plain.signals["estimated_winding_temperature_front_c"],
-    )
+    plain_observer = WindingObserver(mission.drivetrain())
+    plain = simulate(truth, "paper", estimator=plain_observer)
+    worst = {}
+    for label, run in (("adapting", result), ("plain", plain)):
+        s = run.signals
+        worst[label] = max(
+            float(
+                np.max(
+                    np.abs(
+                        s[f"estimated_winding_temperature_{m}_c"] - s[f"winding_temperature_{m}_c"]
+                    )
+                )
+            )
+            for m in ("front", "rear")
+        )
+    assert worst["adapting"] <= worst["plain"] + 0.1
+    assert not any(observer.faults.values())
+    if factor == 1.4:
+        assert any(plain_observer.faults.values())
 
 
 def test_an_implausible_resistance_is_an_event(mission):
@@ -82,7 +97,7 @@ def test_retune_gives_the_new_networks_steps(mission):
 
 def test_the_planner_plans_with_the_adapted_value(mission):
     """optimal with an adapting observer on a plant mounted at 1.4 ×: by the end its plans use
-    R_th2,mod within 5 % of the truth (and it still holds its bound)."""
+    R_th2,mod within 5 % of the truth, and it holds its bound."""
     truth = _mounted(mission, 1.4)
     model = mission.drivetrain()
     ctrl = build_optimal_controller(truth, model, 25.0, bound_k=2.0)

@@ -12,7 +12,8 @@ winding thermometer's readings (y = T_w).
 
 A value outside :attr:`AdaptationTuning.plausible_range` × R_model, once θ is known to
 :attr:`AdaptationTuning.settled_std` or better, is flagged (an event); the flag clears when the
-value is back inside. The filter runs beside the observer's and never changes its estimate.
+value is back inside. The filter runs beside the observer's; once settled, the observer steps
+its own filter with the adapted value (:meth:`WindingObserver._retune_housing`).
 """
 
 from __future__ import annotations

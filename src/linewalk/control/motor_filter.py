@@ -200,3 +200,11 @@ class MotorFilter:
         nu = value_c - self.x[0]
         self.x = [self.x[i] + gain[i] * nu for i in range(3)]
         self.p = [[p[i][j] - gain[i] * p[0][j] for j in range(3)] for i in range(3)]
+
+    def retune_housing(self, resistance_k_per_w: float) -> None:
+        """Step with R_th2,mod = ``resistance_k_per_w`` [K/W] from now on (the adaptation's)."""
+        self.net = dataclasses.replace(
+            self.net, housing_ambient_resistance_k_per_w=resistance_k_per_w
+        )
+        self.unit = dataclasses.replace(self.unit, thermal=self.net)
+        self._r2 = resistance_k_per_w

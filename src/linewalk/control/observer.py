@@ -63,6 +63,8 @@ _Inputs = tuple[
 _HistoryEntry = tuple[float, _Snapshot, _Inputs | None]
 
 
+#: the adapted R_th2,mod replaces the filter's once it differs by more than this
+RETUNE_FRACTION = 0.03
 #: innovations of a winding-thermometer reading beyond this many σ are not used
 WINDING_READING_GATE = 5.0
 #: σ of a winding reading when the robot names no thermometer [K]
@@ -214,7 +216,22 @@ class WindingObserver:
         if h > 0.0:
             self.adaptation.predict(self._inputs)
         self.adaptation.observe(m, self.noise_var_k2, self.winding_reading_var_k2)
+        self._retune_housing()
         return WindingEstimate(wf, wr, sf_, sr_, *self.adaptation.resistances_k_per_w())
+
+    def _retune_housing(self) -> None:
+        """Step the filter and its envelope runs with the adapted R_th2,mod once it is known
+        (σ within the adaptation's settled level) and has moved by RETUNE_FRACTION."""
+        assert self.adaptation is not None
+        for motor, tracker in self.adaptation.trackers.items():
+            filt = self.filters[motor]
+            adapted = tracker.resistance_k_per_w
+            current = filt.net.housing_ambient_resistance_k_per_w
+            settled = tracker.relative_std <= self.adaptation.tuning.settled_std
+            if settled and abs(adapted / current - 1.0) > RETUNE_FRACTION:
+                filt.retune_housing(adapted)
+                for run, k in zip(self.open_loop[motor], self._envelope_scales, strict=True):
+                    run.retune_housing(adapted * k)
 
     def pop_events(self) -> list[SupervisorEvent]:
         """The adaptation's events since the last call (the simulator books them)."""
