@@ -316,3 +316,23 @@ def test_cli_calibrate(true_run, tmp_path, capsys):
     )
     assert code == 2
     assert "missing signals: measured_flange_temperature_front_c [°C]" in capsys.readouterr().err
+
+
+def test_a_history_of_several_robots_needs_a_robot_id(tmp_path):
+    """A ground export with two robots: without --robot-id it names them; with one, one table
+    per boot of that robot; an unknown id names the robots there are."""
+    pytest.importorskip("pandas")
+    from linewalk.io.calibration_log import read_log
+
+    path = tmp_path / "history.csv"
+    rows = ["robot_id,boot_id,sequence,time_s,measured_flange_temperature_front_c"]
+    for robot, boot in (("r1", "a" * 32), ("r1", "b" * 32), ("r2", "c" * 32)):
+        rows += [f"{robot},{boot},{k},{float(k)},30.0" for k in range(3)]
+    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    with pytest.raises(LogError, match=r"telemetry of 2 robots \(r1, r2\); choose one with"):
+        read_log(path)
+    tables = read_log(path, "r1")
+    assert [t.rows for t in tables] == [3, 3]
+    assert "boot aaaaaaaa" in tables[0].source
+    with pytest.raises(LogError, match=r"no telemetry of robot 'r9' \(robots: r1, r2\)"):
+        read_log(path, "r9")
