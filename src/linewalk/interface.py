@@ -79,6 +79,10 @@ class Measurement:
     state_of_charge: float
     ambient_temperature_c: float
     clamped: bool
+    # the winding thermometer's latest readings while clamped (NaN: none, or no thermometer)
+    winding_reading_front_c: float = float("nan")
+    winding_reading_rear_c: float = float("nan")
+    winding_reading_time_s: float = float("-inf")
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +93,9 @@ class WindingEstimate:
     winding_rear_c: float
     housing_front_c: float
     housing_rear_c: float
+    # the observer's adapted housing-to-ambient resistance R_th2,mod [K/W] (NaN: not adapted)
+    housing_ambient_resistance_front_k_per_w: float = float("nan")
+    housing_ambient_resistance_rear_k_per_w: float = float("nan")
 
 
 class Estimator(Protocol):

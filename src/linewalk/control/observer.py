@@ -14,6 +14,10 @@ armature currents, odometry (no-load loss k_f·ω), ambient, and the flange samp
 new when its sample time changed). The rear RMS current follows from the measured mean and the
 commanded duty through the chopper waveform at the estimated winding resistance.
 
+Winding-thermometer readings (:mod:`linewalk.models.thermometer`, taken while the robot is
+clamped) are a second measurement, y = T_w + noise, folded in when new: they pin the winding
+node that the flange sees only through R_th1.
+
 Process noise covers relative errors ``parameter_uncertainty`` of every thermal resistance and
 capacity and ``heat_uncertainty`` of the heat input: per step, the first-order change of each
 node's rate with those errors, treated as noise correlated over ``correlation_time_s``.
@@ -45,11 +49,15 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 from linewalk.control.faults import MOTORS, FaultSettings, FlangeFaultMonitor
+from linewalk.control.housing_adaptation import AdaptationTuning, HousingAdaptation
 from linewalk.control.motor_filter import MotorFilter, ObserverTuning, _scaled, _Snapshot
+from linewalk.control.observer_fallback import rollback
+from linewalk.control.supervisor_records import SupervisorEvent
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.models.thermal import transition
+from linewalk.models.thermometer import reading_std_k
 
 if TYPE_CHECKING:
     from linewalk.weather.air import MotorAir
@@ -61,6 +69,30 @@ _Inputs = tuple[
     float, float, float, float, float
 ]  # step [s], RMS current [A], no-load loss [W], (sol-air) ambient [°C], R_th2's wind factor
 _HistoryEntry = tuple[float, _Snapshot, _Inputs | None]
+
+
+#: the adapted R_th2,mod replaces the filter's once it differs by more than this
+RETUNE_FRACTION = 0.03
+#: innovations of a winding-thermometer reading beyond this many σ are not used
+WINDING_READING_GATE = 5.0
+#: σ of a winding reading when the robot names no thermometer [K]
+DEFAULT_WINDING_READING_STD_K = 0.5
+
+
+def _winding_reading_var_k2(drivetrain: Drivetrain) -> float:
+    """Variance of one winding-thermometer reading [K²] (:func:`thermometer.reading_std_k`)."""
+    p = drivetrain.robot.winding_thermometer
+    if p is None:
+        return DEFAULT_WINDING_READING_STD_K**2
+    unit = drivetrain.front
+    std = reading_std_k(
+        p.test_current_a,
+        p.voltage_noise_std_v,
+        p.voltage_resolution_v,
+        unit.resistance_ref_ohm,
+        unit.temperature_coefficient_per_k,
+    )
+    return max(std, 1e-3) ** 2
 
 
 class WindingObserver:
@@ -78,13 +110,18 @@ class WindingObserver:
         fault_settings: FaultSettings | None = None,
         initial_c: dict[str, tuple[float, float]] | None = None,
         air: MotorAir | None = None,
+        adaptation: AdaptationTuning | None = None,
     ) -> None:
         self.dt = drivetrain
         self.air = air  # the forecast's wind and sun on the housings (None: measured ambient)
+        # the housing-to-ambient resistance tracked online (None: not tracked)
+        self.adaptation = HousingAdaptation(drivetrain, adaptation) if adaptation else None
         self.tuning = tuning or ObserverTuning()
         sensor = drivetrain.robot.flange_sensor
         self.sensor = sensor
         self.noise_var_k2 = sensor.noise_std_k**2 + sensor.resolution_k**2 / 12.0
+        self.winding_reading_var_k2 = _winding_reading_var_k2(drivetrain)
+        self._winding_reading_time_s = -math.inf
         self.monitor = FlangeFaultMonitor(sensor, fault_settings)
         self._initial = initial_c
         chop = drivetrain.robot.brake_chopper
@@ -164,6 +201,9 @@ class WindingObserver:
             self._start(t_s, m)
             self._t = self._t_start = t_s
             h = 0.0
+            if self.adaptation is not None:
+                x = {mo: self.filters[mo].x for mo in MOTORS}
+                self.adaptation.start({mo: (v[0], v[1], v[2]) for mo, v in x.items()})
         else:
             h = t_s - self._t
             self._t = t_s
@@ -176,10 +216,35 @@ class WindingObserver:
                     for run in self.open_loop[motor]:
                         run.x = list(self.filters[motor].x)
         self._correct(t_s, m, h)
+        self._fuse_winding_readings(m)
         self._remember(t_s, h)
         wf, sf_ = self._reported("front", t_s)
         wr, sr_ = self._reported("rear", t_s)
-        return WindingEstimate(wf, wr, sf_, sr_)
+        if self.adaptation is None:
+            return WindingEstimate(wf, wr, sf_, sr_)
+        if h > 0.0:
+            self.adaptation.predict(self._inputs)
+        self.adaptation.observe(m, self.noise_var_k2, self.winding_reading_var_k2)
+        self._retune_housing()
+        return WindingEstimate(wf, wr, sf_, sr_, *self.adaptation.resistances_k_per_w())
+
+    def _retune_housing(self) -> None:
+        """Step the filter and its envelope runs with the adapted R_th2,mod once it is known
+        (σ within the adaptation's settled level) and has moved by RETUNE_FRACTION."""
+        assert self.adaptation is not None
+        for motor, tracker in self.adaptation.trackers.items():
+            filt = self.filters[motor]
+            adapted = tracker.resistance_k_per_w
+            current = filt.net.housing_ambient_resistance_k_per_w
+            settled = tracker.relative_std <= self.adaptation.tuning.settled_std
+            if settled and abs(adapted / current - 1.0) > RETUNE_FRACTION:
+                filt.retune_housing(adapted)
+                for run, k in zip(self.open_loop[motor], self._envelope_scales, strict=True):
+                    run.retune_housing(adapted * k)
+
+    def pop_events(self) -> list[SupervisorEvent]:
+        """The adaptation's events since the last call (the simulator books them)."""
+        return self.adaptation.pop_events() if self.adaptation is not None else []
 
     def _correct(self, t_s: float, m: Measurement, h: float) -> None:
         """Screen the flange samples that are new and fold the usable ones in."""
@@ -212,6 +277,21 @@ class WindingObserver:
             else:
                 self.rejected_samples[motor] += 1
             self._last_reading[motor] = filt.x[2]
+
+    def _fuse_winding_readings(self, m: Measurement) -> None:
+        """Fold in the winding thermometer's new readings (taken while clamped); a reading more
+        than :data:`WINDING_READING_GATE` innovation σ off is not used."""
+        if not m.winding_reading_time_s > self._winding_reading_time_s:
+            return
+        self._winding_reading_time_s = m.winding_reading_time_s
+        readings = {"front": m.winding_reading_front_c, "rear": m.winding_reading_rear_c}
+        for motor, value in readings.items():
+            filt = self.filters[motor]
+            if not math.isfinite(value) or self.monitor.faulted(motor):
+                continue
+            s = filt.p[0][0] + self.winding_reading_var_k2
+            if abs(value - filt.x[0]) <= WINDING_READING_GATE * math.sqrt(s):
+                filt.update_winding(value, self.winding_reading_var_k2)
 
     def _remember(self, t_s: float, h: float) -> None:
         """Enter a faulted motor's fallback; keep the rollback window's history."""
@@ -273,51 +353,20 @@ class WindingObserver:
     def _enter_fallback(self, motor: str, t_s: float) -> None:
         """Roll back to before the fault was suspected; model-only runs from there on.
 
-        The filter and both envelope runs (thermal parameters at the ends of their uncertainty)
+        The filter and its envelope runs (thermal parameters at the ends of their uncertainty)
         restart from the last state known to be good and are re-propagated, without updates,
         through the inputs recorded since.
         """
         since = min(r.suspect_since_s for r in self.monitor.log if r.motor == motor)
-        history = self._history[motor]
-        # the last snapshot at or before the suspect time; if the suspect time is unknown
-        # (-inf: a slow drift), the oldest one taken after the filter had settled
-        settled = self._t_start + self.tuning.band_settle_s
-        index = 0
-        for i in range(len(history) - 1, -1, -1):
-            if history[i][0] <= since:
-                index = i
-                break
-            if history[i][0] >= settled:
-                index = i
-        filt = self.filters[motor]
-        runs = self.open_loop[motor]
-        good_time = t_s
-        if history:
-            snap = history[index][1]
-            filt.restore(snap)
-            for run in runs:
-                run.x = list(snap[0])
-            for i in range(index + 1, len(history)):
-                inputs = history[i][2]
-                if inputs is not None:
-                    filt.predict(*inputs)
-                    for run in runs:
-                        run.predict_mean(*inputs)
-            current = self._inputs.get(motor)
-            if current is not None and history[-1][0] < t_s:
-                filt.predict(*current)
-                for run in runs:
-                    run.predict_mean(*current)
-            good_time = history[index][0]
-            self._fallback_base[motor] = (
-                3.0 * math.sqrt(max(snap[1][0][0], 0.0)),
-                3.0 * math.sqrt(max(snap[1][1][1], 0.0)),
-            )
-        else:
-            self._fallback_base[motor] = (
-                3.0 * math.sqrt(max(filt.p[0][0], 0.0)),
-                3.0 * math.sqrt(max(filt.p[1][1], 0.0)),
-            )
+        good_time, self._fallback_base[motor] = rollback(
+            self._history[motor],
+            since,
+            self._t_start + self.tuning.band_settle_s,
+            self.filters[motor],
+            self.open_loop[motor],
+            self._inputs.get(motor),
+            t_s,
+        )
         good = self.monitor.last_good_time_s(motor)
         if math.isfinite(good):
             good_time = min(good_time, good)
