@@ -113,7 +113,8 @@ def test_weather_missions_go_to_the_reference_simulator():
 
     root = Path(__file__).resolve().parents[1]
     hot = load_mission(root / "examples" / "reference-hot-day.toml")
-    assert "weather" in kernel_reason(hot, "paper")
+    unloaded = hot.config.model_copy(update={"line_model": "unloaded"})
+    assert "weather" in kernel_reason(SimpleNamespace(config=unloaded), "paper")
     plain = load_mission(root / "examples" / "reference-114-119.toml")
     assert kernel_reason(plain, "paper") == ""  # the reference example rides the unloaded wire
     loaded = _short_mission().config.model_copy(update={"line_model": "loaded"})
