@@ -42,6 +42,7 @@ from linewalk.cli_mission import (
     _write_check,
 )
 from linewalk.cli_motor import _cmd_derating, _cmd_heating, _cmd_presets
+from linewalk.cli_sweep import add_sweep_commands
 from linewalk.line.ledger import LedgerError
 from linewalk.mission import ESTIMATORS, STRATEGIES, Mission, load_mission
 from linewalk.params import presets
@@ -317,6 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text, add_help=False, formatter_class=DefaultsHelpFormatter)
         p.add_argument("arguments", nargs=argparse.REMAINDER, help=f"arguments of {name}")
         p.set_defaults(handler=_cmd_runtime)
+    add_sweep_commands(sub)
     return parser
 
 

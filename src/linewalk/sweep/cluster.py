@@ -1,0 +1,165 @@
+"""Run a sweep on Dask distributed: a LocalCluster of worker processes on this machine, or the
+scheduler of a running cluster; results stream into the sweep's Parquet dataset as they come.
+
+    specs   = expand(sweep file)                         (linewalk.sweep.scenarios)
+    todo    = specs whose id is not yet in DIR           (resume)
+    futures = client.map(run_scenario, todo)             (linewalk.sweep.runner)
+    as each future completes: its rows → DIR, progress bar; flushed every few seconds
+
+A worker lost mid-scenario gives an error row of kind "cluster" (retried on the next run); an
+interrupt (Ctrl-C) writes what has finished before it stops.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from linewalk.params.base import ParameterError
+from linewalk.params.sweep import SweepConfig, load_sweep
+from linewalk.sweep.runner import error_rows, run_scenario
+from linewalk.sweep.scenarios import ScenarioSpec, expand
+
+#: how often finished rows are written to the dataset [s]
+FLUSH_PERIOD_S = 5.0
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """What one ``run_sweep`` call did."""
+
+    total: int  # scenarios in the sweep
+    skipped: int  # already in the dataset
+    ran: int  # run now (ok or error)
+    failed: int  # of those, error rows
+    wall_time_s: float
+    ran_ids: tuple[str, ...]
+
+
+@contextmanager
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A client of the cluster at ``scheduler``, or of a LocalCluster of ``workers`` processes
+    (default: one per core), one thread each (a scenario is pure Python and holds the GIL)."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="30s") as client:
+            yield client
+        return
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.WARNING,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
+
+
+def _manifest(config: SweepConfig, specs: list[ScenarioSpec]) -> dict[str, Any]:
+    return {
+        "sweep": config.model_dump(mode="json"),
+        "scenario_count": len(specs),
+        "scenario_ids_sha": _ids_digest(specs),
+    }
+
+
+def _ids_digest(specs: list[ScenarioSpec]) -> str:
+    import hashlib
+
+    text = ",".join(sorted(s.scenario_id for s in specs))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_sweep(
+    sweep_file: str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    limit: int | None = None,
+    retry_errors: bool = False,
+    progress: bool = True,
+) -> SweepRun:
+    """Run the scenarios of ``sweep_file`` not yet in ``out`` (at most ``limit`` of them)."""
+    from linewalk.io.sweep_store import SweepStore
+
+    start = time.perf_counter()
+    path = Path(sweep_file)
+    config = load_sweep(path)
+    specs = expand(config, path.parent)
+    store = SweepStore(out)
+    manifest = _manifest(config, specs)
+    old = store.manifest()
+    if old is not None and old.get("scenario_ids_sha") != manifest["scenario_ids_sha"]:
+        raise ParameterError(
+            f"{out} holds the results of another sweep ({old['sweep'].get('name')!r}, "
+            f"{old.get('scenario_count')} scenarios): give another --out, or remove it"
+        )
+    store.write_manifest(manifest)
+    done = store.done_ids(retry_errors)
+    todo = [s for s in specs if s.scenario_id not in done]
+    skipped = len(specs) - len(todo)
+    if limit is not None:
+        todo = todo[:limit]
+    ran: list[str] = []
+    failed = 0
+    if todo:
+        with dask_client(scheduler, workers) as client:
+            failed = _stream(client, todo, store, progress, ran)
+    return SweepRun(len(specs), skipped, len(ran), failed, time.perf_counter() - start, tuple(ran))
+
+
+def _stream(
+    client: Any, todo: list[ScenarioSpec], store: Any, progress: bool, ran: list[str]
+) -> int:
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    by_key = {f"linewalk-scenario-{s.scenario_id}": s for s in todo}
+    futures = client.map(run_scenario, todo, key=list(by_key), pure=False, retries=0)
+    failed = 0
+    last_flush = time.monotonic()
+    bar = tqdm(total=len(todo), unit="scenario", disable=not progress, desc="sweep")
+    try:
+        for future in as_completed(futures):
+            spec = by_key[future.key]
+            try:
+                rows = future.result()
+            except Exception as error:  # the worker died or the task was lost
+                rows = error_rows(spec, error, 0.0, "cluster")
+            failed += rows.scenario["status"] != "ok"
+            store.add(*rows)
+            ran.append(spec.scenario_id)
+            future.release()
+            bar.update(1)
+            if failed:
+                bar.set_postfix(errors=failed)
+            if time.monotonic() - last_flush >= FLUSH_PERIOD_S:
+                store.flush()
+                last_flush = time.monotonic()
+    finally:
+        store.flush()  # what finished before an interrupt is kept
+        bar.close()
+    return failed
+
+
+def describe(run: SweepRun) -> str:
+    return json.dumps(
+        {
+            "scenarios": run.total,
+            "already_done": run.skipped,
+            "ran": run.ran,
+            "errors": run.failed,
+            "wall_time_s": round(run.wall_time_s, 1),
+        }
+    )

@@ -1,0 +1,209 @@
+"""One scenario → its rows: ``run_scenario(spec)``, the function every Dask worker runs.
+
+The engine seam: :data:`ENGINES` maps an engine name (the sweep file's ``engine``) to a function
+``(spec, mission) -> SimulationResult``. "reference" is :func:`linewalk.sim.simulator.simulate`.
+The batch engine (issue 12, items 1-2) plugs in by adding its entry here; a batch engine that
+advances many scenarios at once would rather take a list of specs, so the driver
+(:mod:`linewalk.sweep.cluster`) submits scenarios in one place, where chunks can be formed.
+Everything after the run (rows per scenario, per span, events, traces) is the engine's
+``SimulationResult`` read the same way whichever engine made it.
+
+A scenario that raises (a parameter combination that makes no valid robot, a physics error)
+returns one row with ``status = "error"`` and the message, never an exception.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from linewalk.line.ledger import parse_ledger
+from linewalk.mission import STRATEGIES, Mission, MissionConfig
+from linewalk.params.base import build
+from linewalk.params.records import GearheadParams, MotorParams, RobotParams
+from linewalk.params.sweep import PARAMETERS
+from linewalk.sim.result import SimulationResult
+from linewalk.sweep.scenarios import ScenarioSpec
+from linewalk.units import joules_to_wh
+from linewalk.vocabulary import EventKind
+
+
+def _reference(spec: ScenarioSpec, mission: Mission) -> SimulationResult:
+    from linewalk.sim.simulator import simulate
+
+    return simulate(mission, spec.strategy, ambient_c=spec.ambient_c)
+
+
+#: engine name → (spec, mission) -> result; see the module's docstring
+ENGINES: dict[str, Callable[[ScenarioSpec, Mission], SimulationResult]] = {
+    "reference": _reference,
+}
+
+
+class ScenarioRows(NamedTuple):
+    """What one scenario adds to each table of the dataset."""
+
+    scenario: dict[str, Any]
+    spans: list[dict[str, Any]]
+    events: list[dict[str, Any]]
+    trace: dict[str, list[float]] | None
+
+
+def _set(data: dict[str, Any], dotted: str, value: float) -> None:
+    *path, last = dotted.split(".")
+    for part in path:
+        data = data[part]
+    data[last] = value
+
+
+def build_mission(spec: ScenarioSpec) -> Mission:
+    """The spec's mission with its design's and sampled parameters applied, validated as a
+    mission file and its presets are (an invalid combination raises ParameterError)."""
+    records: dict[str, dict[str, Any]] = {
+        "robot": json.loads(json.dumps(spec.robot)),
+        "gearhead": dict(spec.gearhead),
+        "mission": json.loads(json.dumps({**spec.mission, "ledger": "<sweep>"})),
+    }
+    for name, value in spec.parameters.items():
+        target, dotted = PARAMETERS[name]
+        _set(records[target], dotted, value)
+    source = f"scenario {spec.scenario_id} ({spec.line} §{spec.section}, design {spec.design!r})"
+    config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
+    return Mission(
+        config,
+        parse_ledger(spec.ledger_csv, f"{spec.line} §{spec.section}"),
+        build(RobotParams, records["robot"], source),
+        build(MotorParams, dict(spec.front_motor), source),
+        build(MotorParams, dict(spec.rear_motor), source),
+        build(GearheadParams, records["gearhead"], source),
+        source,
+    )
+
+
+def _identity(spec: ScenarioSpec) -> dict[str, Any]:
+    return {
+        "scenario_id": spec.scenario_id,
+        "sweep": spec.sweep,
+        "engine": spec.engine,
+        "line": spec.line,
+        "section": spec.section,
+        "section_start_m": spec.section_start_m,
+        "design": spec.design,
+        "ambient_temperature_c": spec.ambient_c,
+        "ambient_label": spec.ambient_label,
+        "strategy": spec.strategy,
+        **{f"param_{k}": float(v) for k, v in sorted(spec.parameters.items())},
+    }
+
+
+def _scenario_row(spec: ScenarioSpec, result: SimulationResult) -> dict[str, Any]:
+    summary = result.summary()
+    counts = summary.pop("event_counts")
+    for key in ("mission", "strategy", "ambient_temperature_c"):
+        summary.pop(key)
+    return {
+        **_identity(spec),
+        "status": "ok",
+        "error": "",
+        "error_kind": "",
+        "end": result.end,
+        "spans": len(result.metadata["span_names"]),
+        "line_length_m": float(result.metadata["tower_positions_m"][-1]),
+        "distance_m": float(result["position_m"][-1]),
+        **summary,
+        "event_counts": json.dumps(counts, sort_keys=True),
+    }
+
+
+def _span_rows(spec: ScenarioSpec, result: SimulationResult) -> list[dict[str, Any]]:
+    s = result.signals
+    span = s["span_index"].astype(int)
+    time_s = s["time_s"]
+    dt = np.diff(time_s, prepend=time_s[0])
+    diff = np.abs(s["winding_temperature_front_c"] - s["winding_temperature_rear_c"])
+    towers = result.metadata["tower_positions_m"]
+    stops = result.events_of(EventKind.THERMAL_STOP)
+    resumes = result.events_of(EventKind.THERMAL_RESUME)
+    rows = []
+    for i, (name, flows) in enumerate(result.audit.per_span):
+        here = span == i
+        stop_s = math.fsum(
+            (resumes[k].time_s if k < len(resumes) else float(time_s[-1])) - e.time_s
+            for k, e in enumerate(stops)
+            if e.span == name
+        )
+        rows.append(
+            {
+                "scenario_id": spec.scenario_id,
+                "strategy": spec.strategy,
+                "span_index": i,
+                "span": name,
+                "start_m": spec.section_start_m + towers[i],
+                "length_m": towers[i + 1] - towers[i],
+                "reached": bool(here.any()),
+                "time_in_span_s": float(dt[here].sum()),
+                "max_abs_winding_temperature_difference_k": float(diff[here].max())
+                if here.any()
+                else float("nan"),
+                "energy_to_battery_wh": joules_to_wh(result.audit.recovered_per_span_j[i]),
+                "battery_charge_drawn_wh": joules_to_wh(flows.battery_discharged_j),
+                "energy_dissipated_brake_resistor_wh": joules_to_wh(flows.brake_resistor_j),
+                "thermal_stop_count": sum(e.span == name for e in stops),
+                "thermal_stop_time_s": stop_s,
+            }
+        )
+    return rows
+
+
+def _event_rows(spec: ScenarioSpec, result: SimulationResult) -> list[dict[str, Any]]:
+    return [
+        {
+            "scenario_id": spec.scenario_id,
+            "strategy": spec.strategy,
+            "kind": str(e.kind),
+            "time_s": e.time_s,
+            "position_m": e.position_m,
+            "line_position_m": spec.section_start_m + e.position_m,
+            "span": e.span,
+            "detail": e.detail,
+        }
+        for e in result.events
+    ]
+
+
+def error_rows(spec: ScenarioSpec, error: BaseException, wall_s: float, kind: str) -> ScenarioRows:
+    """The one row of a scenario that failed: ``kind`` "scenario" (the run raised; a rerun
+    gives the same) or "cluster" (its worker was lost; a rerun tries again)."""
+    text = "".join(traceback.format_exception_only(type(error), error)).strip()
+    row = {
+        **_identity(spec),
+        "status": "error",
+        "error": text,
+        "error_kind": kind,
+        "wall_time_s": wall_s,
+    }
+    return ScenarioRows(row, [], [], None)
+
+
+def run_scenario(spec: ScenarioSpec) -> ScenarioRows:
+    """Run one scenario with its engine; its rows, or its error row (never raises)."""
+    start = time.perf_counter()
+    try:
+        if spec.strategy not in STRATEGIES:
+            raise ValueError(f"strategy {spec.strategy!r}: expected one of {', '.join(STRATEGIES)}")
+        result = ENGINES[spec.engine](spec, build_mission(spec))
+        row = _scenario_row(spec, result)
+        spans, events = _span_rows(spec, result), _event_rows(spec, result)
+    except Exception as error:  # a failed scenario is a row, not a dead sweep
+        return error_rows(spec, error, time.perf_counter() - start, "scenario")
+    row["wall_time_s"] = time.perf_counter() - start
+    trace = (
+        {name: values.tolist() for name, values in result.signals.items()} if spec.traces else None
+    )
+    return ScenarioRows(row, spans, events, trace)

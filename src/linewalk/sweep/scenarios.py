@@ -1,0 +1,228 @@
+"""From a sweep file to scenarios: one self-contained, hashable record per run.
+
+A :class:`ScenarioSpec` carries everything a worker needs, with no file to read: the section's
+tower ledger as CSV text, the mission settings, the base robot's, motors' and gearhead's
+parameters, the design's and the sampled parameter values, the ambient and the strategy. Its id
+is a hash of that content, so a rerun of the same sweep finds the scenarios already done (and a
+changed ledger, preset or setting makes a new scenario rather than reusing an old row).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from linewalk.line import generate
+from linewalk.line.ledger import load_ledger
+from linewalk.line.section import LineSection, TowerRecord
+from linewalk.mission import MissionConfig, load_mission
+from linewalk.params import presets
+from linewalk.params.base import ParameterError, Record, build
+from linewalk.params.sweep import Range, SweepConfig
+
+
+class ScenarioSpec(Record):
+    """One scenario of a sweep, as plain data (see the module's docstring)."""
+
+    sweep: str
+    engine: str
+    line: str
+    section: int = Field(ge=0)
+    section_start_m: float
+    """arc position [m] of the section's first tower along its whole line"""
+    ledger_csv: str
+    mission: dict[str, Any] = Field(strict=False)
+    robot: dict[str, Any] = Field(strict=False)
+    front_motor: dict[str, Any] = Field(strict=False)
+    rear_motor: dict[str, Any] = Field(strict=False)
+    gearhead: dict[str, Any] = Field(strict=False)
+    design: str
+    parameters: dict[str, float] = Field(strict=False)
+    ambient_c: float
+    ambient_label: str
+    strategy: str
+    traces: bool = False
+
+    @property
+    def scenario_id(self) -> str:
+        """16 hex digits of the SHA-256 of the spec's canonical JSON."""
+        text = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+class _Line:
+    """A line as the sweep runs it: its name, towers, mission settings and robot presets."""
+
+    def __init__(
+        self, name: str, towers: list[TowerRecord], mission: dict[str, Any], base_dir: Path
+    ) -> None:
+        self.name, self.towers = name, towers
+        self.robots = _robot_dicts(str(mission.get("robot", "default")), base_dir)
+        # the robot travels as its parameters (robots); its name stays for the record only
+        self.mission = {**mission, "robot": Path(str(mission.get("robot", "default"))).stem}
+
+
+def towers_of(line: LineSection) -> list[TowerRecord]:
+    """The tower records a section was built from (inverse of LineSection.from_towers)."""
+    towers = [
+        TowerRecord(
+            s.from_tower_id, s.start_horizontal_m, s.start_elevation_m, s.catenary_constant_m
+        )
+        for s in line.spans
+    ]
+    last = line.spans[-1]
+    towers.append(
+        TowerRecord(
+            last.to_tower_id,
+            last.start_horizontal_m + last.horizontal_length_m,
+            last.end_elevation_m,
+        )
+    )
+    return towers
+
+
+def _lines(config: SweepConfig, base_dir: Path) -> list[_Line]:
+    out: list[_Line] = []
+    for name in config.lines.missions:
+        path = base_dir / name
+        mission = load_mission(path)  # validates the file and its ledger
+        data = presets.read_toml(path)
+        out.append(_Line(mission.config.name, towers_of(mission.line), data, path.parent))
+    if config.lines.ledgers is not None:
+        folder = base_dir / config.lines.ledgers
+        files = sorted(folder.glob("*.csv"))
+        if not files:
+            raise ParameterError(
+                f"lines.ledgers = {config.lines.ledgers!r}: no *.csv tower ledger in {folder}"
+            )
+        for path in files:
+            out.append(
+                _Line(path.stem, towers_of(load_ledger(path)), dict(config.mission), base_dir)
+            )
+    for g in config.lines.generated:
+        rng = np.random.default_rng(g.seed)
+        spans = generate.random_spans(rng, g.spans, g.max_tower_slope_deg)
+        towers = generate.towers_from_spans(spans, g.first_elevation_m)
+        out.append(_Line(g.name, towers, dict(config.mission), base_dir))
+    return out
+
+
+def _sections(line: _Line, section_spans: int | None) -> list[tuple[int, list[TowerRecord]]]:
+    n = len(line.towers) - 1
+    size = section_spans or n
+    out = []
+    for k, a in enumerate(range(0, n, size)):
+        towers = line.towers[a : min(a + size, n) + 1]
+        # a section's last tower starts no span of it
+        out.append((k, [*towers[:-1], dataclasses.replace(towers[-1], catenary_constant_m=None)]))
+    return out
+
+
+def _robot_dicts(robot_name: str, base_dir: Path) -> dict[str, dict[str, Any]]:
+    robot = presets.load("robot", robot_name, base_dir)
+    robot_dir = (base_dir / robot_name).parent if robot_name.endswith(".toml") else base_dir
+    return {
+        "robot": robot.model_dump(mode="json"),
+        "front_motor": presets.load("motor", robot.front_motor, robot_dir).model_dump(mode="json"),
+        "rear_motor": presets.load("motor", robot.rear_motor, robot_dir).model_dump(mode="json"),
+        "gearhead": presets.load("gearhead", robot.gearhead, robot_dir).model_dump(mode="json"),
+    }
+
+
+def _parameter_points(config: SweepConfig) -> list[dict[str, float]]:
+    """The swept parameters' combinations (grid) or draws (random), in a fixed order."""
+    axes = config.parameters
+    names = sorted(axes)
+    if config.sampling.method == "grid":
+        values = [_values(axes[n]) for n in names]
+        return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+    raise AssertionError("random sampling draws whole scenarios")  # pragma: no cover
+
+
+def _values(axis: tuple[float, ...] | Range) -> list[float]:
+    if isinstance(axis, Range):  # the file's check allows none with a grid
+        raise ParameterError(f"a range {axis.model_dump()} needs sampling.method = 'random'")
+    return [float(v) for v in axis]
+
+
+def _draw(axis: tuple[float, ...] | Range, rng: np.random.Generator) -> float:
+    if isinstance(axis, Range):
+        return float(rng.uniform(axis.low, axis.high))
+    return float(axis[int(rng.integers(len(axis)))])
+
+
+def expand(config: SweepConfig, base_dir: Path) -> list[ScenarioSpec]:
+    """Every scenario of the sweep in a fixed order (line, section, design, parameters,
+    ambient, strategy for a grid; draws from ``sampling.seed`` for random sampling)."""
+    designs = config.designs or {"base": {}}
+    units: list[dict[str, Any]] = []  # one per (line, section): what does not vary per draw
+    for line in _lines(config, base_dir):
+        whole = LineSection.from_towers(line.towers)
+        for k, towers in _sections(line, config.lines.section_spans):
+            mission = _mission_settings(config, line, k)
+            start_m = whole.tower_arc_positions_m[k * (config.lines.section_spans or 0)]
+            units.append(
+                {
+                    "line": line.name,
+                    "section": k,
+                    "section_start_m": start_m,
+                    "ledger_csv": generate.ledger_text(towers, f"{line.name}, section {k}"),
+                    "mission": mission,
+                    **line.robots,
+                }
+            )
+    ambients: list[float | None] = [*config.ambients_c] or [None]
+    labels: list[str | None] = [*config.ambient_labels] or [None] * len(ambients)
+    common = {"sweep": config.name, "engine": config.engine, "traces": config.traces}
+    specs: list[ScenarioSpec] = []
+
+    def add(unit: dict[str, Any], design: str, params: dict[str, float], i: int, s: str) -> None:
+        ambient = ambients[i]
+        if ambient is None:
+            ambient = float(unit["mission"]["ambient_temperature_c"])
+        label = labels[i] or f"{ambient:g} °C"
+        spec = {**common, **unit, "design": design, "parameters": params}
+        spec.update(ambient_c=ambient, ambient_label=label, strategy=s)
+        specs.append(build(ScenarioSpec, spec, f"sweep {config.name!r}"))
+
+    if config.sampling.method == "grid":
+        for unit, (design, fixed), point, i, s in itertools.product(
+            units,
+            designs.items(),
+            _parameter_points(config),
+            range(len(ambients)),
+            config.strategies,
+        ):
+            add(unit, design, {**fixed, **point}, i, s)
+        return specs
+    rng = np.random.default_rng(config.sampling.seed)
+    for _ in range(config.sampling.samples or 0):
+        unit = units[int(rng.integers(len(units)))]
+        design = sorted(designs)[int(rng.integers(len(designs)))]
+        point = {n: _draw(config.parameters[n], rng) for n in sorted(config.parameters)}
+        i = int(rng.integers(len(ambients)))
+        s = config.strategies[int(rng.integers(len(config.strategies)))]
+        add(unit, design, {**designs[design], **point}, i, s)
+    return specs
+
+
+def _mission_settings(config: SweepConfig, line: _Line, section: int) -> dict[str, Any]:
+    data = {k: v for k, v in line.mission.items() if k != "ledger"}
+    data.setdefault("name", line.name)
+    data["name"] = f"{data['name']} §{section}" if config.lines.section_spans else data["name"]
+    data.setdefault("ambient_temperature_c", 20.0)  # replaced by the scenario's ambient
+    simulation = dict(data.get("simulation", {}))
+    if config.step_s is not None:
+        simulation["step_s"] = config.step_s
+    if config.max_time_s is not None:
+        simulation["max_time_s"] = config.max_time_s
+    data["simulation"] = simulation
+    build(MissionConfig, {**data, "ledger": "<sweep>"}, f"line {line.name!r}")
+    return data
