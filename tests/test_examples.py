@@ -14,6 +14,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def test_every_example_is_covered():
     assert {p.name for p in EXAMPLES.glob("*.py")} == {"quickstart.py"}
     assert {p.name for p in EXAMPLES.glob("*.toml")} == {
+        "network-sweep.toml",
         "reference-114-119.toml",
         "steep-spur.toml",
     }
@@ -50,3 +51,34 @@ def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
     assert kinds[-1] == ("cannot_proceed", "#S5-#S6")
     assert data["prediction"]["end"] == "cannot_proceed"
     assert data["prediction"]["peak_winding_temperature_front_c"] < 155.0
+
+
+def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
+    """The network sweep's comments promise a 100-span line in ten sections × 12 months × 3
+    designs × 2 strategies; CI runs its first two scenarios on two workers (the whole sweep's
+    time is in the README) and draws the report of them."""
+    pytest.importorskip("distributed")
+    from linewalk.io.sweep_store import SweepStore
+    from linewalk.line.ledger import parse_ledger
+    from linewalk.params.sweep import load_sweep
+    from linewalk.sweep.scenarios import expand
+
+    path = EXAMPLES / "network-sweep.toml"
+    config = load_sweep(path)
+    specs = expand(config, EXAMPLES)
+    assert len(specs) == 10 * 12 * 3 * 2 == len({s.scenario_id for s in specs})
+    assert config.ambient_labels[6] == "Jul"
+    assert {s.design for s in specs} == {"light", "standard", "heavy"}
+    assert {s.strategy for s in specs} == {"paper", "baseline"}
+    sections = {s.section: parse_ledger(s.ledger_csv) for s in specs}
+    assert sorted(sections) == list(range(10))
+    assert sum(len(line.spans) for line in sections.values()) == 100
+    from linewalk.cli import main
+
+    out = tmp_path / "network"
+    argv = ["sweep", str(path), "--out", str(out), "--workers", "2", "--limit", "2"]
+    assert main([*argv, "--no-progress"]) == 0
+    scenarios = SweepStore(out).read("scenarios")
+    assert len(scenarios) == 2 and set(scenarios["status"]) == {"ok"}
+    assert main(["sweep-report", str(out)]) == 0
+    assert "2 of 720 scenarios" in (out / "report" / "summary.md").read_text()

@@ -133,7 +133,7 @@ class SweepConfig(Record):
     strategies: tuple[str, ...] = Field(default=("paper",), min_length=1, strict=False)
     designs: dict[str, dict[str, float]] = Field(default_factory=dict, strict=False)
     """robot designs: a name → the parameters (PARAMETERS) it changes from the base robot"""
-    parameters: dict[str, tuple[float, ...] | Range] = Field(default_factory=dict, strict=False)
+    parameters: dict[str, list[float] | Range] = Field(default_factory=dict, strict=False)
     """swept parameters: a name (PARAMETERS) → a list of values, or a range (random only)"""
     sampling: Sampling = Sampling()
 

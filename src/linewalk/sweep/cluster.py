@@ -57,7 +57,10 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            host="127.0.0.1",
+            # the scheduler's HTTP server starts in any case: on a free port, so that two
+            # sweeps on one machine do not fight over 8787
+            dashboard_address="127.0.0.1:0",
             silence_logs=logging.WARNING,
         ) as cluster,
         Client(cluster) as client,

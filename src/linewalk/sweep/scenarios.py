@@ -146,13 +146,13 @@ def _parameter_points(config: SweepConfig) -> list[dict[str, float]]:
     raise AssertionError("random sampling draws whole scenarios")  # pragma: no cover
 
 
-def _values(axis: tuple[float, ...] | Range) -> list[float]:
+def _values(axis: list[float] | Range) -> list[float]:
     if isinstance(axis, Range):  # the file's check allows none with a grid
         raise ParameterError(f"a range {axis.model_dump()} needs sampling.method = 'random'")
     return [float(v) for v in axis]
 
 
-def _draw(axis: tuple[float, ...] | Range, rng: np.random.Generator) -> float:
+def _draw(axis: list[float] | Range, rng: np.random.Generator) -> float:
     if isinstance(axis, Range):
         return float(rng.uniform(axis.low, axis.high))
     return float(axis[int(rng.integers(len(axis)))])

@@ -1,0 +1,247 @@
+"""The sweep file, its scenarios and one scenario's rows (no cluster: see test_sweep_cluster.py)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from linewalk.cli import main
+from linewalk.line import generate
+from linewalk.line.ledger import parse_ledger
+from linewalk.mission import load_mission
+from linewalk.params.base import ParameterError
+from linewalk.params.sweep import load_sweep
+from linewalk.sim.simulator import simulate
+from linewalk.sweep.runner import build_mission, run_scenario
+from linewalk.sweep.scenarios import expand
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "examples" / "reference-114-119.toml"
+
+
+def write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = folder / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+GENERATED = """
+name = "generated"
+ambients_c = [10.0, 30.0]
+ambient_labels = ["cold", "warm"]
+strategies = ["paper", "baseline"]
+[lines]
+section_spans = 2
+[[lines.generated]]
+name = "G5"
+spans = 5
+seed = 4
+max_tower_slope_deg = 12.0
+[designs.light]
+mass_kg = 35.0
+[designs.heavy]
+mass_kg = 50.0
+gear_ratio = 15.0
+[parameters]
+brake_resistance_ohm = [0.5, 0.8]
+"""
+
+
+# ------------------------------------------------------------------ a bad sweep file
+
+
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        (
+            'name = "x"\nambient_c = [1.0]\n[lines]\nmissions = ["m.toml"]\n',
+            "'ambient_c'; did you mean 'ambients_c'?",
+        ),
+        (
+            'name = "x"\n[lines]\nmissions = ["m.toml"]\n[designs.a]\nmass_kgg = 3.0\n',
+            "designs.a = 'mass_kgg'",
+        ),
+        (
+            'name = "x"\n[lines]\nmissions = ["m.toml"]\n[parameters]\ngear_ratio = {low = 10.0, high = 20.0}\n',
+            "parameters.gear_ratio",
+        ),
+        (
+            'name = "x"\nstrategies = ["papr"]\n[lines]\nmissions = ["m.toml"]\n',
+            "did you mean 'paper'?",
+        ),
+        ('name = "x"\n[lines]\nmissions = ["m.toml"]\n[sampling]\nmethod = "random"\n', "samples"),
+        ('name = "x"\n[lines]\n', "at least one line"),
+        (
+            'name = "x"\nengine = "numba"\n[lines]\nmissions = ["m.toml"]\n',
+            "engine = 'numba': unknown",
+        ),
+        (
+            'name = "x"\n[lines]\nledgers = "l"\n[mission.safety]\nwinding_stop = 150.0\n',
+            "[mission] table",
+        ),
+    ],
+)
+def test_a_bad_sweep_file_is_an_error_naming_the_key(tmp_path, text, named):
+    path = write(tmp_path, text)
+    with pytest.raises(ParameterError) as error:
+        load_sweep(path)
+    assert named in str(error.value)
+
+
+def test_the_command_reports_a_bad_sweep_file_without_a_traceback(tmp_path, capsys):
+    path = write(tmp_path, 'name = "x"\nambient_c = [1.0]\n[lines]\nmissions = ["m.toml"]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'ambient_c'" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------------------ scenarios
+
+
+def test_a_grid_has_every_combination_once_with_stable_ids(tmp_path):
+    path = write(tmp_path, GENERATED)
+    specs = expand(load_sweep(path), tmp_path)
+    # 3 sections (2 + 2 + 1 spans) × 2 designs × 2 resistances × 2 ambients × 2 strategies
+    assert len(specs) == 3 * 2 * 2 * 2 * 2
+    ids = [s.scenario_id for s in specs]
+    assert len(set(ids)) == len(ids)
+    assert ids == [s.scenario_id for s in expand(load_sweep(path), tmp_path)]
+    heavy = [s for s in specs if s.design == "heavy"]
+    assert {s.parameters["brake_resistance_ohm"] for s in heavy} == {0.5, 0.8}
+    assert all(s.parameters["gear_ratio"] == 15.0 for s in heavy)
+    assert {(s.ambient_c, s.ambient_label) for s in specs} == {(10.0, "cold"), (30.0, "warm")}
+
+
+def test_sections_cut_the_generated_line_and_add_up_to_it(tmp_path):
+    specs = expand(load_sweep(write(tmp_path, GENERATED)), tmp_path)
+    whole = generate.line_from_spans(generate.random_spans(np.random.default_rng(4), 5, 12.0))
+    sections = {s.section: s for s in specs}
+    assert sorted(sections) == [0, 1, 2]
+    lines = [parse_ledger(sections[k].ledger_csv) for k in range(3)]
+    assert [len(line.spans) for line in lines] == [2, 2, 1]
+    assert math.isclose(
+        sum(line.total_arc_length_m for line in lines), whole.total_arc_length_m, rel_tol=1e-12
+    )
+    for k in range(3):
+        assert math.isclose(
+            sections[k].section_start_m, whole.tower_arc_positions_m[2 * k], rel_tol=1e-12
+        )
+        assert lines[k].tower_ids[0] == whole.tower_ids[2 * k]
+
+
+def test_a_changed_line_or_setting_is_a_new_scenario(tmp_path):
+    ids = {s.scenario_id for s in expand(load_sweep(write(tmp_path, GENERATED)), tmp_path)}
+    other = {
+        s.scenario_id
+        for s in expand(
+            load_sweep(write(tmp_path, GENERATED.replace("seed = 4", "seed = 5"))), tmp_path
+        )
+    }
+    stepped = GENERATED.replace('name = "generated"', 'name = "generated"\nstep_s = 0.25')
+    finer = {s.scenario_id for s in expand(load_sweep(write(tmp_path, stepped)), tmp_path)}
+    assert not ids & other and not ids & finer
+
+
+def test_random_sampling_is_reproducible_from_its_seed(tmp_path):
+    text = GENERATED.replace(
+        "brake_resistance_ohm = [0.5, 0.8]", "brake_resistance_ohm = {low = 0.4, high = 1.2}"
+    )
+    text += '[sampling]\nmethod = "random"\nsamples = 7\nseed = 3\n'
+    first = expand(load_sweep(write(tmp_path, text)), tmp_path)
+    again = expand(load_sweep(write(tmp_path, text)), tmp_path)
+    other = expand(load_sweep(write(tmp_path, text.replace("seed = 3", "seed = 9"))), tmp_path)
+    assert len(first) == 7 and [s.scenario_id for s in first] == [s.scenario_id for s in again]
+    assert [s.scenario_id for s in first] != [s.scenario_id for s in other]
+    assert all(0.4 <= s.parameters["brake_resistance_ohm"] <= 1.2 for s in first)
+
+
+# ------------------------------------------------------------------ one scenario
+
+
+def reference_sweep(tmp_path: Path, extra: str = "") -> Path:
+    return write(
+        tmp_path,
+        f'name = "reference"\nambients_c = [57.0]\nstrategies = ["paper"]\n'
+        f'[lines]\nmissions = ["{REFERENCE.as_posix()}"]\n[designs.heavier]\nmass_kg = 48.0\n{extra}',
+    )
+
+
+def test_a_scenario_is_the_reference_run_of_its_mission_with_its_design(tmp_path):
+    """The row against an independent path to the same run: the mission file loaded as
+    `linewalk simulate` does and the robot changed by linewalk.line.generate.robot_variant."""
+    (spec,) = expand(load_sweep(reference_sweep(tmp_path)), tmp_path)
+    rows = run_scenario(spec)
+    assert rows.scenario["status"] == "ok", rows.scenario.get("error")
+    mission = load_mission(REFERENCE)
+    robot = generate.robot_variant(mission.robot, mass_kg=48.0)
+    assert build_mission(spec).robot.model_dump(exclude={"name"}) == robot.model_dump(
+        exclude={"name"}
+    )
+    import dataclasses
+
+    expected = simulate(
+        dataclasses.replace(mission, robot=robot), "paper", ambient_c=57.0
+    ).summary()
+    for key in (
+        "energy_to_battery_wh",
+        "max_abs_winding_temperature_difference_k",
+        "mission_time_s",
+        "thermal_stop_count",
+        "thermal_stop_time_s",
+        "peak_winding_temperature_front_c",
+    ):
+        assert rows.scenario[key] == expected[key], key
+    assert rows.scenario["thermal_stop_count"] >= 1  # 57 °C: the paper's rule must stop to cool
+    # the span rows add up to the scenario's totals
+    spans = rows.spans
+    assert [s["span"] for s in spans] == [
+        "#114-#115",
+        "#115-#116",
+        "#116-#117",
+        "#117-#118",
+        "#118-#119",
+    ]
+    assert math.isclose(
+        sum(s["energy_to_battery_wh"] for s in spans),
+        rows.scenario["energy_to_battery_wh"],
+        rel_tol=1e-9,
+    )
+    assert math.isclose(
+        sum(s["time_in_span_s"] for s in spans), rows.scenario["mission_time_s"], rel_tol=1e-9
+    )
+    assert sum(s["thermal_stop_count"] for s in spans) == rows.scenario["thermal_stop_count"]
+    assert math.isclose(
+        sum(s["thermal_stop_time_s"] for s in spans),
+        rows.scenario["thermal_stop_time_s"],
+        rel_tol=1e-9,
+    )
+    assert (
+        max(s["max_abs_winding_temperature_difference_k"] for s in spans)
+        == rows.scenario["max_abs_winding_temperature_difference_k"]
+    )
+    stops = [e for e in rows.events if e["kind"] == "thermal_stop"]
+    assert stops and all(e["line_position_m"] == e["position_m"] for e in stops)  # one section
+    assert rows.trace is None
+
+
+def test_a_scenario_that_makes_no_valid_robot_is_an_error_row(tmp_path):
+    path = reference_sweep(tmp_path, "[designs.too-fast]\ndescent_speed_m_per_s = 5.0\n")
+    specs = {s.design: s for s in expand(load_sweep(path), tmp_path)}
+    rows = run_scenario(specs["too-fast"])
+    assert rows.scenario["status"] == "error" and rows.scenario["error_kind"] == "scenario"
+    assert "descent_speed_m_per_s" in rows.scenario["error"]
+    assert rows.spans == [] and rows.events == []
+
+
+def test_traces_on_request(tmp_path):
+    text = reference_sweep(tmp_path).read_text()
+    text = text.replace('name = "reference"', 'name = "r"\ntraces = true\nstep_s = 2.0')
+    (spec,) = expand(load_sweep(write(tmp_path, text)), tmp_path)
+    rows = run_scenario(spec)
+    assert rows.trace is not None
+    assert len(rows.trace["time_s"]) == len(rows.trace["winding_temperature_front_c"]) > 100
+    assert rows.trace["time_s"][-1] == rows.scenario["mission_time_s"]
