@@ -24,7 +24,7 @@ pytest.importorskip("distributed")
 
 ROOT = Path(__file__).resolve().parents[1]
 #: columns that differ between two runs of the same scenario (when and how fast it ran)
-RUN_COLUMNS = ["wall_time_s", "written_ns"]
+RUN_COLUMNS = ["wall_time_s", "cpu_time_s", "written_ns"]
 
 SWEEP = """
 name = "cluster test"

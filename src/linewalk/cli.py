@@ -1,4 +1,5 @@
-"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets | robot | ground``.
+"""Command line: ``linewalk simulate | compare | check | plan | derating | heating | presets | robot | ground``,
+and ``linewalk sweep | sweep-report`` (:mod:`linewalk.cli_sweep`).
 
 Every flag spells its unit (``--ambient-c``, ``--step-s``, ``--current-a``). Invalid input (a
 mission or preset that fails validation, a broken tower ledger, a missing file) is reported on

@@ -19,11 +19,15 @@ HEAT_METRICS: dict[str, tuple[str, str, str]] = {
 }
 
 
+#: a cell's value stays readable on any colour
+_LABEL = {"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.65, "linewidth": 0}
+
+
 def _label(axis: str) -> str:
     return axis.removeprefix("param_")
 
 
-def plot_heat_maps(plan: pd.DataFrame, out: Path) -> list[Path]:
+def plot_heat_maps(plan: pd.DataFrame, order: list[str], out: Path) -> list[Path]:
     """One figure per robot axis: a row per strategy, a column per metric."""
     written = []
     strategies = sorted(plan["strategy"].unique())
@@ -33,8 +37,10 @@ def plot_heat_maps(plan: pd.DataFrame, out: Path) -> list[Path]:
         for r, strategy in enumerate(strategies):
             for c, (metric, (title, unit, cmap)) in enumerate(HEAT_METRICS.items()):
                 ax = grid_axes[r][c]
-                columns, rows, values = grid(plan, metric, axis, strategy)
-                image = ax.imshow(values, aspect="auto", cmap=cmap, origin="lower")
+                columns, rows, values = grid(plan, metric, axis, strategy, order)
+                # nothing stopped or recovered reads as the colour map's lightest/darkest end
+                low = 0.0 if metric != "max_abs_winding_temperature_difference_k" else None
+                image = ax.imshow(values, aspect="auto", cmap=cmap, origin="lower", vmin=low)
                 ax.set_xticks(range(len(columns)), columns, rotation=60, fontsize=7)
                 shown = [f"{v:g}" if isinstance(v, float) else str(v) for v in rows]
                 ax.set_yticks(range(len(rows)), shown, fontsize=7)
@@ -42,15 +48,19 @@ def plot_heat_maps(plan: pd.DataFrame, out: Path) -> list[Path]:
                 ax.set_ylabel(_label(axis), fontsize=8)
                 for (i, j), v in np.ndenumerate(values):
                     if np.isfinite(v):
-                        ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=5.5)
+                        ax.text(
+                            j, i, f"{v:.3g}", ha="center", va="center", fontsize=5.5, bbox=_LABEL
+                        )
                 fig.colorbar(image, ax=ax, label=unit, shrink=0.85)
         written.append(_save(fig, out / f"heatmap-{_label(axis)}.png"))
     return written
 
 
-def plot_stop_positions(scenarios: pd.DataFrame, events: pd.DataFrame, path: Path) -> Path:
-    """Each thermal stop at its position along the line [km], by ambient, per strategy; a
-    marker per design."""
+def plot_stop_positions(
+    scenarios: pd.DataFrame, events: pd.DataFrame, order: list[str], path: Path
+) -> Path:
+    """Each thermal stop at its position along the line [km], by ambient (rows in ``order``),
+    per strategy; a marker per design, the sections' first towers as faint lines."""
     ok = scenarios[scenarios["status"] == "ok"]
     strategies = sorted(ok["strategy"].unique())
     fig = _figure(10.0, 1.2 + 2.4 * len(strategies))
@@ -58,11 +68,9 @@ def plot_stop_positions(scenarios: pd.DataFrame, events: pd.DataFrame, path: Pat
     stops = pd.DataFrame()
     if not events.empty:
         stops = events[events["kind"] == "thermal_stop"].merge(
-            ok[["scenario_id", "design", "ambient_temperature_c", "ambient_label", "line"]],
-            on="scenario_id",
+            ok[["scenario_id", "design", "ambient_label", "line"]], on="scenario_id"
         )
-    ambients = ok.drop_duplicates("ambient_temperature_c").sort_values("ambient_temperature_c")
-    order = {t: i for i, t in enumerate(ambients["ambient_temperature_c"])}
+    row = {label: i for i, label in enumerate(order)}
     designs = sorted(ok["design"].unique())
     markers = "os^Dv<>P*X"
     length_km = (ok["section_start_m"] + ok["line_length_m"]).max() / 1000.0
@@ -75,9 +83,11 @@ def plot_stop_positions(scenarios: pd.DataFrame, events: pd.DataFrame, path: Pat
                 mine = here[here["design"] == design]
                 offset = 0.25 * (k - (len(designs) - 1) / 2)  # designs side by side
                 x = list(mine["line_position_m"] / 1000.0)
-                y = [order[t] + offset for t in mine["ambient_temperature_c"]]
+                y = [row[label] + offset for label in mine["ambient_label"]]
             ax.scatter(x, y, marker=markers[k % len(markers)], s=18, label=design, alpha=0.8)
-        ax.set_yticks(range(len(order)), list(ambients["ambient_label"]), fontsize=7)
+        for start_m in sorted(set(ok["section_start_m"]))[1:]:
+            ax.axvline(start_m / 1000.0, color="0.8", lw=0.6, zorder=0)
+        ax.set_yticks(range(len(order)), order, fontsize=7)
         ax.set_xlim(0.0, length_km)
         ax.set_title(f"{strategy}: thermal stops along the line", fontsize=9)
         ax.set_xlabel("position along the line [km]")
@@ -120,7 +130,15 @@ def plot_front(plan: pd.DataFrame, path: Path) -> Path:
             )
     points = plan[["mission_time_s", "energy_to_battery_wh"]].to_numpy(dtype=float)
     front = pareto(points)
-    ax.plot(points[front, 0] / 3600.0, points[front, 1], "k--", lw=1.0, label="front")
+    ax.plot(
+        points[front, 0] / 3600.0,
+        points[front, 1],
+        "k--o",
+        lw=1.0,
+        ms=10,
+        mfc="none",
+        label="front",
+    )
     ax.set_xlabel("mission time [h] (sections added up)")
     ax.set_ylabel("energy recovered to the battery [Wh]")
     ax.set_title("energy vs mission time across designs (a point per ambient)", fontsize=9)

@@ -31,9 +31,10 @@ PLAN_COLUMNS: dict[str, str] = {
 
 
 def parameter_columns(frame: pd.DataFrame) -> list[str]:
-    """The swept or designed parameters that vary between scenarios (``param_*``)."""
+    """The swept or designed parameters that vary between scenarios (``param_*``; a scenario
+    that does not set one, NaN, has the preset's value)."""
     cols = [c for c in frame.columns if c.startswith("param_")]
-    return [c for c in cols if frame[c].nunique(dropna=True) > 1]
+    return [c for c in cols if frame[c].nunique(dropna=False) > 1]
 
 
 def plan_keys(frame: pd.DataFrame) -> list[str]:
@@ -55,31 +56,55 @@ def plans(scenarios: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index()
 
 
+def ambient_order(plan: pd.DataFrame, manifest: dict[str, Any] | None) -> list[str]:
+    """The ambients' labels in the sweep file's order (the months in the calendar's), else by
+    temperature."""
+    named = list((manifest or {}).get("sweep", {}).get("ambient_labels", []))
+    present = set(plan["ambient_label"])
+    if named and present <= set(named):
+        return [label for label in dict.fromkeys(named) if label in present]
+    by_t = plan.drop_duplicates("ambient_label").sort_values("ambient_temperature_c")
+    return [str(label) for label in by_t["ambient_label"]]
+
+
 def grid(
-    plan: pd.DataFrame, metric: str, axis: str, strategy: str
+    plan: pd.DataFrame, metric: str, axis: str, strategy: str, order: list[str]
 ) -> tuple[list[str], list[Any], np.ndarray]:
-    """``metric`` over ambient (columns, by temperature) × ``axis`` (rows) for one strategy,
+    """``metric`` over ambient (columns, in ``order``) × ``axis`` (rows) for one strategy,
     averaged over whatever else varies (other parameters, lines)."""
     sub = plan[plan["strategy"] == strategy]
-    table = sub.pivot_table(
-        index=axis, columns="ambient_temperature_c", values=metric, aggfunc="mean"
-    )
-    labels = sub.drop_duplicates("ambient_temperature_c").set_index("ambient_temperature_c")
-    columns = [str(labels.loc[t, "ambient_label"]) for t in table.columns]
-    return columns, list(table.index), table.to_numpy(dtype=float)
+    table = sub.pivot_table(index=axis, columns="ambient_label", values=metric, aggfunc="mean")
+    table = table.reindex(columns=[label for label in order if label in table.columns])
+    return list(table.columns), list(table.index), table.to_numpy(dtype=float)
 
 
 def axes_of(plan: pd.DataFrame) -> list[str]:
-    """The robot axes to draw heat maps over: the design, if several, and each varying
-    parameter."""
-    out = ["design"] if plan["design"].nunique() > 1 else []
-    return out + parameter_columns(plan)
+    """The robot axes to draw heat maps over: the design, if several, and each parameter that
+    varies other than with the design (a design's own values are in the summary's table)."""
+    params = parameter_columns(plan)
+    if plan["design"].nunique() <= 1:
+        return params
+    by_design = plan.groupby("design")
+    return ["design"] + [c for c in params if (by_design[c].nunique(dropna=False) > 1).any()]
+
+
+def designs(scenarios: pd.DataFrame) -> pd.DataFrame:
+    """Each design with the parameter values it sets (those that vary between scenarios)."""
+    cols = parameter_columns(scenarios)
+    table = scenarios.groupby("design")[cols].first().reset_index()
+    table[cols] = table[cols].astype(object).where(table[cols].notna(), "preset")
+    return table.rename(columns={c: c.removeprefix("param_") for c in cols})
 
 
 def hottest(plan: pd.DataFrame) -> tuple[float, str]:
     t = float(plan["ambient_temperature_c"].max())
     label = str(plan.loc[plan["ambient_temperature_c"] == t, "ambient_label"].iloc[0])
     return t, label
+
+
+def _named(t: float, label: str) -> str:
+    plain = f"{t:g} °C"
+    return plain if label == plain else f"{label} ({plain})"
 
 
 def answer(plan: pd.DataFrame) -> list[str]:
@@ -97,14 +122,14 @@ def answer(plan: pd.DataFrame) -> list[str]:
         clear = per[(per["stops"] == 0) & per["completed"]]
         if clear.empty:
             lines.append(
-                f"- **{strategy}**: at {label} ({t:g} °C) every design stops to cool or does not "
+                f"- **{strategy}**: at {_named(t, label)} every design stops to cool or does not "
                 f"complete; fewest stops: {per['stops'].idxmin()!r} ({int(per['stops'].min())})."
             )
             continue
         best = clear["energy"].idxmax()
         others = ", ".join(f"{d!r}" for d in clear.index if d != best) or "none other"
         lines.append(
-            f"- **{strategy}**: at {label} ({t:g} °C) no thermal stop and every section done "
+            f"- **{strategy}**: at {_named(t, label)} no thermal stop and every section done "
             f"with {', '.join(repr(d) for d in clear.index)}; the most energy recovered: "
             f"**{best!r}**, {clear.loc[best, 'energy']:.1f} Wh (also clear: {others})."
         )
@@ -130,13 +155,27 @@ def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame
         "",
         f"{len(scenarios)} of {total} scenarios in the dataset, {len(errors)} of them errors.",
     ]
+    if len(scenarios) < total:
+        out.append(
+            f"**Partial**: {total - len(scenarios)} scenarios not run yet (rerun `linewalk "
+            "sweep` to finish); the totals below cover the sections run so far."
+        )
+    ok = scenarios[scenarios["status"] == "ok"] if not scenarios.empty else scenarios
+    if not ok.empty:
+        simulated_s = float(ok["mission_time_s"].sum())
+        cost, name = ("cpu_time_s", "CPU") if "cpu_time_s" in ok else ("wall_time_s", "wall")
+        spent_s = float(ok[cost].sum())
+        out.append(
+            f"Simulated {simulated_s / 3600.0:.1f} scenario-hours in {spent_s:.0f} s of worker "
+            f"{name} time ({simulated_s / max(spent_s, 1e-9):,.0f}× real time per worker)."
+        )
     if not errors.empty:
         out += ["", "Errors (first 5):", ""]
         out += [f"- {r.scenario_id}: {r.error}" for r in errors.head(5).itertuples()]
     if plan.empty:
         return out
     t, label = hottest(plan)
-    out += ["", f"## At the hottest ambient, {label} ({t:g} °C)", "", *answer(plan), ""]
+    out += ["", f"## At the hottest ambient, {_named(t, label)}", "", *answer(plan), ""]
     by = (
         plan.groupby(["design", "strategy"])
         .agg(
@@ -149,6 +188,7 @@ def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame
         )
         .reset_index()
     )
+    out += ["## Designs", "", *_markdown_table(designs(scenarios)), ""]
     out += ["## Over every ambient", "", *_markdown_table(by), ""]
     return out
 
@@ -166,9 +206,11 @@ def write_sweep_report(root: str | Path, plots: bool = True) -> list[Path]:
     if plots and not plan.empty:
         from linewalk.io.plots_sweep import plot_front, plot_heat_maps, plot_stop_positions
 
-        written += plot_heat_maps(plan, out)
+        order = ambient_order(plan, store.manifest())
+        written += plot_heat_maps(plan, order, out)
         events = store.read("events")
-        written.append(plot_stop_positions(scenarios, events, out / "thermal-stops-along-line.png"))
+        stops = out / "thermal-stops-along-line.png"
+        written.append(plot_stop_positions(scenarios, events, order, stops))
         written.append(plot_front(plan, out / "energy-time-front.png"))
     summary = summary_lines(store, scenarios, plan)
     if written:

@@ -193,7 +193,7 @@ def error_rows(spec: ScenarioSpec, error: BaseException, wall_s: float, kind: st
 
 def run_scenario(spec: ScenarioSpec) -> ScenarioRows:
     """Run one scenario with its engine; its rows, or its error row (never raises)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         if spec.strategy not in STRATEGIES:
             raise ValueError(f"strategy {spec.strategy!r}: expected one of {', '.join(STRATEGIES)}")
@@ -202,7 +202,9 @@ def run_scenario(spec: ScenarioSpec) -> ScenarioRows:
         spans, events = _span_rows(spec, result), _event_rows(spec, result)
     except Exception as error:  # a failed scenario is a row, not a dead sweep
         return error_rows(spec, error, time.perf_counter() - start, "scenario")
+    # wall time depends on what else the machine runs; CPU time is the scenario's own cost
     row["wall_time_s"] = time.perf_counter() - start
+    row["cpu_time_s"] = time.process_time() - cpu
     trace = (
         {name: values.tolist() for name, values in result.signals.items()} if spec.traces else None
     )
