@@ -245,3 +245,15 @@ def test_traces_on_request(tmp_path):
     assert rows.trace is not None
     assert len(rows.trace["time_s"]) == len(rows.trace["winding_temperature_front_c"]) > 100
     assert rows.trace["time_s"][-1] == rows.scenario["mission_time_s"]
+
+
+def test_an_interrupted_sweep_command_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    import linewalk.sweep.cluster as cluster
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cluster, "run_sweep", interrupted)
+    path = reference_sweep(tmp_path)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 130
+    assert "run the same command again to resume" in capsys.readouterr().err

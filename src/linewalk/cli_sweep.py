@@ -4,8 +4,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from linewalk.cli_common import EXIT_OK, DefaultsHelpFormatter
+
+#: the shell's code for a command ended by Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
 
 
 def _positive_int(text: str) -> int:
@@ -61,15 +65,23 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         from linewalk.cli_common import _BadInput
 
         raise _BadInput("--workers applies to the LocalCluster; not with --scheduler")
-    run = run_sweep(
-        args.sweep,
-        args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        limit=args.limit,
-        retry_errors=args.retry_errors,
-        progress=not args.no_progress,
-    )
+    try:
+        run = run_sweep(
+            args.sweep,
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            limit=args.limit,
+            retry_errors=args.retry_errors,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"linewalk sweep: interrupted; what finished is in {args.out} "
+            "(run the same command again to resume)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     print(describe(run))
     print(f"written to {args.out}")
     return EXIT_OK
