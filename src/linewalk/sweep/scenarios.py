@@ -137,7 +137,7 @@ def _robot_dicts(robot_name: str, base_dir: Path) -> dict[str, dict[str, Any]]:
 
 
 def _parameter_points(config: SweepConfig) -> list[dict[str, float]]:
-    """The swept parameters' combinations (grid) or draws (random), in a fixed order."""
+    """Every combination of the swept parameters (grid sampling), in a fixed order."""
     axes = config.parameters
     names = sorted(axes)
     if config.sampling.method == "grid":
