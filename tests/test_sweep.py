@@ -165,7 +165,7 @@ def test_random_sampling_is_reproducible_from_its_seed(tmp_path):
 def reference_sweep(tmp_path: Path, extra: str = "") -> Path:
     return write(
         tmp_path,
-        f'name = "reference"\nambients_c = [57.0]\nstrategies = ["paper"]\n'
+        f'name = "reference"\nstep_s = 1.0\nambients_c = [57.0]\nstrategies = ["paper"]\n'
         f'[lines]\nmissions = ["{REFERENCE.as_posix()}"]\n[designs.heavier]\nmass_kg = 48.0\n{extra}',
     )
 
@@ -184,7 +184,7 @@ def test_a_scenario_is_the_reference_run_of_its_mission_with_its_design(tmp_path
     import dataclasses
 
     expected = simulate(
-        dataclasses.replace(mission, robot=robot), "paper", ambient_c=57.0
+        dataclasses.replace(mission, robot=robot), "paper", ambient_c=57.0, step_s=1.0
     ).summary()
     for key in (
         "energy_to_battery_wh",
@@ -239,7 +239,7 @@ def test_a_scenario_that_makes_no_valid_robot_is_an_error_row(tmp_path):
 
 def test_traces_on_request(tmp_path):
     text = reference_sweep(tmp_path).read_text()
-    text = text.replace('name = "reference"', 'name = "r"\ntraces = true\nstep_s = 2.0')
+    text = text.replace("step_s = 1.0", "step_s = 2.0\ntraces = true")
     (spec,) = expand(load_sweep(write(tmp_path, text)), tmp_path)
     rows = run_scenario(spec)
     assert rows.trace is not None
