@@ -257,3 +257,44 @@ def test_an_interrupted_sweep_command_says_how_to_resume(tmp_path, capsys, monke
     path = reference_sweep(tmp_path)
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 130
     assert "run the same command again to resume" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ the report's logic
+
+
+def test_the_front_keeps_the_plans_nothing_beats_on_time_and_energy():
+    from linewalk.io.plots_sweep import pareto
+
+    # (time, energy): 1 beats 3 (faster, more energy); 0 and 1 trade; 2 is beaten by 1
+    points = np.array([[10.0, 5.0], [12.0, 8.0], [13.0, 7.0], [14.0, 7.5], [12.0, 6.0]])
+    assert list(pareto(points)) == [0, 1]
+
+
+def test_the_answer_is_the_design_without_stops_that_recovers_most():
+    import pandas as pd
+
+    from linewalk.io.sweep_report import answer, plans
+
+    def row(design, ambient, section, stops, energy):
+        return {
+            "status": "ok", "design": design, "strategy": "paper", "line": "L",
+            "ambient_temperature_c": ambient, "ambient_label": "Jul" if ambient > 30 else "Jan",
+            "section": section, "completed": True, "thermal_stop_count": stops,
+            "thermal_stop_time_s": 100.0 * stops, "energy_to_battery_wh": energy,
+            "max_abs_winding_temperature_difference_k": 5.0, "battery_charge_drawn_wh": 1.0,
+            "mission_time_s": 10.0, "distance_m": 1.0, "line_length_m": 1.0,
+        }  # fmt: skip
+
+    scenarios = pd.DataFrame(
+        [
+            row("big", 40.0, 0, 0, 9.0), row("big", 40.0, 1, 1, 9.0),  # stops in July
+            row("mid", 40.0, 0, 0, 4.0), row("mid", 40.0, 1, 0, 4.5),
+            row("small", 40.0, 0, 0, 4.0), row("small", 40.0, 1, 0, 4.0),
+            row("big", 10.0, 0, 0, 1.0), row("mid", 10.0, 0, 0, 1.0),
+        ]
+    )  # fmt: skip
+    plan = plans(scenarios)
+    big = plan[(plan["design"] == "big") & (plan["ambient_temperature_c"] == 40.0)]
+    assert big["energy_to_battery_wh"].item() == 18.0 and big["thermal_stop_count"].item() == 1
+    (line,) = answer(plan)
+    assert "**'mid'**, 8.5 Wh" in line and "Jul (40 °C)" in line and "'big'" not in line
