@@ -1,5 +1,6 @@
 """Command line: ``linewalk simulate | compare | check | plan | window | derating | heating |
-presets | calibrate | robot | ground``.
+presets | calibrate | robot | ground``, and ``linewalk sweep | sweep-report``
+(:mod:`linewalk.cli_sweep`).
 
 Every flag spells its unit (``--ambient-c``, ``--step-s``, ``--current-a``). Invalid input (a
 mission or preset that fails validation, a broken tower ledger, a missing file) is reported on
@@ -45,6 +46,7 @@ from linewalk.cli_mission import (
     add_window_parser,
 )
 from linewalk.cli_motor import _cmd_derating, _cmd_heating, _cmd_presets
+from linewalk.cli_sweep import add_sweep_commands
 from linewalk.line.ledger import LedgerError
 from linewalk.mission import ESTIMATORS, STRATEGIES, Mission, load_mission
 from linewalk.params import presets
@@ -341,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text, add_help=False, formatter_class=DefaultsHelpFormatter)
         p.add_argument("arguments", nargs=argparse.REMAINDER, help=f"arguments of {name}")
         p.set_defaults(handler=_cmd_runtime)
+    add_sweep_commands(sub)
     return parser
 
 
