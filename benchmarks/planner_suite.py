@@ -6,7 +6,8 @@ speed, no descent-speed choice, and a controller whose thermal model is off by Â
         [--planner interval|qp|nlp]
 
 Generated lines (``linewalk.line.generate``, line ``i`` from seed ``seed + i``): 3-8 spans of
-100-1,200 m with tower slopes up to ``--max-slope-deg``, the default robot at its 0.3 m/s
+100-1,200 m with tower slopes up to ``--max-slope-deg`` (on the ledger's catenary,
+``line_model = "unloaded"``), the default robot at its 0.3 m/s
 inspection speed, ambient 0, 25 or 40 Â°C by ``i mod 3``. Per line: the paper's strategy (8 K),
 ``optimal`` at 2 K and 8 K, and the offline optimum (the whole-mission NLP on a 20 m grid) at
 2 K and 8 K replayed open loop in the same plant. A line whose check before departure lists a
@@ -87,7 +88,10 @@ def generated(seed: int, max_slope_deg: float) -> tuple[Mission, float]:
     )
     ambient = AMBIENTS_C[seed % len(AMBIENTS_C)]
     robot = presets.load("robot", "default")
-    return gen.generated_mission(spans, robot, ambient, "paper", f"generated seed {seed}"), ambient
+    # on the ledger's catenary, as the control suite's missions: the planner's yardstick is kept
+    # apart from the line model (issue 15's loaded wire is compared in benchmarks/loaded_missions.py)
+    name = f"generated seed {seed}"
+    return gen.generated_mission(spans, robot, ambient, "paper", name, "unloaded"), ambient
 
 
 def _compute(controller: Any) -> dict[str, float | None]:
