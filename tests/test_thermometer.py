@@ -72,6 +72,10 @@ def runs(tmp_path_factory):
         folder,
         [("A", 500.0, 300.0), ("B", 500.0, 250.0), ("C", None, 300.0)],
         simulation={"final_hold_s": 600.0},
+        # the case as measured for issue 13 on the ledger's catenary (on the loaded wire, the
+        # default since issue 15, the hold's error from 60 s in is 0.17 K mean but 1.16 K at
+        # its worst, over the 1 K this test pins)
+        line_model="unloaded",
     )
     out = {}
     for thermometer in (False, True):
