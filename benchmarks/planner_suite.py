@@ -31,11 +31,14 @@ Targets (issue 11), checked per row and printed as misses:
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import multiprocessing
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +71,20 @@ MODEL_ERROR_GENERATED = 3  # the first generated lines too
 #: the ``optimal`` rows' planner (``--planner``; None: the mission's ``[optimal]`` setting),
 #: set in every worker by the pool's initializer
 PLANNER: str | None = None
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """As the robot runtime before departure (``runtime/loop.py``): what exists before a run
+    (earlier runs' results, the offline optima) is frozen out of the collector's reach, so a
+    full collection inside the run scans only the run's own objects. Without it a 20-30 ms
+    gen-2 pause over the worker's whole heap landed inside control steps."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _set_planner(planner: str | None) -> None:
@@ -162,7 +179,8 @@ def run_line(job: tuple[Any, ...]) -> dict[str, Any]:
         ctrl = build_optimal_controller(
             mission, mission.drivetrain(), ambient, bound_k=bound, params=optimal_params(mission)
         )
-        run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl)
+        with frozen_heap():
+            run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl)
         out[f"optimal@{bound:g}K"] = {**_measure(run, mission, ambient), **_compute(ctrl)}
     paper = simulate(mission, "paper", ambient_c=ambient)
     out["paper"] = _measure(paper, mission, ambient)
@@ -179,7 +197,8 @@ def run_model_error(job: tuple[Any, ...]) -> dict[str, Any]:
         mission, model, ambient, bound_k=BOUND_K, params=optimal_params(mission)
     )
     observer = build_estimator("observer", model)
-    run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl, estimator=observer)
+    with frozen_heap():
+        run = simulate(mission, "optimal", ambient_c=ambient, controller=ctrl, estimator=observer)
     return {
         "line": name,
         "ambient_c": ambient,

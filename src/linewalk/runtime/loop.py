@@ -18,6 +18,7 @@ authenticated ``resume``.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import logging
 import queue
 import threading
@@ -321,39 +322,55 @@ class RobotRuntime(RuntimeRecords):
             self.restored_stop = False
         self.outbox.append_many(first)
         self._notify()
-        start = time.monotonic()
-        next_telemetry = self.telemetry_period_s
-        while not self._stop.is_set():
-            while not self._commands.empty():
-                self._apply(self._commands.get_nowait(), loop.measurement)
-            prev_safety = self.controller.safety_state
-            step = loop.step(h)
-            self.t_s, command, m, est = step.time_s, step.command, step.measurement, step.estimate
-            self.stats.steps += 1
-            items = self._alarms(m, command, prev_safety)
-            if self.t_s + 1e-9 >= next_telemetry or items:
-                items.insert(0, ("telemetry", self.telemetry(m, est, command), self.t_s))
-                next_telemetry += self.telemetry_period_s
-            end: EventKind | None = None
-            if m.position_m >= line_end:
-                end = EventKind.MISSION_COMPLETE
-            elif m.state_of_charge <= battery_min:
-                end = EventKind.BATTERY_EMPTY
-            elif self.t_s >= self.max_time_s:
-                end = EventKind.TIMEOUT
-            if end is not None:
-                items.append(alarm_item(end, f"runtime ended: {end.value}", m.position_m, self.t_s))
-            if items:
-                self.outbox.append_many(items)
-                self._notify()
-            if end is not None:
-                self.finished = end.value
-                return end.value
-            if self.speedup > 0:
-                delay = start + self.t_s / self.speedup - time.monotonic()
-                if delay > 0:
-                    self._stop.wait(delay)
-                else:
-                    self.stats.overruns += 1
-        self.finished = "stopped"
-        return "stopped"
+        # what was built before departure (line, route, plans' tables, the check's twin run)
+        # lives for the mission: frozen out of the collector's reach, a full collection in the
+        # mission scans only what the mission allocates (a 20-30 ms gen-2 pause inside a
+        # control step otherwise, issue 11's planner suite)
+        gc.collect()
+        gc.freeze()
+        try:
+            start = time.monotonic()
+            next_telemetry = self.telemetry_period_s
+            while not self._stop.is_set():
+                while not self._commands.empty():
+                    self._apply(self._commands.get_nowait(), loop.measurement)
+                prev_safety = self.controller.safety_state
+                step = loop.step(h)
+                self.t_s, command, m, est = (
+                    step.time_s,
+                    step.command,
+                    step.measurement,
+                    step.estimate,
+                )
+                self.stats.steps += 1
+                items = self._alarms(m, command, prev_safety)
+                if self.t_s + 1e-9 >= next_telemetry or items:
+                    items.insert(0, ("telemetry", self.telemetry(m, est, command), self.t_s))
+                    next_telemetry += self.telemetry_period_s
+                end: EventKind | None = None
+                if m.position_m >= line_end:
+                    end = EventKind.MISSION_COMPLETE
+                elif m.state_of_charge <= battery_min:
+                    end = EventKind.BATTERY_EMPTY
+                elif self.t_s >= self.max_time_s:
+                    end = EventKind.TIMEOUT
+                if end is not None:
+                    items.append(
+                        alarm_item(end, f"runtime ended: {end.value}", m.position_m, self.t_s)
+                    )
+                if items:
+                    self.outbox.append_many(items)
+                    self._notify()
+                if end is not None:
+                    self.finished = end.value
+                    return end.value
+                if self.speedup > 0:
+                    delay = start + self.t_s / self.speedup - time.monotonic()
+                    if delay > 0:
+                        self._stop.wait(delay)
+                    else:
+                        self.stats.overruns += 1
+            self.finished = "stopped"
+            return "stopped"
+        finally:
+            gc.unfreeze()
