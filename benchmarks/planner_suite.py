@@ -31,14 +31,11 @@ Targets (issue 11), checked per row and printed as misses:
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import math
 import multiprocessing
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from control_suite import limit_checks, load
 
+from linewalk.closed_loop import frozen_heap  # as the robot runtime runs a mission
 from linewalk.control.allocator import build_optimal_controller
 from linewalk.line import generate as gen
 from linewalk.mission import Mission
@@ -71,20 +69,6 @@ MODEL_ERROR_GENERATED = 3  # the first generated lines too
 #: the ``optimal`` rows' planner (``--planner``; None: the mission's ``[optimal]`` setting),
 #: set in every worker by the pool's initializer
 PLANNER: str | None = None
-
-
-@contextmanager
-def frozen_heap() -> Iterator[None]:
-    """As the robot runtime before departure (``runtime/loop.py``): what exists before a run
-    (earlier runs' results, the offline optima) is frozen out of the collector's reach, so a
-    full collection inside the run scans only the run's own objects. Without it a 20-30 ms
-    gen-2 pause over the worker's whole heap landed inside control steps."""
-    gc.collect()
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def _set_planner(planner: str | None) -> None:

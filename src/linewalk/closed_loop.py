@@ -14,7 +14,9 @@ beside it, and the controller's next step sees both. ``actuate`` is the simulate
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import gc
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import NamedTuple, Protocol
 
 from linewalk.interface import Command, Estimator, Measurement, Mode, WindingEstimate
@@ -69,3 +71,18 @@ class ClosedLoop:
         self.time_s, self.command = t, command
         self.measurement, self.estimate = measurement, estimate
         return LoopStep(t, command, measurement, estimate)
+
+
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Run a mission with what was built before it (line, route, plans' tables, the check's
+    twin run, in a benchmark earlier runs' results) frozen out of the garbage collector's reach:
+    a full collection during the mission then scans only the mission's own objects. Without it
+    a 20-30 ms gen-2 pause over the whole heap landed inside control steps (issue 11's planner
+    suite). Unfrozen on leaving, so what the mission leaves behind can be collected."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

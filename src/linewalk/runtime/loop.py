@@ -18,7 +18,6 @@ authenticated ``resume``.
 from __future__ import annotations
 
 import dataclasses
-import gc
 import logging
 import queue
 import threading
@@ -29,7 +28,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from linewalk.closed_loop import ClosedLoop
+from linewalk.closed_loop import ClosedLoop, frozen_heap
 from linewalk.control.controller import SupervisedController
 from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
@@ -322,13 +321,7 @@ class RobotRuntime(RuntimeRecords):
             self.restored_stop = False
         self.outbox.append_many(first)
         self._notify()
-        # what was built before departure (line, route, plans' tables, the check's twin run)
-        # lives for the mission: frozen out of the collector's reach, a full collection in the
-        # mission scans only what the mission allocates (a 20-30 ms gen-2 pause inside a
-        # control step otherwise, issue 11's planner suite)
-        gc.collect()
-        gc.freeze()
-        try:
+        with frozen_heap():  # what was built before departure lives for the mission
             start = time.monotonic()
             next_telemetry = self.telemetry_period_s
             while not self._stop.is_set():
@@ -372,5 +365,3 @@ class RobotRuntime(RuntimeRecords):
                         self.stats.overruns += 1
             self.finished = "stopped"
             return "stopped"
-        finally:
-            gc.unfreeze()
