@@ -266,4 +266,7 @@ def _hardware(args: argparse.Namespace, mission: Any) -> Any:
         )
     except ParameterError as error:
         raise BadInput(str(error)) from None
-    return LinuxHardware(board, mission.line)
+    try:
+        return LinuxHardware(board, mission.line, drivetrain=mission.drivetrain())
+    except ParameterError as error:
+        raise BadInput(str(error)) from None

@@ -35,11 +35,14 @@ from typing import Protocol
 
 from pydantic import Field, model_validator
 
+from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode
 from linewalk.line.section import LineSection
 from linewalk.mission import Mission
-from linewalk.params.base import Record, check
+from linewalk.params.base import ParameterError, Record, check
 from linewalk.plant.simulated import SimulatedPlant
+from linewalk.runtime.sysfs import SysfsInput, read_input
+from linewalk.runtime.winding_probe import WindingProbe, WindingProbeConfig
 
 log = logging.getLogger("linewalk.runtime.hardware")
 
@@ -81,14 +84,6 @@ class SimHardware:
 # ---------------------------------------------------------------- Linux / sysfs
 
 
-class SysfsInput(Record):
-    """A numeric sysfs file read as ``value × scale + offset`` (unit: that of the quantity)."""
-
-    path: str = Field(min_length=1)
-    scale: float = Field(default=1.0, allow_inf_nan=False)
-    offset: float = Field(default=0.0, allow_inf_nan=False)
-
-
 class LinuxBoardConfig(Record):
     """Where a real board's sensors and actuators are in sysfs (see the module docstring)."""
 
@@ -115,6 +110,8 @@ class LinuxBoardConfig(Record):
     clamp_output_path: str | None = None  # gpio value file: 1 engages the clamp
     ambient_temperature_c: float = Field(default=25.0, ge=-40.0, le=60.0)
     state_of_charge: float = Field(default=1.0, ge=0.0, le=1.0)  # no fuel gauge on the board
+    winding_probe: WindingProbeConfig | None = None
+    """the winding thermometer's wiring (:mod:`linewalk.runtime.winding_probe`); none: no probe"""
 
     @model_validator(mode="after")
     def _consistent(self) -> LinuxBoardConfig:
@@ -195,14 +192,43 @@ class PwmChannel:
             self._enabled = enable
 
 
+def _probe(
+    config: LinuxBoardConfig, drivetrain: Drivetrain | None, faults: list[str]
+) -> WindingProbe | None:
+    """The board's winding probe with the robot's thermometer figures, or None."""
+    if config.winding_probe is None:
+        return None
+    thermometer = None if drivetrain is None else drivetrain.robot.winding_thermometer
+    if drivetrain is None or thermometer is None:
+        raise ParameterError(
+            "winding_probe: the board file wires a winding thermometer; expected the robot's "
+            "[winding_thermometer] table beside it (test current, voltage resolution and noise, "
+            "sample period: the figures the probe drives and the observer weighs readings with)"
+        )
+    probe = WindingProbe(config.winding_probe, thermometer, (drivetrain.front, drivetrain.rear))
+    probe.faults = faults
+    return probe
+
+
 class LinuxHardware:
     """A real board (see the module docstring). Flange sensors are read on their own thread
     (a DS18B20 conversion takes up to 0.75 s) unless ``sensor_thread=False``, in which case
     :meth:`read_sensors` is called by the owner."""
 
-    def __init__(self, config: LinuxBoardConfig, line: LineSection, sensor_thread: bool = True):
+    def __init__(
+        self,
+        config: LinuxBoardConfig,
+        line: LineSection,
+        sensor_thread: bool = True,
+        drivetrain: Drivetrain | None = None,
+    ) -> None:
         self.config = config
         self.line = line
+        self.faults: list[str] = []
+        self.probe = _probe(config, drivetrain, self.faults)
+        self._winding = [math.nan, math.nan]
+        self._winding_time_s = -math.inf
+        self._next_winding_s = -math.inf
         root = Path(config.pwm_root)
         self.front = PwmChannel(
             root, config.pwm_chip, config.front_pwm_channel, config.pwm_period_ns
@@ -226,7 +252,6 @@ class LinuxHardware:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.faults: list[str] = []
         if sensor_thread:
             self._thread = threading.Thread(target=self._sensor_loop, name="w1", daemon=True)
             self._thread.start()
@@ -247,15 +272,23 @@ class LinuxHardware:
                     self._sample_times[idx] = self._t_s
                 else:
                     self.faults.append(f"{device}: unreadable or CRC error")
+        self._read_windings()
 
-    @staticmethod
-    def _read(spec: SysfsInput | None, default: float) -> float:
-        if spec is None:
-            return default
-        try:
-            return float(Path(spec.path).read_text().strip()) * spec.scale + spec.offset
-        except (OSError, ValueError):
-            return math.nan
+    def _read_windings(self) -> None:
+        """The winding probe's readings, every sample period while holding and clamped."""
+        if self.probe is None or not self.probe.armed:
+            self._next_winding_s = -math.inf
+            return
+        if read_input(self.config.clamp_closed, 1.0) < 0.5:
+            return
+        t_s = self._t_s
+        if t_s + 1e-9 < self._next_winding_s:
+            return
+        readings = self.probe.read()
+        with self._lock:
+            self._winding = list(readings)
+            self._winding_time_s = t_s
+        self._next_winding_s = t_s + self.probe.thermometer.sample_period_s
 
     def measure(self, t_s: float) -> Measurement:
         c = self.config
@@ -265,21 +298,25 @@ class LinuxHardware:
         )
         with self._lock:
             samples, times = list(self._samples), list(self._sample_times)
+            winding, winding_time_s = list(self._winding), self._winding_time_s
         return Measurement(
             time_s=t_s,
             position_m=self.position_m,
-            speed_m_per_s=self._read(c.speed_m_per_s, 0.0),
+            speed_m_per_s=read_input(c.speed_m_per_s, 0.0),
             slope_angle_rad=slope,
             flange_temperature_front_c=samples[0],
             flange_temperature_rear_c=samples[1],
             flange_sample_time_front_s=times[0],
             flange_sample_time_rear_s=times[1],
-            armature_current_front_a=abs(self._read(c.armature_current_front_a, 0.0)),
-            armature_current_rear_a=abs(self._read(c.armature_current_rear_a, 0.0)),
-            battery_voltage_v=self._read(c.battery_voltage_v, math.nan),
+            armature_current_front_a=abs(read_input(c.armature_current_front_a, 0.0)),
+            armature_current_rear_a=abs(read_input(c.armature_current_rear_a, 0.0)),
+            battery_voltage_v=read_input(c.battery_voltage_v, math.nan),
             state_of_charge=c.state_of_charge,
             ambient_temperature_c=c.ambient_temperature_c,
-            clamped=self._read(c.clamp_closed, 0.0) >= 0.5,
+            clamped=read_input(c.clamp_closed, 0.0) >= 0.5,
+            winding_reading_front_c=winding[0],
+            winding_reading_rear_c=winding[1],
+            winding_reading_time_s=winding_time_s,
         )
 
     def _clamp(self, engaged: bool) -> None:
@@ -288,12 +325,16 @@ class LinuxHardware:
 
     def apply(self, t_s: float, dt_s: float, command: Command) -> Measurement:
         c = self.config
+        if command.mode is not Mode.HOLD and self.probe is not None:
+            self.probe.abort()  # no test current once the robot may move
         if command.mode is Mode.HOLD:
             self.front.set(0.0)
             self.rear.set(0.0)
             self.servo.set(0.0)
             self._set_share(math.nan)
             self._clamp(True)
+            if self.probe is not None:
+                self.probe.arm()
         elif command.mode is Mode.BRAKE:
             self._clamp(False)
             self.servo.set(0.0)
@@ -307,7 +348,7 @@ class LinuxHardware:
             self.servo.set(command.speed_setpoint_m_per_s / c.servo_speed_full_scale_m_per_s)
             self._set_share(command.servo_front_share)
         time_end = t_s + dt_s
-        speed = self._read(c.speed_m_per_s, 0.0)
+        speed = read_input(c.speed_m_per_s, 0.0)
         if math.isfinite(speed):
             self.position_m = min(
                 max(self.position_m + speed * dt_s, 0.0), self.line.total_arc_length_m
@@ -336,6 +377,8 @@ class LinuxHardware:
 
     def close(self) -> None:
         self._stop.set()
+        if self.probe is not None:
+            self.probe.abort()
         self._set_share(math.nan)
         for channel in (self.front, self.rear, self.servo):
             channel.set(0.0)
