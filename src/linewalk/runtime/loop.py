@@ -36,7 +36,12 @@ from linewalk.mission import Mission, estimator_name
 from linewalk.runtime.hardware import Hardware
 from linewalk.runtime.loop_records import RuntimeRecords, alarm_item
 from linewalk.runtime.loop_records import line_profile as line_profile
-from linewalk.sim.simulator import build_controller, build_estimator, controller_ambient
+from linewalk.sim.simulator import (
+    build_controller,
+    build_estimator,
+    controller_ambient,
+    plan_forecast,
+)
 from linewalk.telemetry.commands import CommandRejected, CommandVerifier
 from linewalk.telemetry.outbox import Outbox
 from linewalk.telemetry.schema import COMMANDS
@@ -112,7 +117,9 @@ class RobotRuntime(RuntimeRecords):
         drivetrain = mission.drivetrain()
         air = mission.motor_air()  # the forecast, where the mission has [weather]
         model = controller_ambient(mission, drivetrain, cfg.ambient_temperature_c, air)
-        self.controller = build_controller(strategy or cfg.strategy, mission, *model)
+        self.controller = build_controller(
+            strategy or cfg.strategy, mission, *model, plan_forecast(air, model[0])
+        )
         self.controller.period_s = self.step_s
         self.estimator = build_estimator(
             estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain, air

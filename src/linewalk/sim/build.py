@@ -18,6 +18,7 @@ from linewalk.params.base import ParameterError, unknown_name
 
 if TYPE_CHECKING:
     from linewalk.weather.air import MotorAir
+    from linewalk.weather.forecast import PlanForecast
 
 
 def build_estimator(name: str, drivetrain: Drivetrain, air: MotorAir | None = None) -> Estimator:
@@ -45,13 +46,27 @@ def controller_ambient(
     return air.design(drivetrain, expected_duration_s(mission.line, mission.robot))
 
 
+def plan_forecast(air: MotorAir | None, drivetrain: Drivetrain) -> PlanForecast | None:
+    """The forecast the planners propagate over their horizon (None without weather), on the
+    controllers' design-point ``drivetrain`` (:func:`controller_ambient`)."""
+    if air is None:
+        return None
+    from linewalk.weather.forecast import PlanForecast
+
+    return PlanForecast(air, drivetrain)
+
+
 def build_controller(
-    strategy: str, mission: Mission, drivetrain: Drivetrain, ambient_c: float
+    strategy: str,
+    mission: Mission,
+    drivetrain: Drivetrain,
+    ambient_c: float,
+    forecast: PlanForecast | None = None,
 ) -> Supervised:
     """The controller for a strategy name (one of ``linewalk.mission.STRATEGIES``), with the
-    supervisor above it (:func:`supervise`)."""
+    supervisor above it (:func:`supervise`); ``forecast`` for the planners (:func:`plan_forecast`)."""
     return supervise(
-        strategy_controller(strategy, mission, drivetrain, ambient_c),
+        strategy_controller(strategy, mission, drivetrain, ambient_c, forecast),
         mission,
         drivetrain,
         ambient_c,
@@ -90,7 +105,11 @@ def mission_envelope(mission: Mission, model: BrakingModel, route: Any = None) -
 
 
 def strategy_controller(
-    strategy: str, mission: Mission, drivetrain: Drivetrain, ambient_c: float
+    strategy: str,
+    mission: Mission,
+    drivetrain: Drivetrain,
+    ambient_c: float,
+    forecast: PlanForecast | None = None,
 ) -> SupervisedController:
     """A strategy's own controller, without the supervisor (see :func:`build_controller`)."""
     cfg = mission.config
@@ -98,7 +117,9 @@ def strategy_controller(
     if strategy == "optimal":
         from linewalk.control.allocator import build_optimal_controller
 
-        return build_optimal_controller(mission, drivetrain, ambient_c, params=cfg.optimal)
+        return build_optimal_controller(
+            mission, drivetrain, ambient_c, params=cfg.optimal, forecast=forecast
+        )
     if strategy == "offline-optimum":
         from linewalk.planning.offline import build_offline_controller
 

@@ -30,6 +30,7 @@ from linewalk.sim.build import (
     build_estimator,
     controller_ambient,
     mission_envelope,
+    plan_forecast,
     strategy_controller,
     supervise,
 )
@@ -51,6 +52,7 @@ __all__ = [
     "build_estimator",
     "controller_ambient",
     "mission_envelope",
+    "plan_forecast",
     "simulate",
     "strategy_controller",
     "supervise",
@@ -155,7 +157,7 @@ def simulate(
         )
     model_dt, model_ambient = controller_ambient(mission, drivetrain, ambient, air)
     supervised = (
-        build_controller(strategy, mission, model_dt, model_ambient)
+        build_controller(strategy, mission, model_dt, model_ambient, plan_forecast(air, model_dt))
         if controller is None
         else supervise(controller, mission, model_dt, model_ambient)
     )

@@ -34,6 +34,7 @@ RETUNE_FRACTION = 0.03
 
 if TYPE_CHECKING:
     from linewalk.mission import Mission
+    from linewalk.weather.forecast import PlanForecast
 
 
 class _AllocatorPolicy:
@@ -169,6 +170,7 @@ class OptimalController:
         control_period_s: float,
         supervisor: SupervisorParams | None = None,
         paper: PaperStrategyParams | None = None,
+        forecast: PlanForecast | None = None,
     ) -> None:
         self.name = name
         self.params = params
@@ -183,7 +185,7 @@ class OptimalController:
             name, drivetrain, ambient_c, self._policy, limits, control_period_s
         )
         self.allocator = OptimalAllocator(
-            drivetrain, line, ambient_c, params, self.inner.model, limits, supervisor
+            drivetrain, line, ambient_c, params, self.inner.model, limits, supervisor, forecast
         )
         self.inner.preview_line = line
         if params.max_descent_speed_m_per_s is not None:
@@ -330,9 +332,12 @@ def build_optimal_controller(
     bound_k: float | None = None,
     params: AllocatorParams | None = None,
     name: str = "optimal",
+    forecast: PlanForecast | None = None,
 ) -> OptimalController:
     """The ``optimal`` strategy's controller for a :class:`linewalk.mission.Mission` (its
-    ``[optimal]`` settings unless ``params`` are given; ``bound_k`` overrides the bound)."""
+    ``[optimal]`` settings unless ``params`` are given; ``bound_k`` overrides the bound);
+    ``forecast``: the weather its plans propagate over their horizon (else the measured
+    ambient of now holds over it)."""
     params = params or mission.config.optimal
     if bound_k is not None:
         params = params.model_copy(update={"temperature_difference_bound_k": bound_k})
@@ -347,4 +352,5 @@ def build_optimal_controller(
         cfg.simulation.step_s,
         cfg.supervisor,
         cfg.paper,
+        forecast,
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from linewalk.control.allocator.chopper import ChopperTable
 from linewalk.control.allocator.interval import plan_interval
@@ -25,10 +26,15 @@ from linewalk.models.motor import no_load_loss_w
 from linewalk.params.allocator import AllocatorParams
 from linewalk.vocabulary import Binding, InfeasibleReason, bound_infeasible
 
+if TYPE_CHECKING:
+    from linewalk.weather.forecast import PlanForecast
+
 
 class OptimalAllocator:
     """The planning core: where plans start (:class:`PlanState`, the estimator's state), route, predictor,
-    δ by bisection (:func:`plan_interval`) or QP (:func:`plan_qp`)."""
+    δ by bisection (:func:`plan_interval`) or QP (:func:`plan_qp`). ``forecast``: the plans'
+    ambient over the horizon (:class:`~linewalk.weather.forecast.PlanForecast`), else the
+    measured ambient of now at every point."""
 
     def __init__(
         self,
@@ -39,6 +45,7 @@ class OptimalAllocator:
         model: BrakingModel,
         limits: SafetyLimits,
         supervisor: SupervisorParams | None = None,
+        forecast: PlanForecast | None = None,
     ) -> None:
         self.dt = drivetrain
         self.p = params
@@ -57,7 +64,7 @@ class OptimalAllocator:
         )
         self._prop_f = Propagator(drivetrain.front)
         self._prop_r = Propagator(drivetrain.rear)
-        self.start = PlanState(drivetrain, model, ambient_c)
+        self.start = PlanState(drivetrain, model, ambient_c, forecast)
         self.predictor = Predictor(
             drivetrain,
             self.route,

@@ -1,6 +1,8 @@
 """Where the allocator's plans start: the mission estimator's winding and housing temperatures
 (the observer for strategy ``optimal``), the measured ambient, and the front current the
-battery accepts at the measured state of charge.
+battery accepts at the measured state of charge. With a forecast
+(:class:`~linewalk.weather.forecast.PlanForecast`) the plans' ambient is the forecast's at
+each point of the horizon, anchored to the measured ambient at plan time (:meth:`PlanState.ambient_at`).
 
 The allocator keeps no thermal model of its own (issue 11): every plan starts from the state
 the step's estimator handed the controller, so the observer, the supervisor's rules and the
@@ -9,6 +11,7 @@ plans see one estimate."""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from linewalk.control.braking import BrakingModel
 from linewalk.drivetrain import Drivetrain
@@ -16,17 +19,34 @@ from linewalk.interface import Measurement, WindingEstimate
 from linewalk.models.battery import charge_acceptance_power_w, open_circuit_voltage_v
 from linewalk.models.channels import charge_limited_current_a
 
+if TYPE_CHECKING:
+    from linewalk.weather.forecast import PlanForecast
+
 
 class PlanState:
     """``state`` = (T_w1, T_s1, T_w2, T_s2) [°C] a plan starts from, the ambient it relaxes to
-    [°C] and the battery's charge-acceptance limit on the front current ``charge_limit_a`` [A]."""
+    [°C] and the battery's charge-acceptance limit on the front current ``charge_limit_a`` [A].
 
-    def __init__(self, drivetrain: Drivetrain, model: BrakingModel, ambient_c: float) -> None:
+    With ``forecast``: ``time_s`` [s] is the plan's time, ``offset_k`` [K] the measured minus
+    the forecast air temperature then, and ``ambient_c`` the anchored forecast's (sol-air)
+    ambient then."""
+
+    def __init__(
+        self,
+        drivetrain: Drivetrain,
+        model: BrakingModel,
+        ambient_c: float,
+        forecast: PlanForecast | None = None,
+    ) -> None:
         self.dt = drivetrain
         self.model = model
         self.ambient_c = ambient_c
         self.state = [ambient_c, ambient_c, ambient_c, ambient_c]
         self.charge_limit_a = math.inf
+        self.forecast = forecast
+        self.time_s = 0.0
+        self.offset_k = 0.0
+        self._ambients: tuple[tuple[float, float, int, float], list[float]] | None = None
 
     def update(self, m: Measurement, est: WindingEstimate) -> None:
         """Take the estimate of this step (a non-finite one keeps the last state: the
@@ -35,9 +55,43 @@ class PlanState:
         seen = [est.winding_front_c, est.housing_front_c, est.winding_rear_c, est.housing_rear_c]
         if all(math.isfinite(v) for v in seen):
             self.state = seen
-        if math.isfinite(m.ambient_temperature_c):
-            self.ambient_c = m.ambient_temperature_c
+        fc = self.forecast
+        if fc is None:
+            if math.isfinite(m.ambient_temperature_c):
+                self.ambient_c = m.ambient_temperature_c
+        else:
+            if math.isfinite(m.ambient_temperature_c):  # else the last anchor holds
+                self.offset_k = fc.offset_k(m.time_s, m.ambient_temperature_c)
+            self.time_s = m.time_s
+            self.ambient_c = fc.ambient_c(m.time_s, self.offset_k)
         self.charge_limit_a = self._charge_limit_a(m)
+
+    def ambient_at(self, time_s: float) -> float:
+        """The ambient the plans' network relaxes to at mission time ``time_s`` [°C]: the
+        anchored forecast's, or without one the ambient of now at every time."""
+        if self.forecast is None:
+            return self.ambient_c
+        return self.forecast.ambient_c(time_s, self.offset_k)
+
+    def ambients_along(
+        self, durations_s: list[float], index: int, first_fraction: float, end: int
+    ) -> list[float]:
+        """The ambient [°C] of each route segment from ``index`` to ``end`` (``durations_s``:
+        every segment's, the first one ``first_fraction`` of it): :meth:`ambient_at` the
+        expected time of the segment's middle, the segments travelled one after another
+        from the plan's time. Cached per plan start."""
+        key = (self.time_s, self.offset_k, index, first_fraction)
+        hit = self._ambients
+        if hit is not None and hit[0] == key and len(hit[1]) >= end - index:
+            return hit[1]
+        t = self.time_s
+        out = []
+        for k in range(index, end):
+            dur = durations_s[k] * first_fraction if k == index else durations_s[k]
+            out.append(self.ambient_at(t + 0.5 * dur))
+            t += dur
+        self._ambients = (key, out)  # replaced whole: a snapshot's copy keeps its own
+        return out
 
     def _charge_limit_a(self, m: Measurement) -> float:
         """The front current whose recovered power the battery accepts at its maximum charge

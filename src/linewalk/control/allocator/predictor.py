@@ -268,7 +268,12 @@ class Predictor:
         end = int(self.route.stretch_end[index]) if end is None else end
         traj = [] if trajectory is None else trajectory
         bmax, bmin = dmax, dmin
+        ambients = (
+            None if est.forecast is None else est.ambients_along(durs, index, first_fraction, end)
+        )
         for k in range(index, end):
+            if ambients is not None:
+                ta = ambients[k - index]
             while block + 1 < nblocks and k >= edges[block + 1]:
                 block += 1
                 offset_a = offsets[block]
