@@ -12,6 +12,14 @@ Two sources, one answer:
   (``thermal_stop``, with the predicted peaks), whether the battery lasts (``battery_reserve``
   where it would not), and the energy figures.
 
+With a ``[weather]`` forecast the envelope keeps the design point (the worst of the forecast
+over the mission's expected time, whenever the robot gets to a stretch within it), and the twin
+runs in the forecast as a robot up to ``late_s`` late would meet it at the worst
+(:func:`linewalk.weather.forecast.worst_within`; by default the expected time's allowance for
+stops, :func:`forecast_lateness_s`): a robot slower than the twin reaches the afternoon's
+sections later and hotter, and the check must not promise it a cool passage. docs/models.md
+has the reasoning.
+
 ``linewalk check`` prints it and writes ``check.json``; the robot runtime runs it before it
 moves, ``linewalk plan`` and ``linewalk simulate`` report it, and the benchmarks use it to
 leave out what no strategy can do. Exit codes: :data:`EXIT_FEASIBLE` (0),
@@ -125,6 +133,16 @@ def _span_name(mission: Mission, index: int) -> str:
     return f"#{ids[index]}-#{ids[index + 1]}"
 
 
+def forecast_lateness_s(mission: Mission) -> float:
+    """How late the check allows the robot to be against its twin run [s]: the expected
+    time's allowance beyond driving the line at the slower reference speed
+    (:func:`linewalk.weather.air.expected_duration_s`)."""
+    from linewalk.weather.air import STOP_ALLOWANCE, expected_duration_s
+
+    expected = expected_duration_s(mission.line, mission.robot)
+    return expected * (STOP_ALLOWANCE - 1.0) / STOP_ALLOWANCE
+
+
 def check_mission(
     mission: Mission,
     *,
@@ -132,11 +150,14 @@ def check_mission(
     strategy: str | None = None,
     run: SimulationResult | None = None,
     simulate_run: bool = True,
+    late_s: float | None = None,
 ) -> CheckResult:
     """Check ``mission`` with ``strategy`` (default: the mission's) at ``ambient_c``.
 
     ``run``: a simulation of the same mission, strategy and ambient to take the thermal and
-    energy prediction from (else one is made when ``simulate_run``)."""
+    energy prediction from (else one is made when ``simulate_run``, with a ``[weather]`` in
+    the forecast's worst over ``late_s`` [s] later: default :func:`forecast_lateness_s`, 0 for
+    the forecast as it is)."""
     from linewalk.sim.simulator import build_controller, controller_ambient, simulate
 
     cfg = mission.config
@@ -154,8 +175,21 @@ def check_mission(
     found = env.stretches(Means.ABOVE_RATING)
     first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
     prediction: dict[str, Any] = {}
+    lateness = None
     if run is None and simulate_run:
-        run = simulate(mission, strategy, ambient_c=ambient)
+        air = mission.motor_air(ambient_c)
+        if air is not None:
+            from linewalk.weather.air import MotorAir
+            from linewalk.weather.forecast import worst_within
+
+            lateness = forecast_lateness_s(mission) if late_s is None else late_s
+            air = MotorAir(
+                worst_within(air.weather, lateness),
+                air.surface,
+                robot_speed_cooling=air.robot_speed_cooling,
+                offset_s=air.offset_s,
+            )
+        run = simulate(mission, strategy, ambient_c=ambient, air=air)
     cutoff = first_beyond  # the robot never gets past this
     if run is not None and run.events_of(EventKind.BATTERY_RESERVE):
         cutoff = min(cutoff, float(run.signals["position_m"][-1]))
@@ -186,6 +220,8 @@ def check_mission(
     if run is not None:
         stretches.extend(_from_run(mission, run))
         prediction = _prediction(mission, run)
+        if lateness is not None:
+            prediction["forecast_lateness_s"] = lateness
     stretches.sort(key=lambda s: (s.start_m, KINDS.index(s.kind)))
     return CheckResult(cfg.name, strategy, ambient, tuple(stretches), prediction, run)
 

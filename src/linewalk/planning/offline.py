@@ -41,6 +41,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from linewalk.control.allocator import (
     NOMINAL_WINDING_RISE_K,
     AllocatorParams,
@@ -64,6 +66,7 @@ from linewalk.units import joules_to_wh
 if TYPE_CHECKING:
     from linewalk.drivetrain import Drivetrain
     from linewalk.mission import Mission
+    from linewalk.weather.forecast import PlanForecast
 
 __all__ = [
     "BOUND_PENALTY_J_PER_K",
@@ -83,22 +86,34 @@ def offline_optimum(
     params: AllocatorParams | None = None,
     max_iterations: int = 500,
     drivetrain: Drivetrain | None = None,
+    forecast: PlanForecast | None = None,
+    use_forecast: bool = True,
 ) -> OfflineResult:
     """Solve the whole-mission optimum for ``mission`` at ``ambient_c`` [°C] with the ΔT bound
     ``bound_k`` [K] on a grid of ``grid_m`` [m]: the window NLP
     (:class:`linewalk.planning.window_nlp.WindowNLP`) over every segment from the initial
     temperatures. ``drivetrain``: the controller's (then ``ambient_c`` is its ambient); by
-    default the mission's, at the forecast's design point where the mission has [weather]."""
+    default the mission's, at the forecast's design point where the mission has [weather].
+
+    ``forecast`` (by default the mission's ``[weather]`` on that design point, unless
+    ``use_forecast`` is false): each segment's ambient is the forecast's at the expected time
+    of its middle, the route travelled from mission time 0 at its speeds without stops (the
+    optimum is the benchmark of the online plans, which see the same forecast); the windings
+    and housings start at the forecast's air temperature unless the mission gives them."""
     cfg = mission.config
     ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
     params = params or cfg.optimal
     if drivetrain is None:
-        from linewalk.sim.build import controller_ambient
+        from linewalk.sim.build import controller_ambient, plan_forecast
 
         air = mission.motor_air(ambient_c)
         dt, ambient = controller_ambient(mission, mission.drivetrain(), ambient, air)
+        if forecast is None and use_forecast:
+            forecast = plan_forecast(air, dt)
     else:
         dt = drivetrain
+    if not use_forecast:
+        forecast = None
     robot = dt.robot
     model = BrakingModel(dt, ambient)
     route: Route = build_route(
@@ -116,6 +131,11 @@ def offline_optimum(
     n = len(route.start_m)
     front, rear = dt.front, dt.rear
     t0 = ambient if cfg.initial_temperature_c is None else cfg.initial_temperature_c
+    segment_ambient = None
+    if forecast is not None:
+        segment_ambient = np.array(forecast.along(route.duration_s.tolist(), 0.0))
+        if cfg.initial_temperature_c is None:
+            t0 = forecast.air_temperature_c(0.0)
     # the allocator's limits, margins included: the optimum is the benchmark of the online
     # plans, on the same model and the same limits
     limits = WindowLimits(
@@ -130,6 +150,7 @@ def offline_optimum(
         - params.housing_margin_k,
         charge_power_w=charge_power_w(dt),
         ambient_c=ambient,
+        segment_ambient_c=segment_ambient,
     )
     table = segment_table(
         route, dt, ambient, params.adhesion(robot), model.rated_front_a, params.servo_split
@@ -193,10 +214,11 @@ def build_offline_controller(
     grid_m: float = 10.0,
     result: OfflineResult | None = None,
     params: AllocatorParams | None = None,
+    forecast: PlanForecast | None = None,
 ) -> MissionController:
     """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay its
     front-current schedule, its servo split and (when ``params`` let it choose one) its
-    descent speed."""
+    descent speed; ``forecast``: the weather over the mission (:func:`offline_optimum`)."""
     params = params or mission.config.optimal
     result = result or offline_optimum(
         mission,
@@ -205,6 +227,7 @@ def build_offline_controller(
         grid_m,
         params,
         drivetrain=drivetrain if mission.weather else None,
+        forecast=forecast,
     )  # with [weather], the controller's design point
     cfg = mission.config
     controller = MissionController(

@@ -110,7 +110,7 @@ class WindowNLP:
         self._blocks = _variable_blocks(n)
         vec = ca.vertcat(ca.vec(x), i2, u, short, share, slack, heat)
         par = sym("p", _N_ROWS, n)
-        ambient = sym("ambient")
+        ambient = sym("ambient", n)  # per segment
         energy: Any = 0
         penalty: Any = 0
         g_rows: list[Any] = []
@@ -147,8 +147,8 @@ class WindowNLP:
             cr = c0 + c1 * share[k]
             p1 = thermal.heat_input_w(r1, i1 * i1 + cf * cf, p0f)
             p2 = thermal.heat_input_w(r2, peak * peak * rms_pp + cr * cr, p0r)
-            tw1n, ts1n = thermal.held_loss_step(cf_k, tw1, ts1, p1, ambient)
-            tw2n, ts2n = thermal.held_loss_step(cr_k, tw2, ts2, p2, ambient)
+            tw1n, ts1n = thermal.held_loss_step(cf_k, tw1, ts1, p1, ambient[k])
+            tw2n, ts2n = thermal.held_loss_step(cr_k, tw2, ts2, p2, ambient[k])
             g_rows += [
                 x[0, k + 1] - tw1n,
                 x[1, k + 1] - ts1n,
@@ -279,7 +279,7 @@ class WindowNLP:
         for k in range(n):
             rows[len(_ROWS) : len(_ROWS) + 6, k] = self._step_coefficients("front", durations[k])
             rows[len(_ROWS) + 6 :, k] = self._step_coefficients("rear", durations[k])
-        p = np.concatenate((rows.ravel(order="F"), [limits.ambient_c]))
+        p = np.concatenate((rows.ravel(order="F"), limits.ambients_c(start, end, n)))
         inf = math.inf
         lbx_b = [np.full(4 * (n + 1), -inf)]
         ubx_b = [np.full(4 * (n + 1), inf)]

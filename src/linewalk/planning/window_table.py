@@ -156,13 +156,22 @@ def segment_table(
 @dataclass(frozen=True)
 class WindowLimits:
     """What a solve holds: the |T_w1 − T_w2| bound [K], the winding and housing limits [°C],
-    the converter output the battery accepts [W], ambient [°C]."""
+    the converter output the battery accepts [W], ambient [°C]; ``segment_ambient_c``: the
+    ambient of each of the table's segments instead [°C] (a forecast over the mission)."""
 
     bound_k: float
     winding_limit_c: float
     housing_limit_c: float
     charge_power_w: float
     ambient_c: float
+    segment_ambient_c: np.ndarray | None = None
+
+    def ambients_c(self, start: int, end: int, n: int) -> np.ndarray:
+        """The ambient [°C] of segments ``start`` to ``end``, padded to ``n`` with the last."""
+        if self.segment_ambient_c is None:
+            return np.full(n, self.ambient_c)
+        part = self.segment_ambient_c[start:end]
+        return np.concatenate((part, np.full(n - len(part), part[-1])))
 
 
 @dataclass(frozen=True)

@@ -129,6 +129,7 @@ def strategy_controller(
             ambient_c,
             cfg.optimal.temperature_difference_bound_k,
             params=cfg.optimal,
+            forecast=forecast,
         )
     policy: BrakingPolicy | None
     if strategy == "servo":

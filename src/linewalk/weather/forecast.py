@@ -22,17 +22,24 @@ Choices (docs/models.md, "The forecast in the plans"):
 
 Beyond the forecast's last row the last value holds (a plan's horizon may reach past it; the
 plant's own run must end before it).
+
+The check before departure runs its twin in :func:`worst_within`: the forecast as a robot
+up to a given time late would meet it at the worst.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+
+import numpy as np
 
 from linewalk.drivetrain import Drivetrain
 from linewalk.models.housing import sol_air_temperature_c
 from linewalk.weather.air import MotorAir
+from linewalk.weather.series import Weather
 
-__all__ = ["PlanForecast"]
+__all__ = ["PlanForecast", "worst_within"]
 
 
 class PlanForecast:
@@ -71,3 +78,55 @@ class PlanForecast:
         if gain == 0.0:
             return ta
         return sol_air_temperature_c(ta, self.housing_ambient_resistance_k_per_w, gain)
+
+    def along(
+        self,
+        durations_s: Sequence[float],
+        start_s: float,
+        offset_k: float = 0.0,
+        first_fraction: float = 1.0,
+    ) -> list[float]:
+        """:meth:`ambient_c` [°C] on consecutive segments of ``durations_s`` [s] travelled
+        from mission time ``start_s`` (the first one ``first_fraction`` of it), each at its
+        middle's time (the held ambient's error is then second order in a segment's time)."""
+        t = start_s
+        out = []
+        for i, full in enumerate(durations_s):
+            dur = full * first_fraction if i == 0 else full
+            out.append(self.ambient_c(t + 0.5 * dur, offset_k))
+            t += dur
+        return out
+
+
+def worst_within(weather: Weather, window_s: float, grid_s: float = 60.0) -> Weather:
+    """The weather a robot up to ``window_s`` [s] late meets at the worst: at each time the
+    highest air temperature and irradiance and the weakest wind over [t, t + ``window_s``]
+    (the wind's direction the one at t), sampled at the rows, the rows less ``window_s`` and
+    every ``grid_s`` [s], linear in between (a kink of the running maximum between two samples
+    is cut by at most the change over ``grid_s``). Constant weather is returned as it is."""
+    if weather.is_constant or window_s <= 0.0:
+        return weather
+    rows = weather.time_s
+    first, last = float(rows[0]), float(rows[-1])
+    times = np.union1d(np.arange(first, last, grid_s), np.concatenate((rows, rows - window_s)))
+    times = times[(times >= first) & (times <= last)]
+    n = len(times)
+    air, wind, sun, direction = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i, t in enumerate(times):
+        stop = min(t + window_s, last)
+        inside = rows[(rows > t) & (rows < stop)]
+        samples = [weather.at(float(u)) for u in (t, stop, *inside)]
+        air[i] = max(s.ambient_temperature_c for s in samples)
+        sun[i] = max(s.irradiance_w_per_m2 for s in samples)
+        wind[i] = min(s.wind_speed_m_per_s for s in samples)
+        direction[i] = samples[0].wind_direction_deg
+    return Weather(
+        times,
+        air,
+        wind,
+        direction,
+        sun,
+        weather.line_azimuth_deg,
+        weather.altitude_m,
+        f"{weather.source} (the worst within {window_s:.0f} s later)",
+    )

@@ -77,19 +77,17 @@ class PlanState:
         self, durations_s: list[float], index: int, first_fraction: float, end: int
     ) -> list[float]:
         """The ambient [°C] of each route segment from ``index`` to ``end`` (``durations_s``:
-        every segment's, the first one ``first_fraction`` of it): :meth:`ambient_at` the
-        expected time of the segment's middle, the segments travelled one after another
-        from the plan's time. Cached per plan start."""
+        every segment's, the first one ``first_fraction`` of it), the segments travelled one
+        after another from the plan's time (:meth:`PlanForecast.along`). Cached per plan
+        start."""
         key = (self.time_s, self.offset_k, index, first_fraction)
         hit = self._ambients
         if hit is not None and hit[0] == key and len(hit[1]) >= end - index:
             return hit[1]
-        t = self.time_s
-        out = []
-        for k in range(index, end):
-            dur = durations_s[k] * first_fraction if k == index else durations_s[k]
-            out.append(self.ambient_at(t + 0.5 * dur))
-            t += dur
+        assert self.forecast is not None  # the predictor asks only with a forecast
+        out = self.forecast.along(
+            durations_s[index:end], self.time_s, self.offset_k, first_fraction
+        )
         self._ambients = (key, out)  # replaced whole: a snapshot's copy keeps its own
         return out
 
