@@ -13,7 +13,14 @@ Printed:
 - `linewalk window` over the clear July day of examples/seville-july-forecast.csv with the
   hot-day example mission (a start every hour, the reference simulator with the mission's
   strategy, one run per start) and how long it took in one and in two processes (wall and CPU
-  time: on a shared machine the CPU time is the figure to compare).
+  time: on a shared machine the CPU time is the figure to compare);
+- the forecast in the plans (``--forecast-plans``, or alone with ``--only-forecast-plans``):
+  the hot-day mission started at a few hours (``--starts``), strategy ``optimal`` with a 2 K
+  bound, its plans propagating the forecast over their horizon against the design point's
+  constant ambient: max |ΔT|, energy recovered, time in thermal stops, limit violations
+  (control_suite's counts) and the peak flange; then the check before departure's verdict
+  (its twin in the forecast's worst over the allowed lateness) against the simulated outcome
+  of the robot on time and as late as that allowance.
 """
 
 from __future__ import annotations
@@ -26,11 +33,13 @@ from datetime import date
 from pathlib import Path
 from typing import Any
 
-from linewalk.mission import load_mission, mission_from_dict
+from linewalk.control.allocator import build_optimal_controller
+from linewalk.mission import Mission, load_mission, mission_from_dict
 from linewalk.params import presets
+from linewalk.planning.check import check_mission, forecast_lateness_s
 from linewalk.planning.start_window import start_window
 from linewalk.sim.result import SimulationResult
-from linewalk.sim.simulator import simulate
+from linewalk.sim.simulator import controller_ambient, plan_forecast, simulate
 from linewalk.units import joules_to_wh
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -65,7 +74,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strategy", default="paper")
     parser.add_argument("--no-window", action="store_true")
+    parser.add_argument("--forecast-plans", action="store_true")
+    parser.add_argument("--only-forecast-plans", action="store_true")
+    parser.add_argument("--starts", default="8,11,14,17", help="local start hours")
+    parser.add_argument(
+        "--flange-stop-c", type=float, default=None, help="the plans' section with this stop"
+    )
     args = parser.parse_args()
+    hours = [int(h) for h in args.starts.split(",")]
+    if args.only_forecast_plans:
+        return forecast_plans(hours, args.flange_stop_c)
     data = presets.read_toml(EXAMPLES / "reference-114-119.toml")
     data["ambient_temperature_c"] = AMBIENT_C
     print(f"reference mission at {AMBIENT_C:g} °C, strategy '{args.strategy}'")
@@ -112,6 +130,88 @@ def main() -> int:
             f"  {jobs} process(es): wall time {elapsed:.1f} s, CPU time {cpu:.1f} s for "
             f"{len(window.options)} starts (target: under 60 s; the machine's load "
             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
+        )
+    return forecast_plans(hours, args.flange_stop_c) if args.forecast_plans else 0
+
+
+BOUND_K = 2.0
+
+
+def hot_day_at(hour: int, flange_stop_c: float | None = None) -> Mission:
+    """The hot-day example mission started at ``hour`` local time (its site's date and zone),
+    with its flange stop at ``flange_stop_c`` (resume 8 K below it) if given."""
+    data = presets.read_toml(EXAMPLES / "reference-hot-day.toml")
+    if flange_stop_c is not None:
+        data["safety"]["flange_stop_c"] = flange_stop_c
+        data["safety"]["flange_resume_c"] = flange_stop_c - 8.0
+    data["weather"]["site"]["start"] = f"2025-07-15T{hour:02d}:00:00+02:00"
+    data["strategy"] = "optimal"
+    data["optimal"] = {"temperature_difference_bound_k": BOUND_K}
+    return mission_from_dict(data, EXAMPLES, f"reference-hot-day.toml at {hour:02d}:00")
+
+
+def _optimal_row(mission: Mission, with_forecast: bool) -> dict[str, Any]:
+    from control_suite import limit_checks
+
+    air = mission.motor_air()
+    assert air is not None
+    dt, ambient = controller_ambient(mission, mission.drivetrain(), air.ambient_c(0.0), air)
+    forecast = plan_forecast(air, dt) if with_forecast else None
+    controller = build_optimal_controller(mission, dt, ambient, bound_k=BOUND_K, forecast=forecast)
+    result = simulate(mission, "optimal", controller=controller, air=air)
+    summary = result.summary()
+    return {
+        **row(result),
+        "dt": summary["max_abs_winding_temperature_difference_k"],
+        "violations": limit_checks(result, mission, ambient)["limit_violation_count"],
+        "design_c": ambient,
+    }
+
+
+def forecast_plans(hours: list[int], flange_stop_c: float | None = None) -> int:
+    """Print the two tables of the forecast in the plans (module docstring)."""
+    stop = "" if flange_stop_c is None else f", flange stop {flange_stop_c:g} °C"
+    print(
+        f"\nthe forecast in the plans: reference-hot-day.toml + seville-july-forecast.csv, "
+        f"optimal, {BOUND_K:g} K bound{stop}"
+    )
+    print(
+        "| start | plans' ambient | max abs ΔT [K] | recovered [Wh] | thermal stops [s] | "
+        "violations | peak flange [°C] |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    checks = []
+    for hour in hours:
+        mission = hot_day_at(hour, flange_stop_c)
+        for with_forecast in (False, True):
+            r = _optimal_row(mission, with_forecast)
+            label = (
+                "the forecast over the horizon"
+                if with_forecast
+                else f"measured, held (design {r['design_c']:.1f} °C)"
+            )
+            print(
+                f"| {hour:02d}:00 | {label} | {r['dt']:.3f} | {r['recovered']:.4f} | "
+                f"{r['held']:.0f} | {r['violations']} | {r['flange']:.1f} |"
+            )
+        checks.append((hour, mission, r))
+    print(
+        "\n| start | check: verdict, stops, peak flange [°C] | on time: stops, peak | "
+        "late by the allowance: stops, peak |"
+    )
+    print("|---|---|---|---|")
+    for hour, mission, on_time in checks:
+        check = check_mission(mission, strategy="optimal")
+        late_s = forecast_lateness_s(mission)
+        air = mission.motor_air()
+        assert air is not None and check.run is not None
+        late = row(simulate(mission, "optimal", air=air.shifted(late_s)))
+        predicted = row(check.run)
+        kinds = "+".join(sorted({st.kind for st in check.stretches if st.reached})) or "none"
+        print(
+            f"| {hour:02d}:00 | exit {check.exit_code} ({kinds}), {predicted['stops']}, "
+            f"{predicted['flange']:.1f} | {on_time['stops']}, {on_time['flange']:.1f} | "
+            f"{late_s:.0f} s: {late['stops']}, {late['flange']:.1f} |"
         )
     return 0
 

@@ -180,11 +180,17 @@ def test_the_observer_and_the_check_see_the_plants_ambient_function(tmp_path: Pa
     )
     assert float(np.mean(error)) < float(np.mean(blind_error))  # 0.037 K against 0.049 K
     # the check's envelope and its run use the forecast, at the controllers' design point
-    check = check_mission(m, strategy="paper")
+    # (late_s = 0: the forecast as it is; by default the twin runs in the forecast's worst
+    # over the robot's allowed lateness, tests/test_weather_forecast.py)
+    check = check_mission(m, strategy="paper", late_s=0.0)
     assert check.run is not None and check.run.metadata["weather"] == str(forecast)
     _, model_ambient = controller_ambient(m, m.drivetrain(), 20.0, m.motor_air())
     assert check.run.metadata["model_ambient_c"] == model_ambient
     assert model_ambient == 20.0  # the night: 20 °C and no sun over the run's expected time
+    late = check_mission(m, strategy="paper")
+    assert late.run is not None and late.run.metadata["weather"].startswith(str(forecast))
+    assert "worst within" in late.run.metadata["weather"]
+    assert late.run.metadata["model_ambient_c"] >= model_ambient
     _, noon = air.shifted(11 * 3600.0).design(m.drivetrain(), 3600.0)
     assert noon > 34.0  # the hottest sol-air ambient of the hour after 11:00
 
