@@ -308,3 +308,41 @@ def test_the_check_is_not_optimistic_for_a_robot_late_into_a_hotter_afternoon(
         assert _peak_flange_c(outcome) <= _peak_flange_c(checked.run) + 0.05
         assert _peak_flange_c(outcome) > _peak_flange_c(on_time.run)  # on time: optimistic
     assert outcome.events_of("thermal_stop")  # the latest robot does stop, as checked
+
+
+# ------------------------------------------------------- the window NLP and the offline optimum
+
+
+def test_the_nlp_window_over_the_mission_is_the_offline_optimum_in_the_same_forecast(
+    tmp_path: Path,
+) -> None:
+    """The receding planner's window over the whole mission from t = 0 and the offline optimum
+    take the same forecast per segment (test_receding_nlp's agreement, with a forecast warming
+    10 K over the run): they agree, and both differ from the plan at a constant 25 °C."""
+    from linewalk.control.allocator.nlp import RecedingPlanner
+    from linewalk.planning.offline import offline_optimum
+
+    m = make_mission(
+        tmp_path,
+        [("A", 550.0, 200.0), ("B", None, 155.0)],
+        ambient_temperature_c=25.0,
+        line_model="unloaded",
+        weather=calm(25.0),
+    )
+    base = m.motor_air()
+    assert base is not None
+    dt = m.drivetrain()
+    fc = PlanForecast(MotorAir(series([0.0, 2000.0, 1e5], [25.0, 35.0, 35.0]), base.surface), dt)
+    params = m.config.optimal.model_copy(
+        update={"planner": "nlp", "bound_margin_k": 0.0, "nlp_horizon_m": 5000.0}
+    )
+    res = offline_optimum(m, 25.0, 2.0, grid_m=10.0, params=params, forecast=fc)
+    flat = offline_optimum(m, 25.0, 2.0, grid_m=10.0, params=params, use_forecast=False)
+    controller = build_optimal_controller(m, dt, 25.0, params=params, forecast=fc)
+    k, sol = RecedingPlanner(controller.allocator).solve(0.0)
+    n = len(res.front_current_a)
+    assert k == 0 and sol.success and sol.used == n
+    np.testing.assert_allclose(sol.front_current_a[:n], res.front_current_a, atol=1e-3)
+    np.testing.assert_allclose(sol.state[1, : n + 1], res.housing_temperature_front_c, atol=1e-3)
+    warmer = res.housing_temperature_front_c[-1] - flat.housing_temperature_front_c[-1]
+    assert warmer > 1.0  # the forecast's 10 K reach the housing over the run

@@ -17,10 +17,12 @@ The factor is evaluated at the housing rise rounded to ``RISE_QUANTUM_K``, the a
 below, over 600 random operating points), which makes a step cost microseconds, not ≈ 0.3 ms.
 
 Controllers built once per mission (the derated ratings, the supervisor's envelope, the
-allocator's tables and the offline optimum) take :meth:`MotorAir.design`: the drivetrain with
-the largest factor (weakest wind, the robot at rest) and the highest sol-air ambient over the
-mission's expected time, a conservative constant; the observer follows the same weather as the
-plant step by step (:class:`~linewalk.control.observer.WindingObserver`).
+allocator's tables and networks, the offline optimum's network) take :meth:`MotorAir.design`:
+the drivetrain with the largest factor (weakest wind, the robot at rest) and the highest sol-air
+ambient over the mission's expected time, a conservative constant; the plans propagate the
+forecast's ambient over time on it (:class:`~linewalk.weather.forecast.PlanForecast`); the
+observer follows the same weather as the plant step by step
+(:class:`~linewalk.control.observer.WindingObserver`).
 """
 
 from __future__ import annotations

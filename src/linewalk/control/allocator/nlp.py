@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from dataclasses import replace
 
 import numpy as np
 
@@ -134,7 +135,14 @@ class RecedingPlanner:
             initial = nlp.shifted(self._last[1], shift, initial)
             if WARM_MULTIPLIERS:
                 multipliers = nlp.shifted_multipliers(self._last[1], shift)
-        sol = nlp.solve(self.table, k, state, self.limits, frac, initial, multipliers)
+        limits = self.limits
+        start = self.alloc.start
+        if start.forecast is not None:  # the forecast at the window's segments' times
+            end = min(k + nlp.n, self.table.size)
+            ambients = np.full(self.table.size, math.nan)
+            ambients[k:end] = start.ambients_along(predictor.segment_duration_s, k, frac, end)
+            limits = replace(limits, segment_ambient_c=ambients)
+        sol = nlp.solve(self.table, k, state, limits, frac, initial, multipliers)
         self.solves += 1
         if sol.success:
             self._last = (k, sol)
