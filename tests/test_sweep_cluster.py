@@ -1,5 +1,6 @@
-"""Sweeps end to end on Dask: a LocalCluster of two worker processes, resuming, error rows, and
-a real `dask scheduler` with two `dask worker` processes on loopback giving the same rows."""
+"""Sweeps end to end on Dask with the batch engine (chunks of scenarios per task): a LocalCluster
+of two worker processes, resuming, error rows inside chunks, and a real `dask scheduler` with two
+`dask worker` processes on loopback giving the same rows."""
 
 from __future__ import annotations
 
@@ -31,9 +32,12 @@ name = "cluster test"
 step_s = 1.0
 ambients_c = [20.0, 45.0]
 strategies = ["paper", "baseline"]
+chunk_size = 5                  # five tasks: chunks mixing ok and error rows
 [lines]
 ledgers = "lines"
 section_spans = 1
+[mission]
+line_model = "unloaded"         # the batch engine's kernel runs it (the loaded wire: reference)
 [designs.light]
 mass_kg = 35.0
 [designs.heavy]
@@ -82,6 +86,8 @@ def test_a_small_sweep_end_to_end_on_a_local_cluster(local_run, tmp_path):
     assert set(scenarios["scenario_id"]) == expected and len(scenarios) == SCENARIOS
     ok = scenarios[scenarios["status"] == "ok"]
     assert len(ok) == 16 and set(ok["end"]) == {"mission_complete"}
+    # the default engine, the kernel ran every valid scenario
+    assert set(scenarios["engine"]) == {"batch"} and set(ok["engine_used"]) == {"kernel"}
     # partitioned by strategy, one row per span of every ok scenario
     assert {p.name for p in (out / "scenarios").iterdir()} == {
         "strategy=paper",

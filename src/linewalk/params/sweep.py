@@ -116,8 +116,12 @@ class SweepConfig(Record):
     simulation, robot, ...) for ledger and generated lines; a mission file brings its own."""
 
     name: str = Field(min_length=1)
-    engine: str = "reference"
-    """the scenario engine (linewalk.sweep.runner.ENGINES)"""
+    engine: str = "batch"
+    """the scenario engine: "batch" (the numba kernel where it covers a scenario, the reference
+    simulator where not) or "reference" (linewalk.sweep.runner.engine_names)"""
+    chunk_size: int = Field(default=24, ge=1, le=10_000)
+    """scenarios per Dask task for the batch engine (a task's scenarios share the supervisor's
+    envelope per line, design and ambient; resume and progress count in chunks)"""
     step_s: float | None = Field(default=None, gt=0.0, le=5.0, allow_inf_nan=False)
     """integration step [s] (default: each mission's own)"""
     max_time_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
@@ -163,13 +167,13 @@ class SweepConfig(Record):
                     axis.model_dump() if isinstance(axis, Range) else axis,
                     "a list of values (a range needs sampling.method = 'random')",
                 )
-        from linewalk.sweep.runner import ENGINES  # the registry lives with the engines
+        from linewalk.sweep.runner import engine_names  # the registry lives with the engines
 
         check(
-            self.engine in ENGINES,
+            self.engine in engine_names(),
             "engine",
             self.engine,
-            unknown_name("engine", self.engine, list(ENGINES)),
+            unknown_name("engine", self.engine, engine_names()),
         )
         return self
 

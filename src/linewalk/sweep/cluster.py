@@ -3,11 +3,14 @@ scheduler of a running cluster; results stream into the sweep's Parquet dataset 
 
     specs   = expand(sweep file)                         (linewalk.sweep.scenarios)
     todo    = specs whose id is not yet in DIR           (resume)
-    futures = client.map(run_scenario, todo)             (linewalk.sweep.runner)
-    as each future completes: its rows → DIR, progress bar; flushed every few seconds
+    tasks   = chunks of todo for the batch engine        (linewalk.sweep.batched.run_chunk),
+              one scenario each for the reference       (linewalk.sweep.runner.run_scenario)
+    as each task completes: its rows → DIR, progress bar; flushed every few seconds
 
-A worker lost mid-scenario gives an error row of kind "cluster" (retried on the next run); an
-interrupt (Ctrl-C) writes what has finished before it stops.
+A chunk holds scenarios that share a line section, design and ambient where it can (the kernel
+builds the supervisor's envelope once for them). A worker lost mid-task gives an error row of
+kind "cluster" for each of its scenarios (retried on the next run); an interrupt (Ctrl-C)
+writes what has finished before it stops.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any
 
 from linewalk.params.base import ParameterError
 from linewalk.params.sweep import SweepConfig, load_sweep
-from linewalk.sweep.runner import error_rows, run_scenario
+from linewalk.sweep.runner import CHUNK_ENGINES, ScenarioRows, error_rows, run_scenario
 from linewalk.sweep.scenarios import ScenarioSpec, expand
 
 #: how often finished rows are written to the dataset [s]
@@ -45,7 +48,8 @@ class SweepRun:
 @contextmanager
 def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a LocalCluster of ``workers`` processes
-    (default: one per core), one thread each (a scenario is pure Python and holds the GIL)."""
+    (default: one per core), one thread each (a reference scenario is pure Python and holds the
+    GIL; a batch chunk gives the kernel one numba thread, see :func:`run_sweep`)."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -92,8 +96,12 @@ def run_sweep(
     limit: int | None = None,
     retry_errors: bool = False,
     progress: bool = True,
+    numba_threads: int | None = 1,
 ) -> SweepRun:
-    """Run the scenarios of ``sweep_file`` not yet in ``out`` (at most ``limit`` of them)."""
+    """Run the scenarios of ``sweep_file`` not yet in ``out`` (at most ``limit`` of them).
+
+    ``numba_threads``: the kernel's threads in each batch task (1: one per worker process, the
+    cores shared out by Dask; None: numba's default, every core of the worker)."""
     from linewalk.io.sweep_store import SweepStore
 
     start = time.perf_counter()
@@ -118,33 +126,63 @@ def run_sweep(
     failed = 0
     if todo:
         with dask_client(scheduler, workers) as client:
-            failed = _stream(client, todo, store, progress, ran)
+            tasks = make_tasks(todo, config.chunk_size)
+            failed = _stream(client, tasks, store, progress, ran, numba_threads)
     return SweepRun(len(specs), skipped, len(ran), failed, time.perf_counter() - start, tuple(ran))
 
 
+def make_tasks(todo: list[ScenarioSpec], chunk_size: int) -> list[list[ScenarioSpec]]:
+    """The scenarios of each task: chunks of ``chunk_size`` for a chunk engine, grouped by line
+    section, design and ambient; one scenario a task for the others."""
+    single = [[s] for s in todo if s.engine not in CHUNK_ENGINES]
+    chunked = sorted(
+        (s for s in todo if s.engine in CHUNK_ENGINES),
+        key=lambda s: (s.engine, s.line, s.section, s.design, s.ambient_c, s.scenario_id),
+    )
+    chunks = [chunked[i : i + chunk_size] for i in range(0, len(chunked), chunk_size)]
+    return [*chunks, *single]
+
+
+def _run_task(specs: list[ScenarioSpec], numba_threads: int | None) -> list[ScenarioRows]:
+    """What a Dask task runs: a chunk on its engine, or one scenario."""
+    if specs[0].engine in CHUNK_ENGINES:
+        from linewalk.sweep.batched import run_chunk
+
+        return run_chunk(specs, numba_threads)
+    return [run_scenario(specs[0])]
+
+
 def _stream(
-    client: Any, todo: list[ScenarioSpec], store: Any, progress: bool, ran: list[str]
+    client: Any,
+    tasks: list[list[ScenarioSpec]],
+    store: Any,
+    progress: bool,
+    ran: list[str],
+    numba_threads: int | None,
 ) -> int:
     from dask.distributed import as_completed
     from tqdm import tqdm
 
-    by_key = {f"linewalk-scenario-{s.scenario_id}": s for s in todo}
-    futures = client.map(run_scenario, todo, key=list(by_key), pure=False, retries=0)
+    by_key = {f"linewalk-task-{t[0].scenario_id}-{len(t)}": t for t in tasks}
+    futures = client.map(
+        _run_task, tasks, numba_threads=numba_threads, key=list(by_key), pure=False, retries=0
+    )
     failed = 0
     last_flush = time.monotonic()
-    bar = tqdm(total=len(todo), unit="scenario", disable=not progress, desc="sweep")
+    bar = tqdm(total=sum(map(len, tasks)), unit="scenario", disable=not progress, desc="sweep")
     try:
         for future in as_completed(futures):
-            spec = by_key[future.key]
+            specs = by_key[future.key]
             try:
-                rows = future.result()
+                results = future.result()
             except Exception as error:  # the worker died or the task was lost
-                rows = error_rows(spec, error, 0.0, "cluster")
-            failed += rows.scenario["status"] != "ok"
-            store.add(*rows)
-            ran.append(spec.scenario_id)
+                results = [error_rows(spec, error, 0.0, "cluster") for spec in specs]
+            for spec, rows in zip(specs, results, strict=True):
+                failed += rows.scenario["status"] != "ok"
+                store.add(*rows)
+                ran.append(spec.scenario_id)
             future.release()
-            bar.update(1)
+            bar.update(len(specs))
             if failed:
                 bar.set_postfix(errors=failed)
             if time.monotonic() - last_flush >= FLUSH_PERIOD_S:

@@ -1,12 +1,14 @@
-"""One scenario → its rows: ``run_scenario(spec)``, the function every Dask worker runs.
+"""One scenario → its rows: ``run_scenario(spec)``, the function a Dask task runs for a
+scenario of a per-scenario engine.
 
-The engine seam: :data:`ENGINES` maps an engine name (the sweep file's ``engine``) to a function
-``(spec, mission) -> SimulationResult``. "reference" is :func:`linewalk.sim.simulator.simulate`.
-The batch engine (issue 12, items 1-2) plugs in by adding its entry here; a batch engine that
-advances many scenarios at once would rather take a list of specs, so the driver
-(:mod:`linewalk.sweep.cluster`) submits scenarios in one place, where chunks can be formed.
-Everything after the run (rows per scenario, per span, events, traces) is the engine's
-``SimulationResult`` read the same way whichever engine made it.
+Two kinds of engine (the sweep file's ``engine``). :data:`ENGINES` maps a per-scenario engine's
+name to a function ``(spec, mission) -> SimulationResult``: "reference" is
+:func:`linewalk.sim.simulator.simulate`. :data:`CHUNK_ENGINES` names the engines that advance
+many scenarios at once ("batch": :func:`linewalk.sweep.batched.run_chunk`, the numba kernel of
+:mod:`linewalk.batch`); the driver (:mod:`linewalk.sweep.cluster`) hands them chunks of
+scenarios, and ``run_scenario`` runs a chunk of one. Every engine writes the same rows (per
+scenario, per span, events, traces), plus which engine ran the scenario (``engine_used``) and
+why the reference did (``engine_reason``).
 
 A scenario that raises (a parameter combination that makes no valid robot, a physics error)
 returns one row with ``status = "error"`` and the message, never an exception.
@@ -44,6 +46,13 @@ def _reference(spec: ScenarioSpec, mission: Mission) -> SimulationResult:
 ENGINES: dict[str, Callable[[ScenarioSpec, Mission], SimulationResult]] = {
     "reference": _reference,
 }
+#: engines that run a chunk of scenarios per task (linewalk.sweep.batched)
+CHUNK_ENGINES = ("batch",)
+
+
+def engine_names() -> list[str]:
+    """Every engine a sweep file may name."""
+    return [*ENGINES, *CHUNK_ENGINES]
 
 
 class ScenarioRows(NamedTuple):
@@ -86,7 +95,7 @@ def build_mission(spec: ScenarioSpec) -> Mission:
     )
 
 
-def _identity(spec: ScenarioSpec) -> dict[str, Any]:
+def identity(spec: ScenarioSpec) -> dict[str, Any]:
     return {
         "scenario_id": spec.scenario_id,
         "sweep": spec.sweep,
@@ -108,7 +117,7 @@ def _scenario_row(spec: ScenarioSpec, result: SimulationResult) -> dict[str, Any
     for key in ("mission", "strategy", "ambient_temperature_c"):
         summary.pop(key)
     return {
-        **_identity(spec),
+        **identity(spec),
         "status": "ok",
         "error": "",
         "error_kind": "",
@@ -118,6 +127,8 @@ def _scenario_row(spec: ScenarioSpec, result: SimulationResult) -> dict[str, Any
         "distance_m": float(result["position_m"][-1]),
         **summary,
         "event_counts": json.dumps(counts, sort_keys=True),
+        "engine_used": "reference",
+        "engine_reason": "",
     }
 
 
@@ -182,10 +193,12 @@ def error_rows(spec: ScenarioSpec, error: BaseException, wall_s: float, kind: st
     gives the same) or "cluster" (its worker was lost; a rerun tries again)."""
     text = "".join(traceback.format_exception_only(type(error), error)).strip()
     row = {
-        **_identity(spec),
+        **identity(spec),
         "status": "error",
         "error": text,
         "error_kind": kind,
+        "engine_used": "",
+        "engine_reason": "",
         "wall_time_s": wall_s,
     }
     return ScenarioRows(row, [], [], None)
@@ -193,6 +206,10 @@ def error_rows(spec: ScenarioSpec, error: BaseException, wall_s: float, kind: st
 
 def run_scenario(spec: ScenarioSpec) -> ScenarioRows:
     """Run one scenario with its engine; its rows, or its error row (never raises)."""
+    if spec.engine in CHUNK_ENGINES:
+        from linewalk.sweep.batched import run_chunk
+
+        return run_chunk([spec])[0]
     start, cpu = time.perf_counter(), time.process_time()
     try:
         if spec.strategy not in STRATEGIES:
