@@ -178,3 +178,34 @@ def test_traces_on_request_from_the_kernel(tmp_path):
     assert max(rows.trace["winding_temperature_front_c"]) == pytest.approx(
         rows.scenario["peak_winding_temperature_front_c"], abs=0.0
     )
+
+
+def test_a_scenario_rides_the_line_its_line_model_names(tmp_path):
+    """The loaded wire bends under the design's own weight: the heavy robot's line sags more
+    than the light one's, and the unloaded one is the ledger's catenary."""
+    from linewalk.line.loaded.section import LoadedSection
+    from linewalk.line.section import LineSection
+    from linewalk.sweep.runner import build_mission
+
+    def line(specs, design):
+        spec = next(s for s in specs if (s.section, s.design) == (0, design))
+        return build_mission(spec).line
+
+    loaded, unloaded = specs_of(tmp_path, "loaded"), specs_of(tmp_path)
+    assert isinstance(line(loaded, "heavy"), LoadedSection)
+    assert type(line(unloaded, "heavy")) is LineSection
+    towers = line(unloaded, "heavy").tower_arc_positions_m
+    at_m = 0.5 * (towers[0] + towers[1])  # mid-span, where the robot's weight sags it most
+
+    def elevation_m(section):
+        return section.geometry_at(at_m)[1]
+
+    ledger = elevation_m(line(unloaded, "heavy"))
+    assert elevation_m(line(loaded, "heavy")) < elevation_m(line(loaded, "light")) < ledger
+
+
+def test_a_weather_table_is_an_error_row_not_a_silent_constant_ambient(tmp_path):
+    spec = specs_of(tmp_path)[0]
+    mission = {**spec.mission, "weather": {"line_azimuth_deg": 90.0, "wind_speed_m_per_s": 3.0}}
+    (rows,) = run_chunk([spec.model_copy(update={"mission": mission})])
+    assert rows.scenario["status"] == "error" and "weather" in rows.scenario["error"]

@@ -26,8 +26,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from linewalk.line.ledger import parse_ledger
-from linewalk.mission import STRATEGIES, Mission, MissionConfig
-from linewalk.params.base import build
+from linewalk.mission import STRATEGIES, Mission, MissionConfig, ridden_line
+from linewalk.params.base import ParameterError, build
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
 from linewalk.params.sweep import PARAMETERS
 from linewalk.sim.result import SimulationResult
@@ -73,7 +73,9 @@ def _set(data: dict[str, Any], dotted: str, value: float) -> None:
 
 def build_mission(spec: ScenarioSpec) -> Mission:
     """The spec's mission with its design's and sampled parameters applied, validated as a
-    mission file and its presets are (an invalid combination raises ParameterError)."""
+    mission file and its presets are (an invalid combination raises ParameterError), on the
+    line its ``line_model`` says. A ``[weather]`` table is refused (a sweep runs one constant
+    ambient per scenario; the weather's files do not travel in the spec)."""
     records: dict[str, dict[str, Any]] = {
         "robot": json.loads(json.dumps(spec.robot)),
         "gearhead": dict(spec.gearhead),
@@ -84,10 +86,19 @@ def build_mission(spec: ScenarioSpec) -> Mission:
         _set(records[target], dotted, value)
     source = f"scenario {spec.scenario_id} ({spec.line} §{spec.section}, design {spec.design!r})"
     config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
+    if config.weather is not None:
+        raise ParameterError(
+            f"{source}: weather = {config.weather!r}: a sweep runs one constant ambient per "
+            "scenario (ambients_c); expected no [weather] table"
+        )
+    robot = build(RobotParams, records["robot"], source)
+    # the line the robot rides (config.line_model): the ledger's, or bending under this
+    # design's weight (config.wire a preset name: a worker has no file of the sweep's)
+    ledger = parse_ledger(spec.ledger_csv, f"{spec.line} §{spec.section}")
     return Mission(
         config,
-        parse_ledger(spec.ledger_csv, f"{spec.line} §{spec.section}"),
-        build(RobotParams, records["robot"], source),
+        ridden_line(ledger, config, robot, None, source),
+        robot,
         build(MotorParams, dict(spec.front_motor), source),
         build(MotorParams, dict(spec.rear_motor), source),
         build(GearheadParams, records["gearhead"], source),
