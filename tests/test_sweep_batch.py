@@ -164,6 +164,11 @@ def test_chunks_keep_a_section_design_and_ambient_together(tmp_path):
         assert len({(s.section, s.design) for s in task}) == 1
     reference = [s.model_copy(update={"engine": "reference"}) for s in specs[:3]]
     assert [len(t) for t in make_tasks(reference, 4)] == [1, 1, 1]
+    # few scenarios for the cluster's threads: smaller chunks, about four tasks a thread
+    assert sorted(len(t) for t in make_tasks(specs, 24, threads=2)) == [2] * 8
+    # what the kernel cannot run (the loaded wire, the default) goes one scenario a task
+    loaded = specs_of(tmp_path, "loaded")
+    assert [len(t) for t in make_tasks(loaded, 4)] == [1] * len(loaded)
 
 
 def test_traces_on_request_from_the_kernel(tmp_path):

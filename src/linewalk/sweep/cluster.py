@@ -126,21 +126,39 @@ def run_sweep(
     failed = 0
     if todo:
         with dask_client(scheduler, workers) as client:
-            tasks = make_tasks(todo, config.chunk_size)
+            threads = sum(client.nthreads().values())
+            tasks = make_tasks(todo, config.chunk_size, threads)
             failed = _stream(client, tasks, store, progress, ran, numba_threads)
     return SweepRun(len(specs), skipped, len(ran), failed, time.perf_counter() - start, tuple(ran))
 
 
-def make_tasks(todo: list[ScenarioSpec], chunk_size: int) -> list[list[ScenarioSpec]]:
-    """The scenarios of each task: chunks of ``chunk_size`` for a chunk engine, grouped by line
-    section, design and ambient; one scenario a task for the others."""
-    single = [[s] for s in todo if s.engine not in CHUNK_ENGINES]
+def make_tasks(
+    todo: list[ScenarioSpec], chunk_size: int, threads: int = 1
+) -> list[list[ScenarioSpec]]:
+    """The scenarios of each task: for a chunk engine, chunks of at most ``chunk_size`` (fewer
+    when there are few scenarios, so that each of the cluster's ``threads`` gets about four
+    tasks), grouped by line section, design and ambient; one scenario a task for the other
+    engines and for the scenarios the kernel cannot run (:func:`kernel_bound`)."""
+    single = [[s] for s in todo if s.engine not in CHUNK_ENGINES or not kernel_bound(s)]
     chunked = sorted(
-        (s for s in todo if s.engine in CHUNK_ENGINES),
+        (s for s in todo if s.engine in CHUNK_ENGINES and kernel_bound(s)),
         key=lambda s: (s.engine, s.line, s.section, s.design, s.ambient_c, s.scenario_id),
     )
-    chunks = [chunked[i : i + chunk_size] for i in range(0, len(chunked), chunk_size)]
+    size = max(1, min(chunk_size, len(chunked) // (4 * max(threads, 1))))
+    chunks = [chunked[i : i + size] for i in range(0, len(chunked), size)]
     return [*chunks, *single]
+
+
+def kernel_bound(spec: ScenarioSpec) -> bool:
+    """Whether the batch kernel may run the scenario, as far as the spec tells: a kernel
+    strategy on the unloaded wire (the loaded wire, the default, goes to the reference
+    simulator; the kernel says so again, with the reason, when it runs the chunk of one)."""
+    from linewalk.batch.pack import KERNEL_STRATEGIES
+    from linewalk.mission import MissionConfig
+
+    default = MissionConfig.model_fields["line_model"].default
+    model = spec.mission.get("line_model", default)
+    return spec.strategy in KERNEL_STRATEGIES and model == "unloaded"
 
 
 def _run_task(specs: list[ScenarioSpec], numba_threads: int | None) -> list[ScenarioRows]:
