@@ -111,6 +111,7 @@ def test_a_small_sweep_end_to_end_on_a_local_cluster(local_run, tmp_path):
     summary = (report / "summary.md").read_text()
     assert "24 of 24 scenarios" in summary
     assert "8 of them errors" in summary and "At the hottest ambient, 45 °C" in summary
+    assert "Run on: kernel 16." in summary
 
 
 def test_a_rerun_runs_nothing_and_another_sweep_is_refused(local_run):

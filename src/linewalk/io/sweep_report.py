@@ -169,6 +169,12 @@ def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame
             f"Simulated {simulated_s / 3600.0:.1f} scenario-hours in {spent_s:.0f} s of worker "
             f"{name} time ({simulated_s / max(spent_s, 1e-9):,.0f}× real time per worker)."
         )
+        if "engine_used" in ok:
+            used = ok["engine_used"].value_counts()
+            out.append("Run on: " + ", ".join(f"{k} {n}" for k, n in used.items()) + ".")
+            why = ok.loc[ok["engine_used"] != "kernel", "engine_reason"]
+            why = why[why != ""].value_counts()
+            out += [f"- on the reference simulator, {n}: {k}" for k, n in why.head(5).items()]
     if not errors.empty:
         out += ["", "Errors (first 5):", ""]
         out += [f"- {r.scenario_id}: {r.error}" for r in errors.head(5).itertuples()]
