@@ -1,11 +1,14 @@
 """The network sweep's cost (issue 12, item 4): run examples/network-sweep.toml (or another sweep
 file) into a fresh folder on a LocalCluster, then (``--loopback``) the same sweep against a
 `dask scheduler` with two `dask worker` processes started here on 127.0.0.1, and compare the two
-datasets row by row; or (``--line-models``) measure what pinning the unloaded wire changes.
+datasets row by row; or measure what pinning the unloaded wire changes: ``--line-models`` on a
+few scenarios, ``--loaded-month Jul`` the example's month swept again on the loaded wire (every
+scenario on the reference simulator), design by design.
 
     python benchmarks/network_sweep.py [--sweep FILE] [--workers 2] [--numba-threads 1]
                                        [--limit N] [--loopback] [--keep DIR]
     python benchmarks/network_sweep.py --line-models
+    python benchmarks/network_sweep.py --loaded-month Jul [--keep DIR]
 
 Wall time depends on what else the machine runs; the scenarios' own CPU time does not, so both
 are printed, and the load average before and after. Target: the whole example under 10 minutes
@@ -38,12 +41,14 @@ LINE_MODEL_CASES = [
 ]
 
 
-def _sweep(args: argparse.Namespace, out: Path, scheduler: str | None) -> tuple[Any, float]:
+def _sweep(
+    args: argparse.Namespace, out: Path, scheduler: str | None, sweep: Path | None = None
+) -> tuple[Any, float]:
     from linewalk.sweep.cluster import run_sweep
 
     start = time.perf_counter()
     run = run_sweep(
-        args.sweep,
+        sweep or args.sweep,
         out,
         scheduler=scheduler,
         workers=None if scheduler else args.workers,
@@ -192,6 +197,54 @@ def line_models(sweep: str) -> None:
     )
 
 
+def loaded_month(args: argparse.Namespace, folder: Path) -> None:
+    """The sweep's month ``args.loaded_month`` on the loaded wire and on the pinned unloaded one:
+    sections done, stops and energy to the battery per design and strategy."""
+    import re
+
+    from linewalk.io.sweep_store import SweepStore
+    from linewalk.params.sweep import load_sweep
+
+    config = load_sweep(args.sweep)
+    month = config.ambient_labels.index(args.loaded_month)
+    text = Path(args.sweep).read_text(encoding="utf-8")
+    text = re.sub(
+        r"^ambients_c = .*$", f"ambients_c = [{config.ambients_c[month]}]", text, flags=re.M
+    )
+    text = re.sub(
+        r"^ambient_labels = .*$", f'ambient_labels = ["{args.loaded_month}"]', text, flags=re.M
+    )
+    totals = {}
+    for model in ("loaded", "unloaded"):
+        variant = re.sub(r'^line_model = ".*"$', f'line_model = "{model}"', text, flags=re.M)
+        path = folder / f"{model}.toml"
+        path.write_text(variant, encoding="utf-8")
+        load = os.getloadavg()[0]
+        run, wall_s = _sweep(args, folder / model, None, path)
+        _report(model, run, wall_s, folder / model, load)
+        rows = SweepStore(folder / model).read("scenarios")
+        totals[model] = rows.groupby(["design", "strategy"]).agg(
+            done=("completed", "sum"),
+            sections=("completed", "size"),
+            stops=("thermal_stop_count", "sum"),
+            stop_min=("thermal_stop_time_s", lambda s: s.sum() / 60.0),
+            energy_wh=("energy_to_battery_wh", "sum"),
+        )
+    print(
+        f"| design | strategy | {args.loaded_month}, loaded: sections done | stops (min) | "
+        "energy to battery [Wh] | unloaded: sections done | stops (min) | energy [Wh] |"
+    )
+    print("|:--|:--|--:|--:|--:|--:|--:|--:|")
+    for key, a in totals["loaded"].iterrows():
+        b = totals["unloaded"].loc[key]
+        cells = [
+            f"{int(r.done)} of {int(r.sections)} | {int(r.stops)} ({r.stop_min:.0f}) | "
+            f"{r.energy_wh:.2f}"
+            for r in (a, b)
+        ]
+        print(f"| {key[0]} | {key[1]} | " + " | ".join(cells) + " |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", default=str(ROOT / "examples" / "network-sweep.toml"))
@@ -203,6 +256,7 @@ def main() -> None:
     parser.add_argument("--loopback", action="store_true", help="then the same on a scheduler")
     parser.add_argument("--keep", default=None, help="write the datasets here (else a temp dir)")
     parser.add_argument("--line-models", action="store_true", help="loaded vs unloaded wire")
+    parser.add_argument("--loaded-month", default=None, help="a month swept on both wires")
     args = parser.parse_args()
     if args.line_models:
         line_models(args.sweep)
@@ -210,6 +264,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as temporary:
         folder = Path(args.keep or temporary)
         folder.mkdir(parents=True, exist_ok=True)
+        if args.loaded_month is not None:
+            loaded_month(args, folder)
+            return
         print(f"sweep: {args.sweep}")
         print(f"workers: {args.workers}, numba threads a task: {args.numba_threads or 'default'}")
         load = os.getloadavg()[0]

@@ -88,8 +88,8 @@ def build_mission(spec: ScenarioSpec) -> Mission:
     config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
     if config.weather is not None:
         raise ParameterError(
-            f"{source}: weather = {config.weather!r}: a sweep runs one constant ambient per "
-            "scenario (ambients_c); expected no [weather] table"
+            f"{source}: a [weather] table: a sweep runs one constant ambient per scenario "
+            "(ambients_c); expected no [weather] table in the sweep's or the line's mission"
         )
     robot = build(RobotParams, records["robot"], source)
     # the line the robot rides (config.line_model): the ledger's, or bending under this
