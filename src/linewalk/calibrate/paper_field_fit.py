@@ -11,13 +11,15 @@ simulated missions per evaluation.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from linewalk.calibrate.paper_field import PUBLISHED, deviations_c, field_readings, run_pair
+from linewalk.calibrate.paper_field import deviations_c, field_readings, run_pair
 from linewalk.mission import Mission
 from linewalk.params.records import MotorParams
 
@@ -71,6 +73,18 @@ FITTED_NAMES: tuple[str, ...] = (
     "brake_resistance_ohm",
     "tower_118_elevation_m",
 )
+#: Where the example's fit started (benchmarks/paper_field.py --fit): a point found by hand
+#: (one value at a time, from the reference example's) where all four numbers were within
+#: 1.2 K. From the reference values themselves the fit stalls: their #117 difference is 0.1 K
+#: against 8.8 K, and on the way the readings move in steps where the strategy switches.
+FIT_START: dict[str, float] = {
+    "housing_ambient_thermal_resistance_factor": 2.846,
+    "thermal_time_constant_motor_s": 919.0,
+    "centre_of_mass_below_wire_m": 0.0352,
+    "regen_conduction_resistance_ohm": 2.8,
+    "brake_resistance_ohm": 0.333,
+    "tower_118_elevation_m": 132.0,
+}
 _BY_NAME = {p.name: p for p in FIELD_PARAMETERS}
 
 
@@ -167,15 +181,13 @@ def set_elevation(ledger_text: str, tower_id: str, elevation_m: float) -> str:
 
 @dataclass(frozen=True)
 class FieldFit:
-    """The fit's outcome: the values, the model's readings there and the sensitivity of each
-    reading to each fitted parameter (∂reading/∂parameter, per the parameter's unit)."""
+    """The fit's outcome: the values and the model's readings there (the sensitivities at a
+    point: benchmarks/paper_field.py, central differences)."""
 
     names: tuple[str, ...]
     values: dict[str, float]
     readings: dict[str, float]
-    sensitivity: np.ndarray  # (numbers, parameters) [K per parameter unit]
-    singular_values: np.ndarray  # of the sensitivity scaled by each parameter's range
-    evaluations: int
+    evaluations: int  # pairs of runs, the Jacobian's included
     success: bool
     message: str
 
@@ -195,19 +207,25 @@ def fit_field(
     names: Sequence[str],
     start: dict[str, float] | None = None,
     step_s: float | None = None,
-    max_evaluations: int = 60,
+    max_evaluations: int = 80,
+    target_k: float = 0.02,
     log: Callable[[str], None] | None = None,
 ) -> FieldFit:
     """Fit the named :data:`FIELD_PARAMETERS` to :data:`PUBLISHED` with scipy's least squares
     (trust-region reflective within each parameter's range, finite-difference Jacobian on 4 %
     of each range: the readings move in steps where the strategy switches, so the differences
     must span more than one switch). Residuals are model − paper in K; weak prior rows
-    (:data:`PRIOR_WEIGHT` per range) pick a point where the numbers do not pin all of them."""
+    (:data:`PRIOR_WEIGHT` per range) pick a point where the numbers do not pin all of them.
+
+    Each evaluation is two whole missions, so the fit stops after ``max_evaluations`` of them
+    (the Jacobian's included) or once every number is within ``target_k`` [K], and returns the
+    best point it evaluated (least squared deviations plus prior rows)."""
     params = [_BY_NAME[n] for n in names]
     span = np.array([p.high - p.low for p in params])
     ref = np.array([p.reference for p in params])
     x0 = np.array([(start or {}).get(p.name, p.reference) for p in params])
     cache: dict[tuple[float, ...], dict[str, float]] = {}
+    best: dict[str, Any] = {"cost": math.inf, "worst_k": math.inf, "x": x0}
 
     def readings_at(x: np.ndarray) -> dict[str, float]:
         key = tuple(np.round(x, 9))
@@ -225,30 +243,42 @@ def fit_field(
         return cache[key]
 
     def residuals(x: np.ndarray) -> np.ndarray:
+        if len(cache) >= max_evaluations or best["worst_k"] <= target_k:
+            raise _Done
         dev = np.array(list(deviations_c(readings_at(x)).values()))
-        return np.concatenate([dev, PRIOR_WEIGHT * (x - ref) / span])
+        rows = np.concatenate([dev, PRIOR_WEIGHT * (x - ref) / span])
+        cost = float(np.sum(rows**2))
+        if cost < best["cost"]:
+            best.update(cost=cost, worst_k=float(np.max(np.abs(dev))), x=x.copy())
+        return rows
 
     lo = np.array([p.low for p in params])
     hi = np.array([p.high for p in params])
-    result = least_squares(
-        residuals,
-        np.clip(x0, lo, hi),
-        bounds=(lo, hi),
-        method="trf",
-        x_scale=span,
-        diff_step=0.04 * span / np.maximum(np.abs(x0), 1e-9),
-        max_nfev=max_evaluations,
-    )
-    n_numbers = len(PUBLISHED)
-    jac = np.asarray(result.jac)[:n_numbers]
-    values = dict(zip(names, map(float, result.x), strict=True))
+    try:
+        result = least_squares(
+            residuals,
+            np.clip(x0, lo, hi),
+            bounds=(lo, hi),
+            method="trf",
+            x_scale=span,
+            diff_step=0.04 * span / np.maximum(np.abs(x0), 1e-9),
+        )
+        message, success = str(result.message), bool(result.success)
+    except _Done:
+        within = best["worst_k"] <= target_k
+        message = f"every number within {target_k} K" if within else "evaluation budget spent"
+        success = within
+    x_best = np.asarray(best["x"])
+    values = dict(zip(names, map(float, x_best), strict=True))
     return FieldFit(
         names=tuple(names),
         values=values,
-        readings=readings_at(result.x),
-        sensitivity=jac,
-        singular_values=np.linalg.svd(jac * span, compute_uv=False),
-        evaluations=int(result.nfev),
-        success=bool(result.success),
-        message=str(result.message),
+        readings=readings_at(x_best),
+        evaluations=len(cache),
+        success=success,
+        message=message,
     )
+
+
+class _Done(Exception):
+    """The fit's budget is spent or its target met (raised through least_squares)."""
