@@ -13,8 +13,12 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def test_every_example_is_covered():
     assert {p.name for p in EXAMPLES.glob("*.py")} == {"quickstart.py"}
-    assert {p.name for p in EXAMPLES.glob("*.toml")} == {
+    # a robot and a motor file are parts of the mission that names them, not examples
+    parts = {p.name for p in EXAMPLES.glob("*.toml") if p.stem.endswith(("-robot", "-motor"))}
+    assert parts == {"paper-field-114-119-robot.toml", "paper-field-114-119-motor.toml"}
+    assert {p.name for p in EXAMPLES.glob("*.toml")} - parts == {
         "network-sweep.toml",
+        "paper-field-114-119.toml",
         "reference-114-119.toml",
         "reference-hot-day.toml",
         "steep-spur.toml",
@@ -66,6 +70,20 @@ def test_reference_hot_day_runs_in_the_forecasts_weather(tmp_path):
     assert run.events_of("mission_complete") and not run.events_of("thermal_stop")
     assert run.metadata["weather"].endswith("seville-july-forecast.csv")
     assert run.metadata["model_ambient_c"] > 40.0  # the sun on the controllers' design point
+
+
+def test_paper_field_example_runs_and_stops_at_the_papers_80_c(tmp_path):
+    """The field example's comments promise: in servo drive the flange reaches the 80 °C stop
+    (the four numbers themselves: tests/test_paper_field.py, benchmarks/paper_field.py)."""
+    import json
+
+    from linewalk.cli import main
+
+    out = tmp_path / "servo"
+    argv = ["simulate", str(EXAMPLES / "paper-field-114-119.toml"), "--strategy", "servo"]
+    assert main([*argv, "--out", str(out), "--no-plots"]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))["summary"]
+    assert summary["completed"] is True and summary["thermal_stop_count"] >= 1
 
 
 def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
