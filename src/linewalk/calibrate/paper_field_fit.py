@@ -74,9 +74,9 @@ FITTED_NAMES: tuple[str, ...] = (
     "tower_118_elevation_m",
 )
 #: Where the example's fit started (benchmarks/paper_field.py --fit): a point found by hand
-#: (one value at a time, from the reference example's) where all four numbers were within
-#: 1.2 K. From the reference values themselves the fit stalls: their #117 difference is 0.1 K
-#: against 8.8 K, and on the way the readings move in steps where the strategy switches.
+#: (one value at a time) where all four numbers were within 1.2 K. The reference example's
+#: values are 0.58 K at #117 against 8.8 K, and a first fit without R_Z and #118 stalled 2.4 K
+#: short there (docs/calibration.md, "The fit").
 FIT_START: dict[str, float] = {
     "housing_ambient_thermal_resistance_factor": 2.846,
     "thermal_time_constant_motor_s": 919.0,
@@ -208,7 +208,7 @@ def fit_field(
     start: dict[str, float] | None = None,
     step_s: float | None = None,
     max_evaluations: int = 80,
-    target_k: float = 0.02,
+    target_k: float = 0.005,
     log: Callable[[str], None] | None = None,
 ) -> FieldFit:
     """Fit the named :data:`FIELD_PARAMETERS` to :data:`PUBLISHED` with scipy's least squares
