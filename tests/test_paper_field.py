@@ -105,3 +105,38 @@ def test_the_fitted_example_does_what_the_paper_says(example_runs):
         assert "thermal_time_constant_motor_s" in motor.estimates
         assert "FITTED" in motor.source
     assert "FITTED" in mission.robot.source
+
+
+def test_the_fit_recovers_a_known_point_of_a_linear_stand_in(monkeypatch):
+    """The fit's machinery (bounds, scaling, prior rows, budget, best point) on a stand-in
+    whose readings are linear in two values with a known solution (solved here by numpy's
+    lstsq as the independent answer): the simulator is replaced, the mission building is not."""
+    truth = {"housing_ambient_thermal_resistance_factor": 2.2, "centre_of_mass_below_wire_m": 0.03}
+    keys = [n.key for n in pf.PUBLISHED]
+    paper = np.array([n.value_c for n in pf.PUBLISHED])
+    a = np.array([[4.0, 100.0], [0.5, 40.0], [3.0, -20.0], [1.5, 10.0]])  # K per unit
+
+    def stand_in(mission, step_s=None):
+        x = np.array(
+            [
+                mission.robot.housing_ambient_thermal_resistance_factor,
+                mission.robot.centre_of_mass_below_wire_m,
+            ]
+        )
+        values = paper + a @ (x - np.array(list(truth.values())))
+        return {"servo": values, "paper": values}
+
+    monkeypatch.setattr(pff, "run_pair", stand_in)
+    monkeypatch.setattr(pff, "field_readings", lambda s, p: dict(zip(keys, s, strict=True)))
+    base = load_mission(REFERENCE)
+    text = (EXAMPLES / "reference-114-119-towers.csv").read_text(encoding="utf-8")
+    fit = pff.fit_field(base, text, list(truth), max_evaluations=60, target_k=1e-4)
+    x0 = np.array([1.0, 0.015])
+    solved, *_ = np.linalg.lstsq(a, a @ (np.array(list(truth.values())) - x0), rcond=None)
+    assert x0 + solved == pytest.approx(list(truth.values()), rel=1e-9)  # the stand-in's answer
+    assert fit.values["housing_ambient_thermal_resistance_factor"] == pytest.approx(2.2, abs=2e-3)
+    assert fit.values["centre_of_mass_below_wire_m"] == pytest.approx(0.03, abs=1e-4)
+    assert fit.worst_deviation_k <= 0.01 and fit.evaluations <= 60
+    budget = pff.fit_field(base, text, list(truth), max_evaluations=3, target_k=1e-9)
+    assert budget.evaluations == 3 and not budget.success
+    assert budget.message == "evaluation budget spent"
