@@ -11,7 +11,8 @@ values: whether the four numbers pin the fitted values or leave a valley.
 
 ``--fit`` redoes the fit (scipy's least_squares, up to 80 evaluations of two runs each, about
 5 min on an idle core): the six values of ``FITTED_NAMES`` from ``FIT_START`` on the reference example,
-against the four numbers; it prints the values the example's files hold. The last line:
+against the four numbers; it prints the values the example's files hold (``--write`` writes
+them there, on the lines marked FITTED). The last line:
 ``worst deviation from the paper's field numbers: X °C`` (target X ≤ 0.5).
 """
 
@@ -98,7 +99,49 @@ def _sensitivity(mission_path: Path) -> None:
     )
 
 
-def _fit() -> None:
+#: where each fitted value lives in the example's files: (file, the line's key)
+_EXAMPLE_LINES = {
+    "housing_ambient_thermal_resistance_factor": (
+        "paper-field-114-119-robot.toml",
+        "housing_ambient_thermal_resistance_factor",
+    ),
+    "centre_of_mass_below_wire_m": (
+        "paper-field-114-119-robot.toml",
+        "centre_of_mass_below_wire_m",
+    ),
+    "regen_conduction_resistance_ohm": (
+        "paper-field-114-119-robot.toml",
+        "conduction_resistance_ohm",
+    ),
+    "brake_resistance_ohm": ("paper-field-114-119-robot.toml", "resistance_ohm"),
+    "thermal_time_constant_motor_s": (
+        "paper-field-114-119-motor.toml",
+        "thermal_time_constant_motor_s",
+    ),
+}
+
+
+def _write_example(values: dict[str, float]) -> None:
+    """Write the fitted values into the example's files, on their lines marked FITTED."""
+    import re
+
+    from linewalk.calibrate.paper_field_fit import set_elevation
+
+    folder = EXAMPLE.parent
+    for name, (file, key) in _EXAMPLE_LINES.items():
+        path = folder / file
+        line = re.compile(rf"^({key} = )[-+0-9.eE]+(\s+# FITTED)", re.M)
+        text, n = line.subn(rf"\g<1>{values[name]:.4g}\g<2>", path.read_text(encoding="utf-8"))
+        if n != 1:
+            raise SystemExit(f"{path.name}: no single FITTED line for {key}")
+        path.write_text(text, encoding="utf-8")
+    ledger = folder / "paper-field-114-119-towers.csv"
+    text = ledger.read_text(encoding="utf-8")
+    ledger.write_text(set_elevation(text, "118", values["tower_118_elevation_m"]), "utf-8")
+    print(f"  written into {EXAMPLE.name}'s robot, motor and ledger files")
+
+
+def _fit(write: bool) -> None:
     base = load_mission(REFERENCE)
     ledger = _ledger_text(REFERENCE)
     t0 = time.perf_counter()
@@ -113,6 +156,8 @@ def _fit() -> None:
     for name, value in fit.values.items():
         print(f"  {name} = {value:.4g}")
     print(f"  worst deviation at the fit: {fit.worst_deviation_k:.2f} K")
+    if write:
+        _write_example(fit.values)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -120,9 +165,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mission", type=Path, default=EXAMPLE)
     parser.add_argument("--no-sensitivity", action="store_true")
     parser.add_argument("--fit", action="store_true", help="redo the fit (several minutes)")
+    parser.add_argument(
+        "--write", action="store_true", help="with --fit: write the values into the example"
+    )
     args = parser.parse_args(argv)
     if args.fit:
-        _fit()
+        _fit(args.write)
     t0 = time.perf_counter()
     readings = _readings(args.mission)
     print(f"\n{args.mission.name}: servo and paper runs in {time.perf_counter() - t0:.1f} s")
