@@ -303,7 +303,8 @@ FORMULAS = {
     "2x2 matrix functions": r"\(e1 - e2\) / \(2\.0 \* q\)",
     "held-loss step": r"a11 \* \(?\w+( - \w+)?\)? \+ a12 \* ",
     "chopper waveform (closed form)": r"2\.0 \* ratio \* e1",
-    "chopper duty inversion (Newton)": r"ratio \* \(1\.0 - e\)",
+    # the Newton's first guess (its mean is the closed form's, pinned above)
+    "chopper duty inversion (Newton)": r"sqrt\(q \* \(q \+ 2(\.0)?\)\)",
     "chopper duty for an RMS cap": r"math\.sqrt\([\w.]*rms_sq_per_peak_sq\) > ",
     "rear RMS from the mean": r"sqrt\([\w.]*rms_sq_per_peak_sq\) / [\w.]*mean_per_peak",
     "charge acceptance power": r"max_charge_current_a ?\*\* ?2",

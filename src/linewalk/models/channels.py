@@ -126,14 +126,19 @@ def chopper_duty_for_mean(
     top = chopper_waveform(max_duty, time_constant_s, period_s).mean_per_peak
     if mean_per_peak >= top:
         return max_duty
-    u = min(max_duty, mean_per_peak + ratio)  # g(u) ≥ u − ratio, so this starts above the root
+    # mean/ratio = a − 1 + e^{−a} (a = u/ratio) is a²/2 for small a and a − 1 for large a;
+    # a = √(q·(q + 2)), q = mean/ratio, meets both, so Newton needs a few steps from there.
+    # Its derivative in u is 1 − e^{−a}; the mean itself is the shape's (its series where
+    # the closed form cancels), so a request of rounding size converges too.
+    q = mean_per_peak / ratio
+    u = min(max_duty, ratio * math.sqrt(q * (q + 2.0)))
     for _ in range(30):
-        e = math.exp(-u / ratio)
-        g = u - ratio * (1.0 - e) - mean_per_peak
-        dg = 1.0 - e
-        if dg <= 1e-15:
+        a = u / ratio
+        dg = -math.expm1(-a)
+        if dg <= 1e-300:
             break
-        step = g / dg
+        mean = _short_pulse(a, ratio)[0] if a < 1e-2 else _closed_form(u, ratio, dg, 0.0)[0]
+        step = (mean - mean_per_peak) / dg
         u -= step
         if abs(step) < 1e-13:
             break
