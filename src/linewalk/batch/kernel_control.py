@@ -76,7 +76,7 @@ from linewalk.batch.layout import (
     X_SAFETY,
     X_STARTING,
 )
-from linewalk.batch.line_kernel import geometry_at
+from linewalk.batch.line_kernel import geometry_kept
 from linewalk.control.estimators import steady_winding_from_flange_c
 from linewalk.models.channels import (
     chopper_waveform,
@@ -142,12 +142,12 @@ def safety_update(p, x, clamped):
 
 
 # ----------------------------------------------------------------------------- controller
-def previewed_slope(p, line, nspan, pos, speed, slope):
+def previewed_slope(p, x, line, nspan, pos, speed, slope):
     """linewalk.control.controller.previewed: the slope of the coming step if steeper."""
     if slope >= 0.0:
         return slope
     ahead = min(pos + 0.5 * max(speed, 0.0) * p[P_H], p[P_TOTAL_M])
-    ahead_slope = geometry_at(line, nspan, max(ahead, 0.0))[2]
+    ahead_slope = geometry_kept(x, line, nspan, max(ahead, 0.0))[2]
     if ahead_slope < slope - 1e-3:
         return ahead_slope
     return slope
@@ -206,7 +206,7 @@ def controller_step(p, x, line, nspan, pos, speed, slope_measured, clamped, rate
     """MissionController.step: (mode, front current, duty, speed setpoint, binding, slope
     braked for)."""
     state = safety_update(p, x, clamped)
-    slope = previewed_slope(p, line, nspan, pos, speed, slope_measured)
+    slope = previewed_slope(p, x, line, nspan, pos, speed, slope_measured)
     lb_set, lb_v, lb_slope = x[X_LB_SET], x[X_LB_V], x[X_LB_SLOPE]
     lb_i, lb_u = x[X_LB_I], x[X_LB_U]
     x[X_LB_SET] = 0.0

@@ -62,6 +62,7 @@ from linewalk.batch.layout import (
     V_START,
     X_BRAKING_STEPS,
     X_CLAMPED,
+    X_ENV_K,
     X_ESC,
     X_EST_WF,
     X_EST_WR,
@@ -112,10 +113,22 @@ def env_index(env, nseg, position):
     return min(max(lo - 1, 0), nseg - 1)
 
 
-def env_worst(env, nseg, from_m, to_m):
-    """EnvelopeMap.worst: (the most demanding means on [from_m, to_m], its first segment)."""
-    a = env_index(env, nseg, from_m)
-    b = env_index(env, nseg, max(to_m, from_m))
+def env_index_from(env, nseg, position, hint):
+    """:func:`env_index` searched forward from segment ``hint`` (the robot only moves on: the
+    segment of the last step or the next few); the binary search where the position lies
+    before the hint. The same segment as :func:`env_index`."""
+    k = hint
+    if k < 0 or k >= nseg or not position >= env[k, V_START]:
+        return env_index(env, nseg, position)
+    while k + 1 < nseg and env[k + 1, V_START] <= position:
+        k += 1
+    return k
+
+
+def env_worst(env, nseg, a, from_m, to_m):
+    """EnvelopeMap.worst: (the most demanding means on [from_m, to_m], its first segment),
+    ``a`` the segment of from_m."""
+    b = env_index_from(env, nseg, max(to_m, from_m), a)
     top = env[a, V_MEANS]
     at = a
     for k in range(a + 1, b + 1):
@@ -125,9 +138,8 @@ def env_worst(env, nseg, from_m, to_m):
     return top, at
 
 
-def return_energy_j(env, nseg, position):
-    """EnvelopeMap.return_energy_at_j."""
-    k = env_index(env, nseg, position)
+def return_energy_j(env, k, position):
+    """EnvelopeMap.return_energy_at_j, ``k`` the segment of the position."""
     before = 0.0
     if k > 0 and env[k - 1, V_SPAN] == env[k, V_SPAN]:
         before = env[k - 1, V_RETURN_J]
@@ -194,19 +206,20 @@ def guard(p, x, line, nspan, env, nseg, ev, t, speed, slope_m, clamped, command,
     if watchdog(p, x, pos, mode, clamped, thermal):
         x[X_STATUS] = STATUS_HALT
         return mode, front_a, duty, vset, binding, False
+    k = env_index_from(env, nseg, pos, int(x[X_ENV_K]))
+    x[X_ENV_K] = k
     left = energy_between_j(p[P_B_SOCMIN], x[X_SOC], p[P_B_CAP], p[P_B_CELLS], p[P_B_VE], p[P_B_VF])
-    need = p[P_SP_RES_FACTOR] * return_energy_j(env, nseg, pos) + p[P_AUX_W] * p[P_SP_RES_HOLD]
+    need = p[P_SP_RES_FACTOR] * return_energy_j(env, k, pos) + p[P_AUX_W] * p[P_SP_RES_HOLD]
     if left <= need:
         x[X_STATUS] = STATUS_BATTERY_RESERVE
         return mode, front_a, duty, vset, binding, False
-    k = env_index(env, nseg, pos)
     if thermal != SAFETY_RUN or binding == B_THERMAL_STOP:
         x[X_ESC] = 0.0
         x[X_UNPL] = 0.0
         return mode, front_a, duty, vset, binding, False
     ref_k = env[k, V_SPEED]
     ahead = pos + max(v, ref_k) * p[P_SP_PREVIEW]
-    worst, j = env_worst(env, nseg, pos, ahead)
+    worst, j = env_worst(env, nseg, k, pos, ahead)
     reference = min(ref_k, env[j, V_SPEED])
     level = 0.0
     if worst >= MEANS_POWERED_BRAKING or unplanned_needed(p, x, env, k, t, speed, mode):
@@ -228,7 +241,7 @@ def guard(p, x, line, nspan, env, nseg, ev, t, speed, slope_m, clamped, command,
         and mode == MODE_BRAKE
         and (binding in (B_CAPACITY_SHORTFALL, B_ACCELERATING))
     ):
-        slope = previewed_slope(p, line, nspan, pos, speed, slope_m)
+        slope = previewed_slope(p, x, line, nspan, pos, speed, slope_m)
         demand = braking_demand_n(p, slope, v, reference)
         i1, u, _, _ = allocate(
             p, math.inf, math.inf, demand, front_a, max(v, reference), x[X_EST_WF], x[X_EST_WR]

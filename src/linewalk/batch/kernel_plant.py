@@ -113,7 +113,7 @@ from linewalk.batch.layout import (
     X_TWR,
     X_V,
 )
-from linewalk.batch.line_kernel import geometry_at
+from linewalk.batch.line_kernel import geometry_kept
 from linewalk.models.battery import (
     charge_acceptance_power_w,
     open_circuit_voltage_v,
@@ -345,7 +345,7 @@ def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):
     v0 = x[X_V]
     y0 = x[X_GEO_ELEV]
     mid = min(x[X_POS] + 0.5 * max(v0, 0.0) * h, p[P_TOTAL_M])
-    span_index, _, slope, _ = geometry_at(line, nspan, mid)
+    span_index, _, slope, _ = geometry_kept(x, line, nspan, mid)
     r_f = r_front(p, x[X_TWF])
     r_r = r_rear(p, x[X_TWR])
     x[X_DRIVE_LIMITED] = 0.0
@@ -372,7 +372,7 @@ def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):
         )
     x[X_POS] = min(x[X_POS] + distance, p[P_TOTAL_M])
     x[X_V] = v1
-    span_now, y1, slope_now, _ = geometry_at(line, nspan, x[X_POS])
+    span_now, y1, slope_now, _ = geometry_kept(x, line, nspan, x[X_POS])
     x[X_GEO_SPAN] = span_now
     x[X_GEO_ELEV] = y1
     x[X_GEO_SLOPE] = slope_now

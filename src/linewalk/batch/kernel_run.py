@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 from linewalk.batch.kernel_control import estimate
-from linewalk.batch.kernel_loop import STALL_ABORT_S, emit, env_index, supervised_step
+from linewalk.batch.kernel_loop import STALL_ABORT_S, emit, env_index_from, supervised_step
 from linewalk.batch.kernel_plant import plant_step
 from linewalk.batch.layout import (
     E_SIZE,
@@ -68,6 +68,7 @@ from linewalk.batch.layout import (
     X_E_SHORT,
     X_E_TWF,
     X_E_TWR,
+    X_ENV_K,
     X_EST_WF,
     X_EST_WR,
     X_GEO_SPAN,
@@ -103,6 +104,7 @@ from linewalk.batch.layout import (
     X_TWR,
     X_V,
 )
+from linewalk.batch.line_kernel import forget_geometry
 from linewalk.control.supervisor_records import braking_short
 
 try:
@@ -167,7 +169,8 @@ def watch_plant(p, x, env, nseg, ev, t, mode, span):
     """TruthWatch.plant: the rising edges of what the plant did that it should not."""
     pos = x[X_POS]
     v = x[X_V]
-    k = env_index(env, nseg, pos)
+    k = env_index_from(env, nseg, pos, int(x[X_ENV_K]))
+    x[X_ENV_K] = k
     x[X_TW_BRAKING_STEPS] = x[X_TW_BRAKING_STEPS] + 1.0 if mode == MODE_BRAKE else 0.0
     short = env[k, V_BRAKING] != 0.0 and braking_short(
         v, x[X_TW_VPREV], env[k, V_SPEED], p[P_SP_TOL], x[X_TW_BRAKING_STEPS]
@@ -191,6 +194,7 @@ def watch_plant(p, x, env, nseg, ev, t, mode, span):
 def run_one(p, x, line, nspan, env, nseg, noise, s, ev, tr, fl):
     """One scenario from its initial state in x to its end (or its hand-back, X_STATUS)."""
     h = p[P_H]
+    forget_geometry(x)
     estimate(p, x, MODE_HOLD, 0.0, x[X_SAMPF], x[X_SAMPR], x[X_V], 0.0, 0.0, p[P_AMBIENT])
     book_row(x, s, tr, 0, 0.0)
     budget = int(p[P_BUDGET])

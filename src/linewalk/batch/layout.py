@@ -185,7 +185,21 @@ X_PEAK_TSF = 79
 X_PEAK_TSR = 80
 X_MAX_DIFF = 81
 X_RECOVERED = 82
-X_SIZE = 83
+#: answers kept so that the loop does not compute the same thing twice (the same numbers):
+#: the envelope segment last found, the two last geometry queries (position, span, elevation,
+#: slope, horizontal)
+X_ENV_K = 83
+X_GM0_Q = 84
+X_GM0_SPAN = 85
+X_GM0_ELEV = 86
+X_GM0_SLOPE = 87
+X_GM0_HOR = 88
+X_GM1_Q = 89
+X_GM1_SPAN = 90
+X_GM1_ELEV = 91
+X_GM1_SLOPE = 92
+X_GM1_HOR = 93
+X_SIZE = 94
 
 #: the energy terms of a step or a span, in the order of EnergyFlows' fields
 E_POTENTIAL_RELEASED = 0

@@ -4,6 +4,8 @@ catenary function."""
 
 from __future__ import annotations
 
+import math
+
 from linewalk.batch.layout import (
     L_C,
     L_HORIZONTAL,
@@ -11,6 +13,16 @@ from linewalk.batch.layout import (
     L_START_ELEV,
     L_START_HORIZONTAL,
     L_VERTEX_X,
+    X_GM0_ELEV,
+    X_GM0_HOR,
+    X_GM0_Q,
+    X_GM0_SLOPE,
+    X_GM0_SPAN,
+    X_GM1_ELEV,
+    X_GM1_HOR,
+    X_GM1_Q,
+    X_GM1_SLOPE,
+    X_GM1_SPAN,
 )
 from linewalk.line.catenary import point_at_arc
 
@@ -36,3 +48,31 @@ def geometry_at(line, nspan, position):
     )
     x = min(max(x, 0.0), line[i, L_HORIZONTAL])
     return i, elevation, angle, line[i, L_START_HORIZONTAL] + x
+
+
+def forget_geometry(x):
+    """Empty :func:`geometry_kept`'s two entries (NaN matches no position)."""
+    x[X_GM0_Q] = math.nan
+    x[X_GM1_Q] = math.nan
+
+
+def geometry_kept(x, line, nspan, position):
+    """:func:`geometry_at`, its two last answers kept in the state row: the loop asks twice
+    for the same position (the controller's preview and the plant's mid-step point, and a held
+    robot's position step after step); a kept answer is the same numbers."""
+    if position == x[X_GM0_Q]:
+        return int(x[X_GM0_SPAN]), x[X_GM0_ELEV], x[X_GM0_SLOPE], x[X_GM0_HOR]
+    if position == x[X_GM1_Q]:
+        return int(x[X_GM1_SPAN]), x[X_GM1_ELEV], x[X_GM1_SLOPE], x[X_GM1_HOR]
+    i, elevation, angle, horizontal = geometry_at(line, nspan, position)
+    x[X_GM1_Q] = x[X_GM0_Q]
+    x[X_GM1_SPAN] = x[X_GM0_SPAN]
+    x[X_GM1_ELEV] = x[X_GM0_ELEV]
+    x[X_GM1_SLOPE] = x[X_GM0_SLOPE]
+    x[X_GM1_HOR] = x[X_GM0_HOR]
+    x[X_GM0_Q] = position
+    x[X_GM0_SPAN] = i
+    x[X_GM0_ELEV] = elevation
+    x[X_GM0_SLOPE] = angle
+    x[X_GM0_HOR] = horizontal
+    return i, elevation, angle, horizontal
