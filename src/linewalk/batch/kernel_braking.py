@@ -170,18 +170,23 @@ def rear_peak_a(p, speed, wr):
     return emf_v(p, speed) / loop, p[P_R_L] / loop
 
 
-def rear_duty_cap(p, rated_r, speed, wr):
-    peak, tau = rear_peak_a(p, speed, wr)
+def rear_duty_cap(p, rated_r, peak, tau):
+    """BrakingModel._rear_duty_cap, the rear's peak current and time constant given."""
     top = p[P_Z_MAXDUTY]
     duty = chopper_duty_for_rms_a(rated_r, peak, tau, 1.0 / p[P_Z_FPWM], top)
     return duty, (B_REAR_DUTY_MAX if duty == top else B_REAR_RATED_CURRENT)
 
 
-def rear_force_n(p, duty, speed, wr):
-    peak, tau = rear_peak_a(p, speed, wr)
+def rear_force_at(p, duty, speed, peak, tau):
+    """BrakingModel._rear_force, the rear's peak current and time constant given."""
     mean = chopper_waveform(duty, tau, 1.0 / p[P_Z_FPWM]).mean_per_peak * peak
     tf = p[P_R_TF] if speed > 0.0 else 0.0
     return braking_force_n(mean, force_per_shaft(p), tf, p[P_R_K])
+
+
+def rear_force_n(p, duty, speed, wr):
+    peak, tau = rear_peak_a(p, speed, wr)
+    return rear_force_at(p, duty, speed, peak, tau)
 
 
 def model_braking_force_n(p, front_a, duty, speed, wr):
@@ -190,10 +195,10 @@ def model_braking_force_n(p, front_a, duty, speed, wr):
     return front + rear_force_n(p, duty, speed, wr)
 
 
-def duty_for_force(p, force, speed, wr):
+def duty_for_force(p, force, speed, peak, tau):
+    """BrakingModel._duty_for_force, the rear's peak current and time constant given."""
     if force <= 0.0:
         return 0.0
-    peak, tau = rear_peak_a(p, speed, wr)
     if peak <= 0.0:
         return 0.0
     tf = p[P_R_TF] if speed > 0.0 else 0.0
@@ -202,17 +207,20 @@ def duty_for_force(p, force, speed, wr):
 
 
 def allocate(p, rated_f, rated_r, demand, target, speed, wf, wr):
-    """BrakingModel.allocate: (front current, rear duty, front share, binding)."""
+    """BrakingModel.allocate: (front current, rear duty, front share, binding). The rear's
+    peak current and time constant (the same numbers in each of the reference's calls) are
+    computed once."""
     spinning = speed > 0.0
     hard, _ = front_limits_a(p, rated_f, speed, wf)
     i1 = min(max(target, 0.0), hard)
     binding = B_FRONT_LIMIT if target > hard + 1e-12 else B_NONE
-    rear_friction = rear_force_n(p, 0.0, speed, wr)
+    peak, tau = rear_peak_a(p, speed, wr)
+    rear_friction = rear_force_at(p, 0.0, speed, peak, tau)
     i1 = min(i1, front_current_for_force_a(p, max(demand - rear_friction, 0.0), spinning))
     f1 = front_force_for_current_n(p, i1, spinning) if i1 > 0.0 else 0.0
     rest = demand - f1
-    duty_cap, cap_reason = rear_duty_cap(p, rated_r, speed, wr)
-    rear_cap = rear_force_n(p, duty_cap, speed, wr)
+    duty_cap, cap_reason = rear_duty_cap(p, rated_r, peak, tau)
+    rear_cap = rear_force_at(p, duty_cap, speed, peak, tau)
     if rest > rear_cap:
         i1 = min(hard, front_current_for_force_a(p, demand - rear_cap, spinning))
         f1 = front_force_for_current_n(p, i1, spinning)
@@ -220,9 +228,9 @@ def allocate(p, rated_f, rated_r, demand, target, speed, wf, wr):
         binding = cap_reason
         if rest > rear_cap * (1.0 + 1e-9):
             binding = B_CAPACITY_SHORTFALL
-    duty = duty_for_force(p, min(rest, rear_cap), speed, wr)
+    duty = duty_for_force(p, min(rest, rear_cap), speed, peak, tau)
     f1 = front_force_for_current_n(p, i1, spinning)
-    f2 = rear_force_n(p, duty, speed, wr)
+    f2 = rear_force_at(p, duty, speed, peak, tau)
     total = f1 + f2
     share = f1 / total if total > 0.0 else 0.5
     return i1, duty, share, binding
