@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import sys
 import time
 from pathlib import Path
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"kernel compiled or loaded from numba's cache in {time.perf_counter() - start:.1f} s")
     import numba
 
-    print(f"threads: {numba.get_num_threads()}")
+    print(f"threads: {numba.get_num_threads()}; load average {os.getloadavg()[0]:.1f}")
     modes: dict[float, float] = {}
     base = None
     for h in [0.5, *(float(v) for v in args.steps.split(",") if v)]:
@@ -100,9 +101,10 @@ def main(argv: list[str] | None = None) -> int:
         steps = float(out["X"][done, lay.X_STEPS].sum())
         n = simulated / wall
         print(
-            f"step {h:4.1f} s: {int(done.sum())} scenarios, {simulated:.3g} scenario-s in "
+            f"step {h:4.2f} s: {int(done.sum())} scenarios, {simulated:.3g} scenario-s in "
             f"{wall:.2f} s wall ({cpu:.2f} s CPU; setup {setup:.1f} s): {n:.3g} scenario-s per "
-            f"wall-s, {steps / cpu * 1e-6:.2f} M steps per CPU-s"
+            f"wall-s, {steps / cpu * 1e-6:.2f} M steps per CPU-s ({cpu / steps * 1e9:.0f} ns CPU "
+            f"a step; load average {os.getloadavg()[0]:.1f})"
         )
         f = figures(out)
         if base is None:
