@@ -3,11 +3,13 @@ invariant of :mod:`linewalk.sim.verify` checked on each.
 
     python benchmarks/safety_fuzz.py [--cases 500] [--workers 2] [--max-spans 30] [--seed 0]
                                      [--strategies servo,baseline,paper,optimal,offline-optimum]
-                                     [--max-slope-deg 35] [--keep DIR]
+                                     [--max-slope-deg 35] [--weather] [--keep DIR]
 
 Case i draws its line, robot and ambient from seed ``seed + i`` (linewalk.line.generate:
 2-30 spans of 100-1,200 m, c 800-3,000 m, height differences up to ±35 % of the span, tower
-slopes up to 35°, robots of 20-80 kg, ambient −20…50 °C) and runs the strategy ``i mod 5``.
+slopes up to 35°, robots of 20-80 kg, ambient −20…50 °C) and runs the strategy ``i mod 5``;
+with ``--weather`` in a constant ``[weather]`` of its own (wind 0-10 m/s from any direction on
+a line of any azimuth, sun 0-1,100 W/m², :func:`linewalk.line.generate.random_weather`).
 Each case: the simulation, the check before departure on the same run, the invariants.
 Prints how the cases ended, one line per invariant with the number of cases that break it,
 the wall time, and last ``violations: K of N cases``. ``--keep DIR`` writes every failing case
@@ -25,6 +27,8 @@ import time
 import traceback
 from pathlib import Path
 
+import numpy as np
+
 from linewalk.line import generate as gen
 from linewalk.mission import STRATEGIES
 from linewalk.planning.check import check_mission
@@ -32,10 +36,20 @@ from linewalk.sim.simulator import simulate
 from linewalk.sim.verify import INVARIANTS, violations
 
 
-def run_case(job: tuple[int, str, int, float]) -> dict:
-    seed, strategy, max_spans, max_slope = job
+def case_weather(seed: int, ambient_c: float, weather: bool) -> dict[str, float] | None:
+    """Case ``seed``'s constant weather (its own stream beside the line's), or None."""
+    if not weather:
+        return None
+    return gen.random_weather(np.random.default_rng((seed, 1)), ambient_c)
+
+
+def run_case(job: tuple[int, str, int, float, bool]) -> dict:
+    seed, strategy, max_spans, max_slope, with_weather = job
     spans, robot, ambient = gen.random_case(seed, max_spans, max_slope)
-    mission = gen.generated_mission(spans, robot, ambient, strategy, f"fuzz seed {seed}")
+    weather = case_weather(seed, ambient, with_weather)
+    mission = gen.generated_mission(
+        spans, robot, ambient, strategy, f"fuzz seed {seed}", weather=weather
+    )
     start = time.perf_counter()
     out = {
         "seed": seed,
@@ -74,11 +88,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--strategies", default=",".join(STRATEGIES))
+    parser.add_argument("--weather", action="store_true", help="each case in wind and sun")
     parser.add_argument("--keep", type=Path, default=None)
     args = parser.parse_args(argv)
     strategies = args.strategies.split(",")
     jobs = [
-        (args.seed + i, strategies[i % len(strategies)], args.max_spans, args.max_slope_deg)
+        (
+            args.seed + i,
+            strategies[i % len(strategies)],
+            args.max_spans,
+            args.max_slope_deg,
+            args.weather,
+        )
         for i in range(args.cases)
     ]
     start = time.perf_counter()
@@ -120,7 +141,14 @@ def main(argv: list[str] | None = None) -> int:
                 + "; ".join(f"{i}: {d}" for i, d in r["found"])[:300]
             )
             gen.write_case(
-                args.keep, f"seed-{r['seed']}", spans, robot, ambient, r["strategy"], note
+                args.keep,
+                f"seed-{r['seed']}",
+                spans,
+                robot,
+                ambient,
+                r["strategy"],
+                note,
+                weather=case_weather(r["seed"], ambient, args.weather),
             )
     print(f"violations: {len(bad)} of {len(results)} cases")
     return 1 if bad else 0

@@ -55,6 +55,46 @@ def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambie
     assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
 
 
+@st.composite
+def weathers(draw: st.DrawFn, ambient_c: float) -> dict[str, float]:
+    """A constant [weather] at ``ambient_c`` (the ranges of generate.random_weather)."""
+    return {
+        "line_azimuth_deg": draw(st.floats(0.0, 359.9, allow_nan=False)),
+        "ambient_temperature_c": ambient_c,
+        "wind_speed_m_per_s": draw(st.floats(*gen.WEATHER_WIND_RANGE_M_PER_S, allow_nan=False)),
+        "wind_direction_deg": draw(st.floats(0.0, 360.0, allow_nan=False)),
+        "irradiance_w_per_m2": draw(
+            st.floats(*gen.WEATHER_IRRADIANCE_RANGE_W_PER_M2, allow_nan=False)
+        ),
+    }
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@given(spans=lines(2, 3), robot=robot_draws(), data=st.data())
+def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
+    """The same invariants with the housing in a drawn wind and sun (issue 14): the plant
+    cools and heats by the weather, the controllers and the check see it; calm air under a
+    full sun is the hardest case for the limits, a strong wind for the planners' design point."""
+    ambient = data.draw(ambients, label="ambient")
+    weather = data.draw(weathers(ambient), label="weather")
+    mission = gen.generated_mission(
+        spans, gen.robot_variant(BASE, **robot), ambient, strategy, weather=weather
+    )
+    found = _verify(mission, strategy)
+    if found and os.environ.get("LINEWALK_FUZZ_KEEP"):
+        gen.write_case(
+            os.environ["LINEWALK_FUZZ_KEEP"],
+            f"hypothesis-weather-{abs(hash(str(spans))) % 10**8}",
+            spans,
+            mission.robot,
+            ambient,
+            strategy,
+            "hypothesis (weather): " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
+            weather=weather,
+        )
+    assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
+
+
 @pytest.mark.parametrize(
     "path",
     sorted(

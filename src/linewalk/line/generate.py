@@ -21,7 +21,7 @@ the same objects from its own draws, so that a failure shrinks to a small ledger
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +41,8 @@ MAX_TOWER_SLOPE_DEG = 35.0
 SPAN_COUNT_RANGE = (2, 30)
 ROBOT_MASS_RANGE_KG = (20.0, 80.0)
 AMBIENT_RANGE_C = (-20.0, 50.0)
+WEATHER_WIND_RANGE_M_PER_S = (0.0, 10.0)
+WEATHER_IRRADIANCE_RANGE_W_PER_M2 = (0.0, 1100.0)
 
 
 @dataclass(frozen=True)
@@ -200,10 +202,12 @@ def generated_mission(
     strategy: str = "paper",
     name: str = "generated",
     line_model: str = "loaded",
+    weather: Mapping[str, float] | None = None,
 ) -> Any:
     """A :class:`linewalk.mission.Mission` over the generated line with the default robot's
     motors and gearhead (the same presets the default robot names), the robot riding the wire
-    as ``line_model`` says (:data:`linewalk.mission.LINE_MODELS`)."""
+    as ``line_model`` says (:data:`linewalk.mission.LINE_MODELS`), in the constant ``[weather]``
+    table ``weather`` if given (:func:`random_weather`)."""
     from linewalk.mission import Mission, MissionConfig, ridden_line
     from linewalk.params import presets
 
@@ -216,6 +220,7 @@ def generated_mission(
             "ambient_temperature_c": ambient_c,
             "strategy": strategy,
             "line_model": line_model,
+            **({} if weather is None else {"weather": dict(weather)}),
         },
         name,
     )
@@ -245,6 +250,18 @@ def random_case(
     return spans, random_robot(rng, presets.load("robot", "default")), random_ambient_c(rng)
 
 
+def random_weather(rng: np.random.Generator, ambient_c: float) -> dict[str, float]:
+    """A constant ``[weather]`` table at ``ambient_c``: wind of 0-10 m/s from any direction on
+    a line of any azimuth, sunshine of 0-1,100 W/m² (the fuzz benchmark's ``--weather``)."""
+    return {
+        "line_azimuth_deg": float(rng.uniform(0.0, 360.0)),
+        "ambient_temperature_c": float(ambient_c),
+        "wind_speed_m_per_s": float(rng.uniform(*WEATHER_WIND_RANGE_M_PER_S)),
+        "wind_direction_deg": float(rng.uniform(0.0, 360.0)),
+        "irradiance_w_per_m2": float(rng.uniform(*WEATHER_IRRADIANCE_RANGE_W_PER_M2)),
+    }
+
+
 def write_case(
     folder: Any,
     stem: str,
@@ -253,9 +270,11 @@ def write_case(
     ambient_c: float,
     strategy: str,
     note: str,
+    weather: Mapping[str, float] | None = None,
 ) -> Any:
-    """Write a generated case as a mission (``stem.toml``), its ledger and its robot, so that
-    ``linewalk simulate`` (and the regression tests) run it again."""
+    """Write a generated case as a mission (``stem.toml``), its ledger and its robot (and its
+    constant ``[weather]``), so that ``linewalk simulate`` (and the regression tests) run it
+    again."""
     from pathlib import Path
 
     from linewalk.params.presets import dump_toml
@@ -273,6 +292,8 @@ def write_case(
         f'robot = "{stem}-robot.toml"\nambient_temperature_c = {ambient_c!r}\n'
         f'strategy = "{strategy}"\n'
     )
+    if weather is not None:
+        mission += "\n[weather]\n" + "".join(f"{k} = {v!r}\n" for k, v in weather.items())
     path = folder / f"{stem}.toml"
     path.write_text(mission, encoding="utf-8")
     return path
