@@ -68,3 +68,25 @@ def test_robot_variants_validate_and_keep_their_speeds_ordered(draws):
     assert robot.brake_chopper.resistance_ohm == draws["brake_resistance_ohm"]
     b = robot.battery
     assert b.min_state_of_charge <= b.initial_state_of_charge <= b.max_state_of_charge
+
+
+def test_a_case_with_weather_is_written_as_a_mission_that_loads_with_it(tmp_path):
+    """What the fuzz keeps of a failing case in wind and sun runs again as it ran."""
+    from linewalk.mission import load_mission
+
+    spans, robot, ambient = gen.random_case(7, max_spans=3)
+    weather = gen.random_weather(np.random.default_rng(7), ambient)
+    assert gen.WEATHER_WIND_RANGE_M_PER_S[0] <= weather["wind_speed_m_per_s"] <= 10.0
+    assert 0.0 <= weather["irradiance_w_per_m2"] <= gen.WEATHER_IRRADIANCE_RANGE_W_PER_M2[1]
+    direct = gen.generated_mission(spans, robot, ambient, "paper", "case", weather=weather)
+    path = gen.write_case(tmp_path, "case", spans, robot, ambient, "paper", "note", weather)
+    loaded = load_mission(path)
+    assert loaded.weather is not None and direct.weather is not None
+    for name, value in weather.items():
+        assert getattr(loaded.config.weather, name) == value  # repr round-trips a float
+    t = 600.0
+    a, b = loaded.motor_air().at(t), direct.motor_air().at(t)
+    assert (a.wind_speed_m_per_s, a.irradiance_w_per_m2) == (
+        b.wind_speed_m_per_s,
+        b.irradiance_w_per_m2,
+    )

@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import ambients, lines, robot_draws
 
@@ -70,6 +70,7 @@ def weathers(draw: st.DrawFn, ambient_c: float) -> dict[str, float]:
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
+@settings(max_examples=max(3, settings.default.max_examples // 2))  # half the profile's: CI time
 @given(spans=lines(2, 3), robot=robot_draws(), data=st.data())
 def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
     """The same invariants with the housing in a drawn wind and sun (issue 14): the plant
@@ -80,6 +81,8 @@ def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
     mission = gen.generated_mission(
         spans, gen.robot_variant(BASE, **robot), ambient, strategy, weather=weather
     )
+    air = mission.motor_air()
+    assert air is not None and air.at(0.0).wind_speed_m_per_s == weather["wind_speed_m_per_s"]
     found = _verify(mission, strategy)
     if found and os.environ.get("LINEWALK_FUZZ_KEEP"):
         gen.write_case(

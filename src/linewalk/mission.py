@@ -131,7 +131,7 @@ class Mission:
         )
 
 
-def _load_weather(
+def load_mission_weather(
     data: dict[str, Any], base_dir: Path, source: str
 ) -> tuple[dict[str, Any], Weather | None]:
     """The mission's weather, and ``data`` with the start's ambient where it left it out (a
@@ -155,7 +155,7 @@ def _load_weather(
 
 
 def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<mission>") -> Mission:
-    data, weather = _load_weather(data, base_dir, source)
+    data, weather = load_mission_weather(data, base_dir, source)
     config = build(MissionConfig, data, source)
     for field, value, valid in (
         ("strategy", config.strategy, STRATEGIES),

@@ -208,22 +208,23 @@ def generated_mission(
     motors and gearhead (the same presets the default robot names), the robot riding the wire
     as ``line_model`` says (:data:`linewalk.mission.LINE_MODELS`), in the constant ``[weather]``
     table ``weather`` if given (:func:`random_weather`)."""
-    from linewalk.mission import Mission, MissionConfig, ridden_line
+    from pathlib import Path
+
+    from linewalk.mission import Mission, MissionConfig, load_mission_weather, ridden_line
     from linewalk.params import presets
 
-    config = build(
-        MissionConfig,
-        {
-            "name": name,
-            "ledger": "<generated>",
-            "robot": "<generated>",
-            "ambient_temperature_c": ambient_c,
-            "strategy": strategy,
-            "line_model": line_model,
-            **({} if weather is None else {"weather": dict(weather)}),
-        },
-        name,
-    )
+    data: dict[str, Any] = {
+        "name": name,
+        "ledger": "<generated>",
+        "robot": "<generated>",
+        "ambient_temperature_c": ambient_c,
+        "strategy": strategy,
+        "line_model": line_model,
+    }
+    if weather is not None:
+        data["weather"] = dict(weather)
+    data, air = load_mission_weather(data, Path("."), name)
+    config = build(MissionConfig, data, name)
     return Mission(
         config,
         ridden_line(line_from_spans(spans), config, robot, source=name),
@@ -232,6 +233,8 @@ def generated_mission(
         presets.load("motor", robot.rear_motor),
         presets.load("gearhead", robot.gearhead),
         name,
+        air,
+        None if air is None else presets.load("housing", robot.housing),
     )
 
 
