@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import ambients, lines, robot_draws
 
@@ -51,6 +51,49 @@ def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambie
             ambient,
             strategy,
             "hypothesis: " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
+        )
+    assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
+
+
+@st.composite
+def weathers(draw: st.DrawFn, ambient_c: float) -> dict[str, float]:
+    """A constant [weather] at ``ambient_c`` (the ranges of generate.random_weather)."""
+    return {
+        "line_azimuth_deg": draw(st.floats(0.0, 359.9, allow_nan=False)),
+        "ambient_temperature_c": ambient_c,
+        "wind_speed_m_per_s": draw(st.floats(*gen.WEATHER_WIND_RANGE_M_PER_S, allow_nan=False)),
+        "wind_direction_deg": draw(st.floats(0.0, 360.0, allow_nan=False)),
+        "irradiance_w_per_m2": draw(
+            st.floats(*gen.WEATHER_IRRADIANCE_RANGE_W_PER_M2, allow_nan=False)
+        ),
+    }
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@settings(max_examples=max(3, settings.default.max_examples // 2))  # half the profile's: CI time
+@given(spans=lines(2, 3), robot=robot_draws(), data=st.data())
+def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
+    """The same invariants with the housing in a drawn wind and sun (issue 14): the plant
+    cools and heats by the weather, the controllers and the check see it; calm air under a
+    full sun is the hardest case for the limits, a strong wind for the planners' design point."""
+    ambient = data.draw(ambients, label="ambient")
+    weather = data.draw(weathers(ambient), label="weather")
+    mission = gen.generated_mission(
+        spans, gen.robot_variant(BASE, **robot), ambient, strategy, weather=weather
+    )
+    air = mission.motor_air()
+    assert air is not None and air.at(0.0).wind_speed_m_per_s == weather["wind_speed_m_per_s"]
+    found = _verify(mission, strategy)
+    if found and os.environ.get("LINEWALK_FUZZ_KEEP"):
+        gen.write_case(
+            os.environ["LINEWALK_FUZZ_KEEP"],
+            f"hypothesis-weather-{abs(hash(str(spans))) % 10**8}",
+            spans,
+            mission.robot,
+            ambient,
+            strategy,
+            "hypothesis (weather): " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
+            weather=weather,
         )
     assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
 
