@@ -449,3 +449,25 @@ def test_check_exit_codes_and_json(tmp_path, capsys):
     assert "cannot_proceed" in out and "climb of" in out and "verdict: not feasible" in out
     data = json.loads((tmp_path / "steep" / "check.json").read_text())
     assert data["feasible"] is False
+
+
+def test_check_late_s_sets_how_late_the_forecast_allows(tmp_path, capsys):
+    """`linewalk check --late-s`: with a [weather] forecast the twin runs in the worst over the
+    given lateness (0: the forecast as it is), which can only make it hotter; a negative value
+    is refused naming the flag."""
+    hot = str(EXAMPLES / "reference-hot-day.toml")
+    runs = {}
+    for late in ("0", None):
+        out = tmp_path / f"late-{late}"
+        argv = ["check", hot, "--out", str(out), "--no-plots"]
+        main([*argv, "--late-s", late] if late is not None else argv)
+        runs[late] = json.loads((out / "check.json").read_text())["prediction"]
+    printed = capsys.readouterr().out
+    assert runs["0"]["forecast_lateness_s"] == 0.0
+    assert runs[None]["forecast_lateness_s"] > 1000.0  # the expected time's stop allowance
+    assert "up to 0 s later (--late-s)" in printed
+    for side in ("front", "rear"):
+        key = f"peak_housing_temperature_{side}_c"
+        assert runs[None][key] >= runs["0"][key]
+    assert main(["check", hot, "--late-s", "-5"]) == 2
+    assert "argument --late-s: '-5' must not be negative" in capsys.readouterr().err

@@ -322,6 +322,15 @@ def build_parser() -> argparse.ArgumentParser:
         choices=STRATEGIES,
         help=f"strategy of the twin run, one of {', '.join(STRATEGIES)} (default: the mission's)",
     )
+    p.add_argument(
+        "--late-s",
+        type=_non_negative,
+        metavar="X",
+        default=None,
+        help="with a [weather] forecast: how late the robot may be against the twin run [s]; "
+        "the twin runs in the forecast's worst over that time (default: the expected "
+        "time's allowance for stops; 0: the forecast as it is)",
+    )
     p.set_defaults(handler=_cmd_check)
 
     add_window_parser(sub)

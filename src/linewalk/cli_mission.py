@@ -69,9 +69,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from linewalk.planning.check import check_mission
 
     mission = load_mission(args.mission)
-    check = check_mission(mission, ambient_c=args.ambient_c, strategy=args.strategy)
+    check = check_mission(
+        mission, ambient_c=args.ambient_c, strategy=args.strategy, late_s=args.late_s
+    )
     p = check.prediction
     print(f"{check.mission}: strategy '{check.strategy}', ambient {check.ambient_c:g} °C")
+    if "forecast_lateness_s" in p:
+        print(
+            f"  forecast: the twin runs in the worst of the weather up to "
+            f"{p['forecast_lateness_s']:.0f} s later (--late-s)"
+        )
     if p:
         print(
             f"  twin run: {p['end']} at {p['ended_at_m']:.0f} m after {p['mission_time_s']:.0f} s; "
