@@ -37,22 +37,29 @@ def _verify(mission, strategy: str) -> list:
     return violations(mission, result, check)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
-@given(spans=lines(2, 4), robot=robot_draws(), ambient=ambients)
-def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambient):
-    mission = gen.generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
+def _assert_safe(mission, strategy: str, spans, ambient: float, weather=None) -> None:
+    """No invariant broken; a failing case is first written to ``LINEWALK_FUZZ_KEEP``."""
     found = _verify(mission, strategy)
     if found and os.environ.get("LINEWALK_FUZZ_KEEP"):
+        label = "hypothesis" if weather is None else "hypothesis-weather"
         gen.write_case(
             os.environ["LINEWALK_FUZZ_KEEP"],
-            f"hypothesis-{abs(hash(str(spans))) % 10**8}",
+            f"{label}-{abs(hash(str(spans))) % 10**8}",
             spans,
             mission.robot,
             ambient,
             strategy,
-            "hypothesis: " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
+            f"{label}: " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
+            weather=weather,
         )
     assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@given(spans=lines(2, 4), robot=robot_draws(), ambient=ambients)
+def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambient):
+    mission = gen.generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
+    _assert_safe(mission, strategy, spans, ambient)
 
 
 @st.composite
@@ -83,19 +90,7 @@ def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
     )
     air = mission.motor_air()
     assert air is not None and air.at(0.0).wind_speed_m_per_s == weather["wind_speed_m_per_s"]
-    found = _verify(mission, strategy)
-    if found and os.environ.get("LINEWALK_FUZZ_KEEP"):
-        gen.write_case(
-            os.environ["LINEWALK_FUZZ_KEEP"],
-            f"hypothesis-weather-{abs(hash(str(spans))) % 10**8}",
-            spans,
-            mission.robot,
-            ambient,
-            strategy,
-            "hypothesis (weather): " + "; ".join(f"{v.invariant}: {v.detail}" for v in found)[:300],
-            weather=weather,
-        )
-    assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
+    _assert_safe(mission, strategy, spans, ambient, weather)
 
 
 @pytest.mark.parametrize(
