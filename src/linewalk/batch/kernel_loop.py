@@ -89,6 +89,7 @@ from linewalk.batch.layout import (
     X_W_RUNNING,
     X_W_THERMAL,
 )
+from linewalk.batch.line_kernel import bisect_right_column
 from linewalk.control.supervisor_records import braking_short
 from linewalk.models.battery import energy_between_j
 
@@ -102,15 +103,7 @@ STALL_ABORT_S = 120.0
 
 def env_index(env, nseg, position):
     """EnvelopeMap.index_at."""
-    lo = 0
-    hi = nseg
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if position < env[mid, V_START]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return min(max(lo - 1, 0), nseg - 1)
+    return min(max(bisect_right_column(env, nseg, V_START, position) - 1, 0), nseg - 1)
 
 
 def env_index_from(env, nseg, position, hint):

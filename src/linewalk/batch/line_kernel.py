@@ -27,17 +27,22 @@ from linewalk.batch.layout import (
 from linewalk.line.catenary import point_at_arc
 
 
-def span_at(line, nspan, position):
-    """bisect_right over the spans' start positions, less one (the span starting at a tower)."""
+def bisect_right_column(table, n, column, value):
+    """``bisect.bisect_right`` over the ascending ``table[:n, column]``."""
     lo = 0
-    hi = nspan
+    hi = n
     while lo < hi:
         mid = (lo + hi) // 2
-        if position < line[mid, L_START_ARC]:
+        if value < table[mid, column]:
             hi = mid
         else:
             lo = mid + 1
-    return lo - 1
+    return lo
+
+
+def span_at(line, nspan, position):
+    """bisect_right over the spans' start positions, less one (the span starting at a tower)."""
+    return bisect_right_column(line, nspan, L_START_ARC, position) - 1
 
 
 def geometry_at(line, nspan, position):
