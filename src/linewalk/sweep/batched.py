@@ -24,7 +24,13 @@ from typing import Any
 from linewalk.batch import BatchResult, Scenario, run_batch
 from linewalk.mission import STRATEGIES, Mission
 from linewalk.sim.result import ENDINGS
-from linewalk.sweep.runner import ScenarioRows, build_mission, error_rows, identity
+from linewalk.sweep.runner import (
+    ScenarioRows,
+    build_mission,
+    error_rows,
+    identity,
+    thermal_stop_time_s,
+)
 from linewalk.sweep.scenarios import ScenarioSpec
 from linewalk.vocabulary import EventKind
 
@@ -130,7 +136,12 @@ def batch_rows(spec: ScenarioSpec, mission: Mission, result: BatchResult) -> Sce
         "engine_reason": result.reference_reason,
     }
     end_s = float(summary["mission_time_s"])
-    spans = [_span_row(spec, towers, events, end_s, i, s) for i, s in enumerate(result.spans)]
+    stops = [(e["time_s"], e["span"]) for e in events if e["kind"] == EventKind.THERMAL_STOP]
+    resume_times = [e["time_s"] for e in events if e["kind"] == EventKind.THERMAL_RESUME]
+    spans = [
+        _span_row(spec, towers, thermal_stop_time_s(stops, resume_times, end_s, s["span"]), i, s)
+        for i, s in enumerate(result.spans)
+    ]
     event_rows = [
         {
             "scenario_id": spec.scenario_id,
@@ -153,19 +164,11 @@ def batch_rows(spec: ScenarioSpec, mission: Mission, result: BatchResult) -> Sce
 def _span_row(
     spec: ScenarioSpec,
     towers: list[float],
-    events: list[dict[str, Any]],
-    end_s: float,
+    stop_s: float,
     i: int,
     s: dict[str, Any],
 ) -> dict[str, Any]:
     name = s["span"]
-    stops = [e for e in events if e["kind"] == EventKind.THERMAL_STOP]
-    resumes = [e for e in events if e["kind"] == EventKind.THERMAL_RESUME]
-    stop_s = math.fsum(
-        (resumes[k]["time_s"] if k < len(resumes) else end_s) - e["time_s"]
-        for k, e in enumerate(stops)
-        if e["span"] == name
-    )
     return {
         "scenario_id": spec.scenario_id,
         "strategy": spec.strategy,

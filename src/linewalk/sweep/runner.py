@@ -143,6 +143,18 @@ def _scenario_row(spec: ScenarioSpec, result: SimulationResult) -> dict[str, Any
     }
 
 
+def thermal_stop_time_s(
+    stops: list[tuple[float, str]], resume_times_s: list[float], end_s: float, span: str
+) -> float:
+    """Time [s] in the thermal stops begun in ``span``: ``stops`` are (time [s], span) in
+    order, the k-th resume ends the k-th stop, one still open at the end lasts to ``end_s``."""
+    return math.fsum(
+        (resume_times_s[k] if k < len(resume_times_s) else end_s) - t
+        for k, (t, where) in enumerate(stops)
+        if where == span
+    )
+
+
 def _span_rows(spec: ScenarioSpec, result: SimulationResult) -> list[dict[str, Any]]:
     s = result.signals
     span = s["span_index"].astype(int)
@@ -151,15 +163,12 @@ def _span_rows(spec: ScenarioSpec, result: SimulationResult) -> list[dict[str, A
     diff = np.abs(s["winding_temperature_front_c"] - s["winding_temperature_rear_c"])
     towers = result.metadata["tower_positions_m"]
     stops = result.events_of(EventKind.THERMAL_STOP)
-    resumes = result.events_of(EventKind.THERMAL_RESUME)
+    stop_marks = [(e.time_s, e.span) for e in stops]
+    resume_times = [e.time_s for e in result.events_of(EventKind.THERMAL_RESUME)]
     rows = []
     for i, (name, flows) in enumerate(result.audit.per_span):
         here = span == i
-        stop_s = math.fsum(
-            (resumes[k].time_s if k < len(resumes) else float(time_s[-1])) - e.time_s
-            for k, e in enumerate(stops)
-            if e.span == name
-        )
+        stop_s = thermal_stop_time_s(stop_marks, resume_times, float(time_s[-1]), name)
         rows.append(
             {
                 "scenario_id": spec.scenario_id,
