@@ -220,3 +220,23 @@ def test_the_board_file_in_the_docs_builds() -> None:
     config = build(LinuxBoardConfig, tomllib.loads(blocks[0] + blocks[1]), "docs/telemetry.md")
     assert config.winding_probe is not None
     assert config.winding_probe.rear.voltage_v.scale == 0.0005
+
+
+def test_a_setpoint_that_cannot_be_written_is_a_fault_not_a_dead_thread(setup) -> None:
+    """The probe runs on the sensor thread and its abort in the control loop: a source whose
+    setpoint file has gone must neither kill the flange readings nor the control step."""
+    hw, root = setup
+    front = root / "front_test_current_ma"
+    hw.apply(0.0, 0.5, Command(Mode.HOLD))
+    front.unlink()
+    front.mkdir()  # writing to it now raises IsADirectoryError
+    hw.read_sensors()  # must not raise
+    m = hw.measure(0.5)
+    assert math.isnan(m.winding_reading_front_c)
+    assert m.winding_reading_rear_c == pytest.approx(REAR_C, abs=1e-9)
+    assert m.flange_temperature_front_c == 41.25
+    assert any("front" in f and "Is a directory" in f for f in hw.faults)
+    hw.apply(0.5, 0.5, Command(Mode.BRAKE, front_current_a=1.0, rear_duty=0.2))  # no raise
+    assert "cannot zero the test current" in hw.faults[-1]
+    assert not hw.probe.armed  # type: ignore[union-attr]
+    assert (root / "rear_test_current_ma").read_text().strip() == "0"

@@ -205,9 +205,9 @@ def _probe(
             "[winding_thermometer] table beside it (test current, voltage resolution and noise, "
             "sample period: the figures the probe drives and the observer weighs readings with)"
         )
-    probe = WindingProbe(config.winding_probe, thermometer, (drivetrain.front, drivetrain.rear))
-    probe.faults = faults
-    return probe
+    return WindingProbe(
+        config.winding_probe, thermometer, (drivetrain.front, drivetrain.rear), faults
+    )
 
 
 class LinuxHardware:

@@ -90,13 +90,15 @@ class WindingProbe:
         config: WindingProbeConfig,
         thermometer: WindingThermometerParams,
         motors: tuple[MotorUnit, MotorUnit],
+        faults: list[str] | None = None,
     ) -> None:
         self.config = config
         self.thermometer = thermometer
         self.motors = motors
         self._lock = threading.Lock()
         self._armed = False
-        self.faults: list[str] = []
+        self.faults = [] if faults is None else faults
+        """what went wrong, appended to (the hardware's own list when it passes one)"""
         for channel in (config.front, config.rear):
             self._write(channel, 0.0)
 
@@ -116,11 +118,18 @@ class WindingProbe:
             self._armed = True
 
     def abort(self) -> None:
-        """A command left HOLD: both setpoints to zero now, no further test current."""
+        """A command left HOLD: both setpoints to zero now, no further test current (a write
+        that fails is a fault, not an exception in the control loop)."""
         with self._lock:
             self._armed = False
-            for channel in (self.config.front, self.config.rear):
-                self._write(channel, 0.0)
+            for name, channel in (("front", self.config.front), ("rear", self.config.rear)):
+                self._zero_locked(name, channel)
+
+    def _zero_locked(self, name: str, channel: ProbeChannel) -> None:
+        try:
+            self._write(channel, 0.0)
+        except OSError as error:
+            self.faults.append(f"winding probe {name}: cannot zero the test current: {error}")
 
     def _set(self, channel: ProbeChannel, current_a: float) -> bool:
         with self._lock:
@@ -129,9 +138,9 @@ class WindingProbe:
             self._write(channel, current_a)
             return True
 
-    def _zero(self, channel: ProbeChannel) -> None:
+    def _zero(self, name: str, channel: ProbeChannel) -> None:
         with self._lock:
-            self._write(channel, 0.0)
+            self._zero_locked(name, channel)
 
     def _point(self, channel: ProbeChannel, current_a: float) -> tuple[float, float]:
         """(V, I) at one test current; NaN if aborted or unreadable."""
@@ -153,7 +162,7 @@ class WindingProbe:
             self.faults.append(f"winding probe {name}: {error}")
             return math.nan
         finally:
-            self._zero(channel)
+            self._zero(name, channel)
         if not all(map(math.isfinite, (v_low, i_low, v_high, i_high))):
             if self._armed:
                 self.faults.append(f"winding probe {name}: voltage or current unreadable")
