@@ -380,3 +380,58 @@ def test_mission_file_invalid_toml(tmp_path: Path) -> None:
     msg = str(info.value)
     assert str(path) in msg
     assert "not valid TOML" in msg
+
+
+# ------------------------------------------------------------------ a run's own overrides
+
+
+def _overridden_runs():
+    from linewalk.batch import Scenario, run_batch
+    from linewalk.planning.check import check_mission
+    from linewalk.planning.offline import offline_optimum
+    from linewalk.runtime.hardware import SimHardware
+    from linewalk.sim.simulator import simulate
+
+    def batch(mission, **kw):
+        (result,) = run_batch([Scenario(mission, "paper", **kw)])
+        if result.error:  # a failed scenario is a result: its error is the message
+            raise ParameterError(result.error)
+
+    return {
+        "simulate": lambda m, **kw: simulate(m, "paper", **kw),
+        "check_mission": lambda m, ambient_c: check_mission(m, ambient_c=ambient_c),
+        "offline_optimum": lambda m, ambient_c: offline_optimum(m, ambient_c),
+        "SimHardware": lambda m, ambient_c: SimHardware(m, ambient_c=ambient_c),
+        "run_batch": batch,
+    }
+
+
+@pytest.mark.parametrize(
+    "entry", ["simulate", "check_mission", "offline_optimum", "SimHardware", "run_batch"]
+)
+@pytest.mark.parametrize(
+    ("ambient_c", "named"),
+    [
+        (1e6, "ambient_temperature_c = 1000000.0 °C: Input should be less than or equal to 60"),
+        (-41.0, "ambient_temperature_c = -41.0 °C: Input should be greater than or equal to -40"),
+        (math.nan, "ambient_temperature_c = nan °C: Input should be a finite number"),
+    ],
+)
+def test_an_ambient_given_to_a_run_is_checked_as_the_mission_files_is(entry, ambient_c, named):
+    """An ambient passed to a run (a keyword, --ambient-c, a sweep's scenario) is input like the
+    mission file's: the file's own bounds, before any work, with the field, value and unit."""
+    mission = load_mission(EXAMPLES / "reference-114-119.toml")
+    with pytest.raises(ParameterError) as error:
+        _overridden_runs()[entry](mission, ambient_c=ambient_c)
+    assert named in str(error.value)
+
+
+@pytest.mark.parametrize("entry", ["simulate", "run_batch"])
+@pytest.mark.parametrize(
+    ("step_s", "named"), [(100.0, "step_s = 100.0 s"), (0.0, "step_s = 0.0 s")]
+)
+def test_a_step_given_to_a_run_is_checked_as_the_mission_files_is(entry, step_s, named):
+    mission = load_mission(EXAMPLES / "reference-114-119.toml")
+    with pytest.raises(ParameterError) as error:
+        _overridden_runs()[entry](mission, step_s=step_s)
+    assert named in str(error.value)

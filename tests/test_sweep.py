@@ -82,6 +82,20 @@ brake_resistance_ohm = [0.5, 0.8]
             'name = "x"\n[lines]\nledgers = "l"\n[mission.safety]\nwinding_stop = 150.0\n',
             "[mission] table",
         ),
+        # a value no mission file would take is refused before a cluster starts
+        ('name = "x"\nambients_c = [nan]\n[lines]\nledgers = "l"\n', "ambients_c.0 = nan"),
+        (
+            'name = "x"\nambients_c = [20.0, 75.0]\n[lines]\nledgers = "l"\n',
+            "ambients_c[1]:\n  - ambient_temperature_c = 75.0 °C: Input should be less than or equal to 60",
+        ),
+        (
+            'name = "x"\n[lines]\nledgers = "l"\n[parameters]\nmass_kg = [40.0, inf]\n',
+            "parameters.mass_kg.values.1 = inf",
+        ),
+        (
+            'name = "x"\n[lines]\nledgers = "l"\n[designs.a]\nmass_kg = nan\n',
+            "designs.a.mass_kg = nan",
+        ),
     ],
 )
 def test_a_bad_sweep_file_is_an_error_naming_the_key(tmp_path, text, named):

@@ -18,7 +18,7 @@ from linewalk.cli_common import (
     _progress_wanted,
     _run_outputs,
 )
-from linewalk.mission import STRATEGIES, load_mission
+from linewalk.mission import STRATEGIES, load_mission, run_ambient_c
 from linewalk.sim.result import SimulationResult
 
 # ---------------------------------------------------------------- commands
@@ -187,7 +187,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     names = _strategy_list(args.strategies)
     mission = load_mission(args.mission)
-    ambient = mission.config.ambient_temperature_c if args.ambient_c is None else args.ambient_c
+    ambient = run_ambient_c(mission.config, args.ambient_c, "--ambient-c")
     drivetrain = mission.drivetrain()
     for name in names:  # fail on a misspelt name before spending time on the others
         build_controller(name, mission, drivetrain, ambient)

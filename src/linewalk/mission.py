@@ -20,7 +20,7 @@ from linewalk.line.ledger import load_ledger
 from linewalk.line.section import LineSection
 from linewalk.params import presets
 from linewalk.params.allocator import AllocatorParams
-from linewalk.params.base import ParameterError, Record, build, unknown_name
+from linewalk.params.base import ParameterError, Record, build, unknown_name, validate_field
 from linewalk.params.records import GearheadParams, HousingParams, MotorParams, RobotParams
 from linewalk.weather.params import WeatherParams
 from linewalk.weather.series import Weather
@@ -183,6 +183,25 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
     line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
     return Mission(config, line, robot, front, rear, gear, source, weather, housing)
+
+
+def run_ambient_c(
+    config: MissionConfig, ambient_c: float | None, source: str = "ambient_c"
+) -> float:
+    """The air temperature [°C] a run starts in: the mission's ``ambient_temperature_c``, or
+    ``ambient_c`` checked as that field is in a mission file (finite, −40…60 °C): an override
+    from a command line, a keyword or a sweep is input like the file (ParameterError)."""
+    if ambient_c is None:
+        return config.ambient_temperature_c
+    return float(validate_field(MissionConfig, "ambient_temperature_c", ambient_c, source))
+
+
+def run_step_s(config: MissionConfig, step_s: float | None, source: str = "step_s") -> float:
+    """The run's step [s]: the mission's ``[simulation] step_s``, or ``step_s`` checked as that
+    field is (0 < step ≤ 5 s; ParameterError)."""
+    if step_s is None:
+        return config.simulation.step_s
+    return float(validate_field(SimulationSettings, "step_s", step_s, source))
 
 
 def ridden_line(

@@ -16,7 +16,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from linewalk.mission import Mission
+from linewalk.mission import Mission, run_ambient_c, run_step_s
 from linewalk.params.base import ParameterError, build
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
 
@@ -44,13 +44,13 @@ class Scenario:
 
     @property
     def ambient_temperature_c(self) -> float:
-        return (
-            self.mission.config.ambient_temperature_c if self.ambient_c is None else self.ambient_c
+        return run_ambient_c(
+            self.mission.config, self.ambient_c, f"scenario {self.name!r} ambient_c"
         )
 
     @property
     def time_step_s(self) -> float:
-        return self.mission.config.simulation.step_s if self.step_s is None else self.step_s
+        return run_step_s(self.mission.config, self.step_s, f"scenario {self.name!r} step_s")
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,11 @@ cross-field checks well; we only rewrite its messages.
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 from pydantic_core import PydanticCustomError
 
 from linewalk.units import unit_of
@@ -88,6 +89,22 @@ def build(cls: type[R], data: dict[str, Any], source: str = "<input>") -> R:
         return cls.model_validate(data)
     except ValidationError as error:
         raise ParameterError(format_errors(cls, error, source)) from None
+
+
+@functools.cache
+def _one_field(cls: type[BaseModel], name: str) -> type[Record]:
+    field = cls.model_fields[name]
+    model: type[Record] = create_model(  # the field with its bounds, alone, under cls's name
+        cls.__name__, __base__=Record, **{name: (field.annotation, field)}
+    )
+    return model
+
+
+def validate_field(cls: type[BaseModel], name: str, value: Any, source: str = "<input>") -> Any:
+    """``value`` validated as the field ``name`` of ``cls`` is in a file (its type and bounds):
+    for a value given apart from its record (a command-line or keyword override); raises
+    :class:`ParameterError` as :func:`build` does."""
+    return getattr(build(_one_field(cls, name), {name: value}, source), name)
 
 
 def suggestion(value: str, valid: Sequence[str], cutoff: float = 0.6) -> str:

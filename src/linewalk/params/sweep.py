@@ -10,12 +10,19 @@ combination that makes no valid robot becomes an error row, not a dead sweep).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Discriminator, Field, Tag, model_validator
 
 from linewalk.params import presets
-from linewalk.params.base import ParameterError, Record, build, check, unknown_name
+from linewalk.params.base import (
+    ParameterError,
+    Record,
+    build,
+    check,
+    unknown_name,
+    validate_field,
+)
 
 #: a swept (or designed) parameter's name → (record it changes, dotted path inside it). The
 #: record is "robot" (RobotParams), "gearhead" (GearheadParams) or "mission" (MissionConfig:
@@ -37,6 +44,9 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "flange_stop_c": ("mission", "safety.flange_stop_c"),
     "flange_resume_c": ("mission", "safety.flange_resume_c"),
 }
+
+#: a value in a sweep file (a design's or a swept parameter's): a number, never NaN or ±inf
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
 #: the strategies a sweep may run (the look-ahead ones solve an optimisation per run)
 SWEEP_STRATEGIES = ("servo", "baseline", "paper", "optimal")
@@ -111,6 +121,14 @@ class Sampling(Record):
         return self
 
 
+#: a swept parameter: a list of values, or a range (a table); told apart by the value's shape, so
+#: that an error names the one that was meant (``parameters.mass_kg.values.1``)
+Axis = Annotated[
+    Annotated[list[FiniteFloat], Tag("values")] | Annotated[Range, Tag("range")],
+    Discriminator(lambda v: "values" if isinstance(v, list | tuple) else "range"),
+]
+
+
 class SweepConfig(Record):
     """The whole sweep file. ``[mission]`` holds MissionConfig keys (safety, supervisor, paper,
     simulation, robot, ...) for ledger and generated lines; a mission file brings its own."""
@@ -130,14 +148,14 @@ class SweepConfig(Record):
     """also store every scenario's full signals (large)"""
     lines: Lines
     mission: dict[str, Any] = Field(default_factory=dict, strict=False)
-    ambients_c: tuple[float, ...] = Field(default=(), strict=False)
+    ambients_c: tuple[FiniteFloat, ...] = Field(default=(), strict=False)
     """ambient temperatures [°C] (default: each mission's own)"""
     ambient_labels: tuple[str, ...] = Field(default=(), strict=False)
     """a name per ambient (e.g. the month), shown in the report"""
     strategies: tuple[str, ...] = Field(default=("paper",), min_length=1, strict=False)
-    designs: dict[str, dict[str, float]] = Field(default_factory=dict, strict=False)
+    designs: dict[str, dict[str, FiniteFloat]] = Field(default_factory=dict, strict=False)
     """robot designs: a name → the parameters (PARAMETERS) it changes from the base robot"""
-    parameters: dict[str, list[float] | Range] = Field(default_factory=dict, strict=False)
+    parameters: dict[str, Axis] = Field(default_factory=dict, strict=False)
     """swept parameters: a name (PARAMETERS) → a list of values, or a range (random only)"""
     sampling: Sampling = Sampling()
 
@@ -182,9 +200,11 @@ def load_sweep(path: str | Path) -> SweepConfig:
     """Read and validate a sweep file; a bad key raises ParameterError naming it."""
     path = Path(path)
     config = build(SweepConfig, presets.read_toml(path), str(path))
-    if config.mission:
-        from linewalk.mission import MissionConfig
+    from linewalk.mission import MissionConfig
 
+    for i, ambient in enumerate(config.ambients_c):  # the mission file's own bounds
+        validate_field(MissionConfig, "ambient_temperature_c", ambient, f"{path} ambients_c[{i}]")
+    if config.mission:
         probe = {"name": "probe", "ledger": "-", "ambient_temperature_c": 20.0, **config.mission}
         try:
             build(MissionConfig, probe, f"{path} [mission]")

@@ -35,7 +35,7 @@ from typing import Any
 
 from linewalk.control.envelope import MEANS_NAMES, Means
 from linewalk.interface import EventKind
-from linewalk.mission import Mission
+from linewalk.mission import Mission, run_ambient_c
 from linewalk.sim.result import SimulationResult
 from linewalk.units import joules_to_wh
 
@@ -162,7 +162,7 @@ def check_mission(
 
     cfg = mission.config
     strategy = strategy or cfg.strategy
-    ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
+    ambient = run_ambient_c(cfg, ambient_c, "check_mission(ambient_c=...)")
     if run is not None and run.envelope is not None:
         env = run.envelope
     else:

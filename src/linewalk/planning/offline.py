@@ -101,7 +101,9 @@ def offline_optimum(
     optimum is the benchmark of the online plans, which see the same forecast); the windings
     and housings start at the forecast's air temperature unless the mission gives them."""
     cfg = mission.config
-    ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
+    from linewalk.mission import run_ambient_c  # (mission imports the planners' settings)
+
+    ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
     if drivetrain is None:
         from linewalk.sim.build import controller_ambient, plan_forecast

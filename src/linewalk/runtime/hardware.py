@@ -38,7 +38,7 @@ from pydantic import Field, model_validator
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Command, Measurement, Mode
 from linewalk.line.section import LineSection
-from linewalk.mission import Mission
+from linewalk.mission import Mission, run_ambient_c
 from linewalk.params.base import ParameterError, Record, check
 from linewalk.plant.simulated import SimulatedPlant
 from linewalk.runtime.sysfs import SysfsInput, read_input
@@ -60,7 +60,7 @@ class SimHardware:
 
     def __init__(self, mission: Mission, ambient_c: float | None = None, seed: int | None = None):
         cfg = mission.config
-        ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
+        ambient = run_ambient_c(cfg, ambient_c, "SimHardware(ambient_c=...)")
         self.plant = SimulatedPlant(
             mission.drivetrain(),
             mission.line,

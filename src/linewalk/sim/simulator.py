@@ -23,7 +23,7 @@ from linewalk.control.controller import SupervisedController
 from linewalk.control.safety import SafetyState
 from linewalk.control.supervisor import Supervised
 from linewalk.interface import Command, Estimator, Measurement, Mode, WindingEstimate
-from linewalk.mission import Mission, estimator_name
+from linewalk.mission import Mission, estimator_name, run_ambient_c, run_step_s
 from linewalk.plant.simulated import EnergyFlows, SimulatedPlant
 from linewalk.sim.build import (
     build_controller,
@@ -143,8 +143,8 @@ def simulate(
     point (:func:`controller_ambient`)."""
     cfg = mission.config
     strategy = strategy or cfg.strategy
-    ambient = cfg.ambient_temperature_c if ambient_c is None else ambient_c
-    h = cfg.simulation.step_s if step_s is None else step_s
+    ambient = run_ambient_c(cfg, ambient_c, "simulate(ambient_c=...)")
+    h = run_step_s(cfg, step_s, "simulate(step_s=...)")
     drivetrain = mission.drivetrain()
     air = mission.motor_air(ambient_c) if air is None else air
     plant = SimulatedPlant(
