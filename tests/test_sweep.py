@@ -298,3 +298,85 @@ def test_the_answer_is_the_design_without_stops_that_recovers_most():
     assert big["energy_to_battery_wh"].item() == 18.0 and big["thermal_stop_count"].item() == 1
     (line,) = answer(plan)
     assert "**'mid'**, 8.5 Wh" in line and "Jul (40 °C)" in line and "'big'" not in line
+
+
+# ------------------------------------------------------------------ the wire as data
+
+WIRE_SWEEP = """
+name = "wire"
+engine = "reference"
+step_s = 1.0
+ambients_c = [30.0]
+[[lines.generated]]
+name = "G2"
+spans = 2
+seed = 3
+max_tower_slope_deg = 10.0
+[mission]
+line_model = "loaded"
+{wire}
+"""
+
+
+def test_a_wire_file_named_by_the_sweep_travels_as_its_parameters(tmp_path, monkeypatch):
+    """The wire a file path names is read by the driver: a worker elsewhere (another working
+    directory, no sweep file) runs the same loaded line as with the preset's name."""
+    from linewalk.params import presets
+
+    folder = tmp_path / "sweep"
+    (folder / "wires").mkdir(parents=True)
+    preset = presets.resources.files("linewalk.params") / "presets" / "wire-gs-7x3.15.toml"
+    (folder / "wires" / "gs-7x3.15.toml").write_text(preset.read_text("utf-8"), "utf-8")
+    by_file = expand(
+        load_sweep(write(folder, WIRE_SWEEP.format(wire='wire = "wires/gs-7x3.15.toml"'))), folder
+    )
+    by_name = expand(load_sweep(write(folder, WIRE_SWEEP.format(wire=""), "named.toml")), folder)
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    (file_rows,) = [run_scenario(s) for s in by_file]
+    (name_rows,) = [run_scenario(s) for s in by_name]
+    assert file_rows.scenario["status"] == "ok", file_rows.scenario["error"]
+    assert name_rows.scenario["status"] == "ok", name_rows.scenario["error"]
+    from linewalk.line.loaded.section import LoadedSection
+
+    assert isinstance(build_mission(by_file[0]).line, LoadedSection)
+    for key in (
+        "end",
+        "energy_to_battery_wh",
+        "max_abs_winding_temperature_difference_k",
+        "mission_time_s",
+        "peak_winding_temperature_front_c",
+        "peak_winding_temperature_rear_c",
+        "distance_m",
+    ):
+        assert file_rows.scenario[key] == name_rows.scenario[key], key
+
+    def without_id(rows):
+        return [{k: v for k, v in r.items() if k != "scenario_id"} for r in rows]
+
+    assert without_id(file_rows.spans) == without_id(name_rows.spans)
+    assert without_id(file_rows.events) == without_id(name_rows.events)
+    # the wire's content, not its name, is the scenario: a changed file is a new scenario
+    (folder / "wires" / "gs-7x3.15.toml").write_text(
+        preset.read_text("utf-8").replace("rated_strength_n = 56000.0", "rated_strength_n = 6e4"),
+        "utf-8",
+    )
+    changed = expand(load_sweep(folder / "sweep.toml"), folder)
+    assert changed[0].wire is not None and changed[0].wire["rated_strength_n"] == 6e4
+    assert changed[0].scenario_id != by_file[0].scenario_id
+
+
+def test_a_wire_file_that_is_not_there_is_an_error_naming_it(tmp_path):
+    path = write(tmp_path, WIRE_SWEEP.format(wire='wire = "wires/none.toml"'))
+    with pytest.raises(ParameterError) as error:
+        expand(load_sweep(path), tmp_path)
+    text = str(error.value)
+    assert "wire = 'wires/none.toml'" in text and "file not found" in text
+    assert "expected a wire preset name or a TOML file" in text
+
+
+def test_the_unloaded_line_carries_no_wire(tmp_path):
+    text = WIRE_SWEEP.format(wire='wire = "wires/none.toml"').replace("loaded", "unloaded")
+    (spec,) = expand(load_sweep(write(tmp_path, text)), tmp_path)
+    assert spec.wire is None

@@ -21,7 +21,13 @@ from linewalk.line.section import LineSection
 from linewalk.params import presets
 from linewalk.params.allocator import AllocatorParams
 from linewalk.params.base import ParameterError, Record, build, unknown_name
-from linewalk.params.records import GearheadParams, HousingParams, MotorParams, RobotParams
+from linewalk.params.records import (
+    GearheadParams,
+    HousingParams,
+    MotorParams,
+    RobotParams,
+    WireParams,
+)
 from linewalk.weather.params import WeatherParams
 from linewalk.weather.series import Weather
 
@@ -191,9 +197,11 @@ def ridden_line(
     robot: RobotParams,
     base_dir: Path | None = None,
     source: str = "<mission>",
+    wire: WireParams | None = None,
 ) -> LineSection:
     """The line the robot rides for ``config.line_model``: ``ledger`` itself when "unloaded",
     else the ledger's spans bending under the robot's weight on its two wheels, on the wire
+    ``wire`` if given (a record already loaded, as a sweep's worker has it), else
     ``config.wire`` (a preset name, or a TOML path relative to ``base_dir``); the wire must be
     the ledger's (its weight turns the ledger's catenary constants into tensions)."""
     if config.line_model not in LINE_MODELS:
@@ -205,7 +213,8 @@ def ridden_line(
         return ledger
     from linewalk.line.loaded.section import LoadedSection
 
-    wire = presets.load("wire", config.wire, base_dir)
+    if wire is None:
+        wire = presets.load("wire", config.wire, base_dir)
     try:
         return LoadedSection.build(ledger, robot.mass_kg, robot.wheelbase_m, wire)
     except ValueError as error:

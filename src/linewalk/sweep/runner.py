@@ -28,7 +28,7 @@ import numpy as np
 from linewalk.line.ledger import parse_ledger
 from linewalk.mission import STRATEGIES, Mission, MissionConfig, ridden_line
 from linewalk.params.base import ParameterError, build
-from linewalk.params.records import GearheadParams, MotorParams, RobotParams
+from linewalk.params.records import GearheadParams, MotorParams, RobotParams, WireParams
 from linewalk.params.sweep import PARAMETERS
 from linewalk.sim.result import SimulationResult
 from linewalk.sweep.scenarios import ScenarioSpec
@@ -93,11 +93,18 @@ def build_mission(spec: ScenarioSpec) -> Mission:
         )
     robot = build(RobotParams, records["robot"], source)
     # the line the robot rides (config.line_model): the ledger's, or bending under this
-    # design's weight (config.wire a preset name: a worker has no file of the sweep's)
+    # design's weight on the wire the spec carries (resolved by the driver: a worker has no
+    # file of the sweep's)
     ledger = parse_ledger(spec.ledger_csv, f"{spec.line} §{spec.section}")
+    wire = None if spec.wire is None else build(WireParams, dict(spec.wire), source)
+    if wire is None and config.line_model == "loaded":
+        raise ParameterError(
+            f"{source}: line_model = 'loaded' and no wire in the spec: expected the wire's "
+            "parameters (ScenarioSpec.wire, filled by linewalk.sweep.scenarios.expand)"
+        )
     return Mission(
         config,
-        ridden_line(ledger, config, robot, None, source),
+        ridden_line(ledger, config, robot, None, source, wire),
         robot,
         build(MotorParams, dict(spec.front_motor), source),
         build(MotorParams, dict(spec.rear_motor), source),

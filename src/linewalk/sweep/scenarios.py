@@ -2,9 +2,10 @@
 
 A :class:`ScenarioSpec` carries everything a worker needs, with no file to read: the section's
 tower ledger as CSV text, the mission settings, the base robot's, motors' and gearhead's
-parameters, the design's and the sampled parameter values, the ambient and the strategy. Its id
-is a hash of that content, so a rerun of the same sweep finds the scenarios already done (and a
-changed ledger, preset or setting makes a new scenario rather than reusing an old row).
+parameters (and the wire's on the loaded line), the design's and the sampled parameter values,
+the ambient and the strategy. Its id is a hash of that content, so a rerun of the same sweep
+finds the scenarios already done (and a changed ledger, preset or setting makes a new scenario
+rather than reusing an old row).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from linewalk.params import presets
 from linewalk.params.base import ParameterError, Record, build
 from linewalk.params.sweep import Range, SweepConfig
 
+#: the spec's fields that are left out of its id while None
+OPTIONAL_FIELDS = ("wire",)
+
 
 class ScenarioSpec(Record):
     """One scenario of a sweep, as plain data (see the module's docstring)."""
@@ -43,6 +47,8 @@ class ScenarioSpec(Record):
     front_motor: dict[str, Any] = Field(strict=False)
     rear_motor: dict[str, Any] = Field(strict=False)
     gearhead: dict[str, Any] = Field(strict=False)
+    wire: dict[str, Any] | None = Field(default=None, strict=False)
+    """the wire's parameters (WireParams) on the loaded line; None on the unloaded one"""
     design: str
     parameters: dict[str, float] = Field(strict=False)
     ambient_c: float
@@ -52,8 +58,14 @@ class ScenarioSpec(Record):
 
     @property
     def scenario_id(self) -> str:
-        """16 hex digits of the SHA-256 of the spec's canonical JSON."""
-        text = json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        """16 hex digits of the SHA-256 of the spec's canonical JSON (an optional field left
+        at None is not part of it, so a field added later keeps the ids of the specs without
+        it)."""
+        data = self.model_dump(mode="json")
+        for name in OPTIONAL_FIELDS:
+            if data[name] is None:
+                del data[name]
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
@@ -65,8 +77,29 @@ class _Line:
     ) -> None:
         self.name, self.towers = name, towers
         self.robots = _robot_dicts(str(mission.get("robot", "default")), base_dir)
-        # the robot travels as its parameters (robots); its name stays for the record only
+        self.wire = _wire_dict(name, mission, base_dir)
+        # the robot and the wire travel as their parameters (robots, wire); their names stay
+        # for the record only
         self.mission = {**mission, "robot": Path(str(mission.get("robot", "default"))).stem}
+        if "wire" in mission:
+            self.mission["wire"] = Path(str(mission["wire"])).stem
+
+
+def _wire_dict(line: str, mission: dict[str, Any], base_dir: Path) -> dict[str, Any] | None:
+    """The parameters of the wire the loaded line bends on (a preset name, or a TOML path
+    relative to ``base_dir``), resolved here on the driver; None on any other line model."""
+    fields = MissionConfig.model_fields
+    if mission.get("line_model", fields["line_model"].default) != "loaded":
+        return None
+    name = mission.get("wire", fields["wire"].default)
+    try:
+        wire = presets.load("wire", str(name), base_dir)
+    except ParameterError as error:
+        raise ParameterError(
+            f"line {line!r}: wire = {name!r}: {error} (expected a wire preset name or a TOML "
+            "file, relative to the file that names it)"
+        ) from None
+    return wire.model_dump(mode="json")
 
 
 def towers_of(line: LineSection) -> list[TowerRecord]:
@@ -176,6 +209,7 @@ def expand(config: SweepConfig, base_dir: Path) -> list[ScenarioSpec]:
                     "ledger_csv": generate.ledger_text(towers, f"{line.name}, section {k}"),
                     "mission": mission,
                     **line.robots,
+                    "wire": line.wire,
                 }
             )
     ambients: list[float | None] = [*config.ambients_c] or [None]
