@@ -380,3 +380,87 @@ def test_the_unloaded_line_carries_no_wire(tmp_path):
     text = WIRE_SWEEP.format(wire='wire = "wires/none.toml"').replace("loaded", "unloaded")
     (spec,) = expand(load_sweep(write(tmp_path, text)), tmp_path)
     assert spec.wire is None
+
+
+# ------------------------------------------------------------------ weather as data
+
+HOT_DAY = ROOT / "examples" / "reference-hot-day.toml"
+
+
+def hot_day_sweep(tmp_path: Path, ambients: str) -> tuple[Path, Path]:
+    """A sweep of the hot-day example on the unloaded wire, its files in a folder of their own:
+    (the sweep file, the mission file)."""
+    folder = tmp_path / "sweep"
+    (folder / "lines").mkdir(parents=True)
+    for name in ("reference-114-119-towers.csv", "seville-july-forecast.csv"):
+        (folder / "lines" / name).write_bytes((ROOT / "examples" / name).read_bytes())
+    text = HOT_DAY.read_text("utf-8").replace(
+        'strategy = "paper"', 'strategy = "paper"\nline_model = "unloaded"'
+    )
+    mission = write(folder / "lines", text, "hot-day.toml")
+    sweep = write(
+        folder,
+        f'name = "hot day"\nstep_s = 1.0\n{ambients}strategies = ["paper"]\n'
+        '[lines]\nmissions = ["lines/hot-day.toml"]\n',
+    )
+    return sweep, mission
+
+
+def test_a_weather_sweep_is_the_reference_run_of_its_mission_shifted_to_each_ambient(
+    tmp_path, monkeypatch
+):
+    """The driver loads the weather (csv and the site's sun); a worker elsewhere reads no file,
+    and each ambient shifts the weather's air to start there, as simulate(ambient_c=...) does.
+    The kernel has no weather: the batch engine hands it to the reference, saying why."""
+    from linewalk.sweep.batched import run_chunk
+    from linewalk.sweep.cluster import kernel_bound
+
+    sweep, mission_file = hot_day_sweep(tmp_path, "ambients_c = [30.0, 42.0]\n")
+    specs = expand(load_sweep(sweep), sweep.parent)
+    assert [s.ambient_c for s in specs] == [30.0, 42.0] and not any(map(kernel_bound, specs))
+    assert specs[0].weather is not None and specs[0].housing is not None
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    mission = load_mission(mission_file)
+    for spec in specs:
+        (rows,) = run_chunk([spec])
+        row = rows.scenario
+        assert row["status"] == "ok", row["error"]
+        assert row["engine_used"] == "reference" and "[weather]" in row["engine_reason"]
+        expected = simulate(mission, "paper", ambient_c=spec.ambient_c, step_s=1.0).summary()
+        for key in (
+            "energy_to_battery_wh",
+            "max_abs_winding_temperature_difference_k",
+            "peak_winding_temperature_front_c",
+            "peak_winding_temperature_rear_c",
+            "peak_housing_temperature_front_c",
+            "peak_housing_temperature_rear_c",
+            "mission_time_s",
+            "thermal_stop_count",
+        ):
+            assert row[key] == pytest.approx(expected[key], rel=1e-9, abs=1e-9), key
+    assert specs[0].scenario_id != specs[1].scenario_id
+
+
+def test_without_ambients_a_weather_sweep_runs_the_weathers_own_start(tmp_path):
+    sweep, mission_file = hot_day_sweep(tmp_path, "")
+    (spec,) = expand(load_sweep(sweep), sweep.parent)
+    assert spec.ambient_c == load_mission(mission_file).config.ambient_temperature_c == 38.8
+
+
+def test_a_sweep_without_weather_keeps_its_scenario_ids():
+    """The weather's, housing's and wire's fields are left out of the id while None: the ids
+    of examples/network-sweep.toml (unloaded wire, no weather) are those its specs had before
+    the fields were added (computed with the code of the commit before the wire's field,
+    4fae475, and copied here)."""
+    path = ROOT / "examples" / "network-sweep.toml"
+    specs = expand(load_sweep(path), path.parent)
+    assert len(specs) == 720
+    assert [s.scenario_id for s in specs[:4]] == [
+        "1730ea289cc5680c",
+        "9d045953335649f9",
+        "4464e7986a797962",
+        "ec5da7e8c1c19084",
+    ]
+    assert specs[-1].scenario_id == "f25b235ace2684bb"

@@ -209,8 +209,11 @@ def test_a_scenario_rides_the_line_its_line_model_names(tmp_path):
     assert elevation_m(line(loaded, "heavy")) < elevation_m(line(loaded, "light")) < ledger
 
 
-def test_a_weather_table_is_an_error_row_not_a_silent_constant_ambient(tmp_path):
+def test_a_weather_table_without_its_data_is_an_error_row_not_a_silent_constant_ambient(
+    tmp_path,
+):
     spec = specs_of(tmp_path)[0]
-    mission = {**spec.mission, "weather": {"line_azimuth_deg": 90.0, "wind_speed_m_per_s": 3.0}}
+    mission = {**spec.mission, "weather": {"line_azimuth_deg": 90.0, "csv": "w.csv"}}
     (rows,) = run_chunk([spec.model_copy(update={"mission": mission})])
-    assert rows.scenario["status"] == "error" and "weather" in rows.scenario["error"]
+    assert rows.scenario["status"] == "error"
+    assert "weather = None: expected the weather's data" in rows.scenario["error"]

@@ -28,12 +28,19 @@ import numpy as np
 from linewalk.line.ledger import parse_ledger
 from linewalk.mission import STRATEGIES, Mission, MissionConfig, ridden_line
 from linewalk.params.base import ParameterError, build
-from linewalk.params.records import GearheadParams, MotorParams, RobotParams, WireParams
+from linewalk.params.records import (
+    GearheadParams,
+    HousingParams,
+    MotorParams,
+    RobotParams,
+    WireParams,
+)
 from linewalk.params.sweep import PARAMETERS
 from linewalk.sim.result import SimulationResult
 from linewalk.sweep.scenarios import ScenarioSpec
 from linewalk.units import joules_to_wh
 from linewalk.vocabulary import EventKind
+from linewalk.weather.series import Weather
 
 
 def _reference(spec: ScenarioSpec, mission: Mission) -> SimulationResult:
@@ -74,8 +81,9 @@ def _set(data: dict[str, Any], dotted: str, value: float) -> None:
 def build_mission(spec: ScenarioSpec) -> Mission:
     """The spec's mission with its design's and sampled parameters applied, validated as a
     mission file and its presets are (an invalid combination raises ParameterError), on the
-    line its ``line_model`` says. A ``[weather]`` table is refused (a sweep runs one constant
-    ambient per scenario; the weather's files do not travel in the spec)."""
+    line its ``line_model`` says, in the weather the spec carries (with a ``[weather]``
+    table: its samples and the robot's housing, loaded by the driver; the scenario's ambient
+    shifts the weather's air temperature to start there, :meth:`Mission.motor_air`)."""
     records: dict[str, dict[str, Any]] = {
         "robot": json.loads(json.dumps(spec.robot)),
         "gearhead": dict(spec.gearhead),
@@ -86,11 +94,7 @@ def build_mission(spec: ScenarioSpec) -> Mission:
         _set(records[target], dotted, value)
     source = f"scenario {spec.scenario_id} ({spec.line} §{spec.section}, design {spec.design!r})"
     config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
-    if config.weather is not None:
-        raise ParameterError(
-            f"{source}: a [weather] table: a sweep runs one constant ambient per scenario "
-            "(ambients_c); expected no [weather] table in the sweep's or the line's mission"
-        )
+    weather, housing = _weather_of(spec, config, source)
     robot = build(RobotParams, records["robot"], source)
     # the line the robot rides (config.line_model): the ledger's, or bending under this
     # design's weight on the wire the spec carries (resolved by the driver: a worker has no
@@ -110,7 +114,36 @@ def build_mission(spec: ScenarioSpec) -> Mission:
         build(MotorParams, dict(spec.rear_motor), source),
         build(GearheadParams, records["gearhead"], source),
         source,
+        weather,
+        housing,
     )
+
+
+def _weather_of(
+    spec: ScenarioSpec, config: MissionConfig, source: str
+) -> tuple[Weather | None, HousingParams | None]:
+    """The weather and housing the spec carries, which must be there with a ``[weather]``
+    table and only then (the driver, linewalk.sweep.scenarios.expand, fills them)."""
+    if config.weather is None:
+        if spec.weather is not None or spec.housing is not None:
+            given = "weather" if spec.weather is not None else "housing"
+            raise ParameterError(
+                f"{source}: {given} given and no [weather] table in the mission: expected "
+                "ScenarioSpec.weather and .housing only with a [weather] table"
+            )
+        return None, None
+    if spec.weather is None or spec.housing is None:
+        missing = "weather" if spec.weather is None else "housing"
+        raise ParameterError(
+            f"{source}: {missing} = None: expected the {missing}'s data with a [weather] table "
+            "(ScenarioSpec.weather and .housing, filled by linewalk.sweep.scenarios.expand: a "
+            "worker reads no weather file)"
+        )
+    try:
+        weather = spec.weather.weather()
+    except ValueError as error:
+        raise ParameterError(f"{source}: weather: {error}") from None
+    return weather, build(HousingParams, dict(spec.housing), source)
 
 
 def identity(spec: ScenarioSpec) -> dict[str, Any]:

@@ -2,8 +2,9 @@
 
 A :class:`ScenarioSpec` carries everything a worker needs, with no file to read: the section's
 tower ledger as CSV text, the mission settings, the base robot's, motors' and gearhead's
-parameters (and the wire's on the loaded line), the design's and the sampled parameter values,
-the ambient and the strategy. Its id is a hash of that content, so a rerun of the same sweep
+parameters (and the wire's on the loaded line, the weather's samples and the housing's with
+a ``[weather]`` table), the design's and the sampled parameter values, the ambient and the
+strategy. Its id is a hash of that content, so a rerun of the same sweep
 finds the scenarios already done (and a changed ledger, preset or setting makes a new scenario
 rather than reusing an old row).
 """
@@ -23,13 +24,56 @@ from pydantic import Field
 from linewalk.line import generate
 from linewalk.line.ledger import load_ledger
 from linewalk.line.section import LineSection, TowerRecord
-from linewalk.mission import MissionConfig, load_mission
+from linewalk.mission import MissionConfig, load_mission, load_mission_weather
 from linewalk.params import presets
 from linewalk.params.base import ParameterError, Record, build
 from linewalk.params.sweep import Range, SweepConfig
+from linewalk.weather.series import Weather
 
-#: the spec's fields that are left out of its id while None
-OPTIONAL_FIELDS = ("wire",)
+#: the spec's fields that are left out of its id while None (so that a field added later
+#: keeps the ids of the specs that do not use it)
+OPTIONAL_FIELDS = ("wire", "weather", "housing")
+
+
+class WeatherSeries(Record):
+    """A mission's ``[weather]`` as the driver loaded it (:class:`linewalk.weather.Weather`'s
+    samples and settings), so that a worker reads no csv and computes no sun."""
+
+    time_s: tuple[float, ...] = Field(min_length=1, strict=False)
+    ambient_temperature_c: tuple[float, ...] = Field(min_length=1, strict=False)
+    wind_speed_m_per_s: tuple[float, ...] = Field(min_length=1, strict=False)
+    wind_direction_deg: tuple[float, ...] = Field(min_length=1, strict=False)
+    irradiance_w_per_m2: tuple[float, ...] = Field(min_length=1, strict=False)
+    line_azimuth_deg: float
+    altitude_m: float
+    source: str
+
+    @classmethod
+    def of(cls, weather: Weather, source: str) -> WeatherSeries:
+        return cls(
+            time_s=tuple(map(float, weather.time_s)),
+            ambient_temperature_c=tuple(map(float, weather.ambient_temperature_c)),
+            wind_speed_m_per_s=tuple(map(float, weather.wind_speed_m_per_s)),
+            wind_direction_deg=tuple(map(float, weather.wind_direction_deg)),
+            irradiance_w_per_m2=tuple(map(float, weather.irradiance_w_per_m2)),
+            line_azimuth_deg=float(weather.line_azimuth_deg),
+            altitude_m=float(weather.altitude_m),
+            source=source,
+        )
+
+    def weather(self) -> Weather:
+        """The :class:`linewalk.weather.Weather` again (its own checks: as many samples as
+        times, times increasing)."""
+        return Weather(
+            np.array(self.time_s),
+            np.array(self.ambient_temperature_c),
+            np.array(self.wind_speed_m_per_s),
+            np.array(self.wind_direction_deg),
+            np.array(self.irradiance_w_per_m2),
+            self.line_azimuth_deg,
+            self.altitude_m,
+            self.source,
+        )
 
 
 class ScenarioSpec(Record):
@@ -49,6 +93,10 @@ class ScenarioSpec(Record):
     gearhead: dict[str, Any] = Field(strict=False)
     wire: dict[str, Any] | None = Field(default=None, strict=False)
     """the wire's parameters (WireParams) on the loaded line; None on the unloaded one"""
+    weather: WeatherSeries | None = None
+    """the mission's ``[weather]`` as loaded by the driver; None without one"""
+    housing: dict[str, Any] | None = Field(default=None, strict=False)
+    """the motors' housing (HousingParams) the weather acts on; None without weather"""
     design: str
     parameters: dict[str, float] = Field(strict=False)
     ambient_c: float
@@ -76,7 +124,16 @@ class _Line:
         self, name: str, towers: list[TowerRecord], mission: dict[str, Any], base_dir: Path
     ) -> None:
         self.name, self.towers = name, towers
-        self.robots = _robot_dicts(str(mission.get("robot", "default")), base_dir)
+        # the weather is read here, once (its csv relative to base_dir); without an ambient
+        # the mission's is the weather's at the start
+        mission, weather = load_mission_weather(mission, base_dir, f"line {name!r}")
+        robot = str(mission.get("robot", "default"))
+        self.robots = _robot_dicts(robot, base_dir, housing=weather is not None)
+        self.weather = None
+        if weather is not None:
+            csv = (mission.get("weather") or {}).get("csv")
+            where = f" ({Path(str(csv)).name})" if csv else ""
+            self.weather = WeatherSeries.of(weather, f"line {name!r} [weather]{where}")
         self.wire = _wire_dict(name, mission, base_dir)
         # the robot and the wire travel as their parameters (robots, wire); their names stay
         # for the record only
@@ -158,15 +215,19 @@ def _sections(line: _Line, section_spans: int | None) -> list[tuple[int, list[To
     return out
 
 
-def _robot_dicts(robot_name: str, base_dir: Path) -> dict[str, dict[str, Any]]:
+def _robot_dicts(robot_name: str, base_dir: Path, housing: bool) -> dict[str, dict[str, Any]]:
+    """The robot's, its motors' and gearhead's parameters (and its housing's, with weather)."""
     robot = presets.load("robot", robot_name, base_dir)
     robot_dir = (base_dir / robot_name).parent if robot_name.endswith(".toml") else base_dir
-    return {
+    out = {
         "robot": robot.model_dump(mode="json"),
         "front_motor": presets.load("motor", robot.front_motor, robot_dir).model_dump(mode="json"),
         "rear_motor": presets.load("motor", robot.rear_motor, robot_dir).model_dump(mode="json"),
         "gearhead": presets.load("gearhead", robot.gearhead, robot_dir).model_dump(mode="json"),
     }
+    if housing:
+        out["housing"] = presets.load("housing", robot.housing, robot_dir).model_dump(mode="json")
+    return out
 
 
 def _parameter_points(config: SweepConfig) -> list[dict[str, float]]:
@@ -210,6 +271,7 @@ def expand(config: SweepConfig, base_dir: Path) -> list[ScenarioSpec]:
                     "mission": mission,
                     **line.robots,
                     "wire": line.wire,
+                    "weather": line.weather,
                 }
             )
     ambients: list[float | None] = [*config.ambients_c] or [None]
