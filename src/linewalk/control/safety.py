@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from pydantic import Field, model_validator
 
+from linewalk.event_details import COOLED
 from linewalk.interface import Measurement, WindingEstimate
 from linewalk.params.base import Record, check
 
@@ -83,7 +84,7 @@ class SafetySupervisor:
                 self.state = SafetyState.HOLDING
         elif self.state is SafetyState.HOLDING:
             if max(flanges) <= lim.flange_resume_c and max(windings) <= lim.winding_resume_c:
-                self.state, self.reason, self.resume_reason = SafetyState.RUN, "", "cooled"
+                self.state, self.reason, self.resume_reason = SafetyState.RUN, "", COOLED
             elif (
                 self.early_resume is not None
                 and all(map(math.isfinite, (*flanges, *windings)))

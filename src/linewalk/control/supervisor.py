@@ -46,6 +46,7 @@ from collections import deque
 from dataclasses import replace
 from typing import Any
 
+from linewalk import event_details
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import previewed
 from linewalk.control.envelope import MEANS_NAMES, EnvelopeMap, Means
@@ -248,8 +249,7 @@ class Supervisor:
             self._leave_escalation()
             return command  # the thermal stop-and-cool: already braking to standstill
         ref_k, _ = env.reference_at(k)
-        ahead = pos + max(v, ref_k) * p.preview_s
-        worst, j = env.worst(pos, ahead)
+        worst, j = preview_worst(env, k, pos, v, p.preview_s)
         reference = min(ref_k, env.reference_at(j)[0])
         out = command
         level = Means.NOMINAL
@@ -295,13 +295,7 @@ class Supervisor:
         if level is Means.NOMINAL:
             return
         env = self.envelope
-        if unplanned:
-            detail = (
-                f"unplanned: {max(m.speed_m_per_s, 0.0):.2f} m/s against the reference "
-                f"{float(env.speed_m_per_s[k]):.2f} m/s; unpowered braking does not hold it"
-            )
-        else:
-            detail = self._stretch_reason(k)
+        detail = escalation_detail(env, unplanned, m.speed_m_per_s, k)
         self._emit(
             EventKind(MEANS_NAMES[level]),
             m,
@@ -314,10 +308,7 @@ class Supervisor:
         )
 
     def _stretch_reason(self, k: int) -> str:
-        for stretch in self.envelope.stretches(Means(int(self.envelope.means[k]))):
-            if stretch.start_m <= float(self.envelope.start_m[k]) < stretch.end_m:
-                return f"{stretch.start_m:.0f}-{stretch.end_m:.0f} m: {stretch.reason}"
-        return ""
+        return stretch_reason(self.envelope, k)
 
     def _above_rating(
         self, m: Measurement, est: WindingEstimate, command: Command, reference: float
@@ -335,6 +326,31 @@ class Supervisor:
             est.winding_rear_c,
         )
         return alloc.command(Binding.ABOVE_RATING)
+
+
+def preview_worst(
+    envelope: EnvelopeMap, k: int, position_m: float, speed_m_per_s: float, preview_s: float
+) -> tuple[Means, int]:
+    """The worst means of the envelope over the guard's preview from ``position_m`` (in its
+    segment ``k``) at ``speed_m_per_s`` (≥ 0), and the segment where it is."""
+    ahead = position_m + max(speed_m_per_s, envelope.reference_at(k)[0]) * preview_s
+    return envelope.worst(position_m, ahead)
+
+
+def stretch_reason(envelope: EnvelopeMap, k: int) -> str:
+    """The envelope's stretch that holds segment ``k``, in words ("" if none)."""
+    for stretch in envelope.stretches(Means(int(envelope.means[k]))):
+        if stretch.start_m <= float(envelope.start_m[k]) < stretch.end_m:
+            return event_details.stretch(stretch.start_m, stretch.end_m, stretch.reason)
+    return ""
+
+
+def escalation_detail(envelope: EnvelopeMap, unplanned: bool, speed_m_per_s: float, k: int) -> str:
+    """The detail of an escalation's event: unplanned (the speed against segment ``k``'s
+    reference), or the stretch it was planned for (the segment ``k`` of the worst means)."""
+    if unplanned:
+        return event_details.unplanned_braking(speed_m_per_s, float(envelope.speed_m_per_s[k]))
+    return stretch_reason(envelope, k)
 
 
 class Supervised:
@@ -374,7 +390,7 @@ class Supervised:
         command = self.inner.step(t_s, m, est)
         thermal = self.inner.safety_state
         if thermal is SafetyState.RUN and self._thermal_prev is not SafetyState.RUN:
-            sup.note_resume(self.inner.safety.resume_reason == "cooled")
+            sup.note_resume(self.inner.safety.resume_reason == event_details.COOLED)
         self._thermal_prev = thermal
         out = sup.guard(t_s, m, est, command, thermal)
         split = getattr(self.inner, "powered_braking_split", None)

@@ -18,6 +18,7 @@ import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
+from linewalk import event_details as details
 from linewalk.closed_loop import ClosedLoop
 from linewalk.control.controller import SupervisedController
 from linewalk.control.safety import SafetyState
@@ -112,11 +113,11 @@ class _Endings:
         if self.controller.supervisor.halt is not None and st.clamped:
             return Ending(None)  # halted for good by the supervisor (its event says why)
         if st.state_of_charge <= self.battery_min:
-            return Ending(EventKind.BATTERY_EMPTY, f"SOC {st.state_of_charge:.3f}")
+            return Ending(EventKind.BATTERY_EMPTY, details.battery_empty(st.state_of_charge))
         still = st.speed_m_per_s <= 0.0 and not st.clamped
         self.stall_s = self.stall_s + self.step_s if still else 0.0
         if self.stall_s >= STALL_ABORT_S:
-            return Ending(EventKind.STALLED, f"no motion for {self.stall_s:.0f} s")
+            return Ending(EventKind.STALLED, details.stalled(self.stall_s))
         if st.position_m >= self.end_m:
             return Ending(EventKind.MISSION_COMPLETE)
         return None
@@ -227,7 +228,7 @@ def simulate(
             loop.time_s,
             plant.state.position_m,
             plant.last.span_index,
-            f"max_time_s = {cfg.simulation.max_time_s} s reached",
+            details.timeout(cfg.simulation.max_time_s),
         )
     episode.close(log, loop.time_s, plant.state.position_m)
     bar.close()

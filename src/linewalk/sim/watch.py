@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 from functools import partial
 from typing import Any
 
+from linewalk import event_details as details
 from linewalk.control.envelope import EnvelopeMap, Means
 from linewalk.control.safety import SafetyState
 from linewalk.control.supervisor import Supervised, braking_short
@@ -20,14 +21,6 @@ from linewalk.vocabulary import EventKind
 
 #: the supervisor's escalations whose cost the simulator books on their events
 ESCALATIONS = (EventKind.ABOVE_RATING, EventKind.POWERED_BRAKING)
-
-
-def _shortfall_detail(slope_angle_rad: float, speed_m_per_s: float) -> str:
-    return f"slope {math.degrees(slope_angle_rad):.1f}°, speed {speed_m_per_s:.2f} m/s"
-
-
-def _speed_detail(speed_m_per_s: float) -> str:
-    return f"{speed_m_per_s:.2f} m/s"
 
 
 class EventLog:
@@ -170,7 +163,7 @@ class TruthWatch:
                 t,
                 pos,
                 span,
-                f"stopped {t - self.stop_started_s:.0f} s ({controller.safety.resume_reason})",
+                details.thermal_resume(t - self.stop_started_s, controller.safety.resume_reason),
             )
         self.safety_prev = safety
 
@@ -194,7 +187,7 @@ class TruthWatch:
             t,
             pos,
             span,
-            partial(_shortfall_detail, measurement.slope_angle_rad, v),
+            partial(details.braking_shortfall, measurement.slope_angle_rad, v),
         )
         log.edge("drive", EventKind.DRIVE_CAPACITY_SHORTFALL, last.drive_limited, t, pos, span)
         log.edge(
@@ -204,7 +197,7 @@ class TruthWatch:
             t,
             pos,
             span,
-            partial(_speed_detail, v),
+            partial(details.overspeed, v),
         )
         dt = self.drivetrain
         for name, tw, ts, rms, motor in (
@@ -218,7 +211,7 @@ class TruthWatch:
                 t,
                 pos,
                 span,
-                partial("{} {:.1f} °C".format, name, tw),
+                partial(details.winding_limit, name, tw),
             )
             log.edge(
                 f"enc_{name}",
@@ -227,7 +220,7 @@ class TruthWatch:
                 t,
                 pos,
                 span,
-                partial("{} flange {:.1f} °C".format, name, ts),
+                partial(details.encoder_limit, name, ts),
             )
             w = self.ms_window
             self.mean_square[name] = w * self.mean_square[name] + (1.0 - w) * rms * rms
@@ -240,12 +233,7 @@ class TruthWatch:
                 t,
                 pos,
                 span,
-                partial(
-                    "{} {:.2f} A RMS sustained > runaway current {:.2f} A".format,
-                    name,
-                    sustained,
-                    run,
-                ),
+                partial(details.thermal_runaway, name, sustained, run),
             )
         log.edge(
             "full",
