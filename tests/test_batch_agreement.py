@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("numba")
 
 from linewalk.batch import Scenario, run_batch
-from linewalk.batch.engine import run_kernel
+from linewalk.batch.engine import DETAIL_NOT_KEPT, run_kernel
 from linewalk.batch.pack import kernel_reason
 from linewalk.batch.scenario import scenario_mission
 from linewalk.line.generate import SpanDraw, generated_mission, random_ambient_c, random_robot
@@ -72,6 +72,10 @@ def _events(result) -> list[tuple[int, str]]:
     return [(e["step"], e["kind"]) for e in result.summary["events"]]
 
 
+def _details(result) -> list[tuple[int, str, str]]:
+    return [(e["step"], e["kind"], e["detail"]) for e in result.summary["events"]]
+
+
 def _agree(result, scenario: Scenario) -> None:
     ref = simulate(
         scenario_mission(scenario),
@@ -87,6 +91,12 @@ def _agree(result, scenario: Scenario) -> None:
     h = scenario.time_step_s
     want = [(round(e.time_s / h), str(e.kind)) for e in ref.events]
     assert _events(result) == want, scenario.name
+    # the details too: the reference's text, but the kinds whose detail the kernel does not keep
+    details = [
+        (step, kind, "" if e.kind in DETAIL_NOT_KEPT else e.detail)
+        for (step, kind), e in zip(want, ref.events, strict=True)
+    ]
+    assert _details(result) == details, scenario.name
     summary = ref.summary()
     for key in ENERGY_KEYS:
         assert result.summary[key] == pytest.approx(summary[key], rel=ENERGY_REL_TOL, abs=1e-12), (
@@ -137,6 +147,55 @@ def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference):
     assert EventKind.POWERED_BRAKING in kinds and EventKind.ABOVE_RATING in kinds
     _agree(result, s)
     assert result.summary["thermal_stop_time_s"] > 600.0
+
+
+def test_event_details_agree_on_limits_speeds_and_the_time_limit(reference):
+    """The details the kernel's events rebuild (docs/batch.md, "Event details") are the
+    reference's texts: both motors' encoder and winding limits (lowered so the true
+    temperatures cross them), overspeed and unplanned powered braking (a maximum speed just
+    above the descent's), the time limit, the stop's resume and the planned escalations."""
+    import dataclasses
+
+    from linewalk.params.base import build
+
+    config = reference.config.model_dump()
+    config["simulation"]["max_time_s"] = 2000.0
+    short = dataclasses.replace(reference, config=build(type(reference.config), config))
+    scenarios = [
+        Scenario(
+            reference,
+            "paper",
+            ambient_c=57.0,
+            robot={"encoder_max_temperature_c": 60.0},
+            front_motor={"max_winding_temperature_c": 90.0},
+            rear_motor={"max_winding_temperature_c": 90.0},
+        ),
+        Scenario(
+            reference,
+            "paper",
+            ambient_c=30.0,
+            robot={"max_speed_m_per_s": 0.32, "servo_speed_m_per_s": 0.32},
+        ),
+        Scenario(short, "paper", ambient_c=30.0),
+    ]
+    results = run_kernel(list(enumerate(scenarios)), traces=True)
+    covered = set()
+    for scenario, result in zip(scenarios, results, strict=True):
+        assert result.engine == "kernel", result.reference_reason
+        _agree(result, scenario)
+        covered |= {(e["kind"], e["detail"][:10]) for e in result.summary["events"]}
+    kinds = {kind for kind, text in covered if text}
+    assert kinds >= {
+        EventKind.ENCODER_LIMIT_EXCEEDED,
+        EventKind.WINDING_LIMIT_EXCEEDED,
+        EventKind.OVERSPEED,
+        EventKind.POWERED_BRAKING,
+        EventKind.ABOVE_RATING,
+        EventKind.THERMAL_RESUME,
+        EventKind.TIMEOUT,
+    }
+    texts = {text for _, text in covered}
+    assert {"front flan", "rear flang", "front 90.0", "rear 90.0 ", "unplanned:"} <= texts
 
 
 def test_what_the_kernel_does_not_run_goes_to_the_reference(reference):

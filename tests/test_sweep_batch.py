@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 import linewalk.sweep.batched as batched
+from linewalk.batch.engine import DETAIL_NOT_KEPT
 from linewalk.params.sweep import load_sweep
 from linewalk.sweep.batched import run_chunk
 from linewalk.sweep.cluster import make_tasks
@@ -73,7 +74,9 @@ def same(a: object, b: object, key: str = "") -> bool:
 
 def assert_same_rows(reference, batch, *, detail: bool) -> None:
     """Every field of the scenario, span and event rows equal (not close: the kernel's
-    arithmetic is the reference's, tests/test_batch_agreement.py)."""
+    arithmetic is the reference's, tests/test_batch_agreement.py); with ``detail`` False the
+    details of the kinds the kernel leaves empty (batch.engine.DETAIL_NOT_KEPT) are not
+    compared."""
     assert set(reference.scenario) == set(batch.scenario)
     for key, value in reference.scenario.items():
         if key not in ENGINE_COLUMNS | RUN_COLUMNS:
@@ -87,7 +90,8 @@ def assert_same_rows(reference, batch, *, detail: bool) -> None:
     assert len(reference.events) == len(batch.events) > 0
     for a, b in zip(reference.events, batch.events, strict=True):
         for key, value in a.items():
-            if key != "scenario_id" and (detail or key != "detail"):
+            kept = detail or a["kind"] not in DETAIL_NOT_KEPT
+            if key != "scenario_id" and (kept or key != "detail"):
                 assert value == b[key], (key, value, b[key])
 
 
@@ -98,7 +102,7 @@ def test_a_chunk_on_the_kernel_gives_the_reference_paths_rows(tmp_path):
     assert [r.scenario["scenario_id"] for r in rows] == [s.scenario_id for s in specs]
     assert {r.scenario["engine_used"] for r in rows} == {"kernel"}
     assert {r.scenario["engine_reason"] for r in rows} == {""}
-    stops = 0
+    stops = details = 0
     # field by field against the reference path (runner.run_scenario on the same scenario
     # with engine = "reference") on a few of them: both sections, designs, strategies, a stop
     picked = [r for r in rows if r.scenario["ambient_temperature_c"] == 48.0]
@@ -108,7 +112,9 @@ def test_a_chunk_on_the_kernel_gives_the_reference_paths_rows(tmp_path):
         assert reference.scenario["engine_used"] == "reference"
         assert_same_rows(reference, batch, detail=False)
         stops += batch.scenario["thermal_stop_count"]
+        details += sum(bool(e["detail"]) for e in batch.events)
     assert stops >= 1  # the comparison covers the stop-and-cool rule and its span rows
+    assert details >= 1  # and the kernel's event details (a stop's resume, at least)
     # the chunk's time is shared out over its scenarios; each row has its own
     assert all(r.scenario["cpu_time_s"] > 0.0 for r in rows)
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from linewalk import event_details as details
 from linewalk.batch import kernel_run
 from linewalk.batch import layout as L
 from linewalk.batch.generate import CompiledModule, compile_functions
@@ -17,6 +18,7 @@ from linewalk.batch.pack import EVENT_CAPACITY, Packed, pack
 from linewalk.batch.run import run_reference
 from linewalk.batch.scenario import BatchResult, Scenario
 from linewalk.batch.substitutes import repeated_eigenvalue_step
+from linewalk.control.supervisor import escalation_detail, preview_worst
 from linewalk.drivetrain import MotorUnit
 from linewalk.models.thermal import ThermalNetwork
 from linewalk.plant.records import EnergyFlows
@@ -24,7 +26,12 @@ from linewalk.sim.result import ENDINGS, EnergyAudit
 from linewalk.units import joules_to_wh
 from linewalk.vocabulary import RUN_EVENT_KINDS, EventKind
 
-__all__ = ["HANDED_BACK", "kernel", "run_kernel", "run_packed"]
+__all__ = ["DETAIL_NOT_KEPT", "HANDED_BACK", "event_detail", "kernel", "run_kernel", "run_packed"]
+
+#: the event kinds whose detail the kernel's events leave empty: the thermal stop's reason
+#: ("flange_limit" or "winding_limit") is decided on the estimates before the step, which the
+#: kernel has replaced by the time it emits the stop
+DETAIL_NOT_KEPT = (EventKind.THERMAL_STOP,)
 
 #: why the kernel handed a run back (X_STATUS)
 HANDED_BACK = {
@@ -97,8 +104,11 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
     recovered = tuple(float(s[k, L.S_RECOVERED]) for k in range(len(names)))
     audit = EnergyAudit(total, tuple(zip(names, per_span, strict=True)), recovered)
     events: list[dict[str, Any]] = []
+    stop_s = math.nan  # when the last thermal stop began
     for e in ev[: int(x[L.X_N_EVENTS])]:
         kind = RUN_EVENT_KINDS[int(e[1])]
+        if kind is EventKind.THERMAL_STOP:
+            stop_s = float(e[0])
         events.append(
             {
                 "step": round(float(e[0]) / h),
@@ -106,7 +116,7 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
                 "time_s": float(e[0]),
                 "position_m": float(e[2]),
                 "span": names[int(e[3])],
-                "detail": "",
+                "detail": event_detail(packed, j, kind, e, stop_s),
             }
         )
     kinds = [e["kind"] for e in events]
@@ -188,6 +198,51 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
             "estimated_winding_temperature_rear_c": tr[:, kernel_run.T_EST_WR],
         }
     return BatchResult(index, scenario.name, "kernel", summary, spans, signals=signals)
+
+
+def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s: float) -> str:
+    """The ``detail`` the reference simulator writes for scenario ``j``'s event row ``e``,
+    from the values the kernel kept in it (kernel_loop.emit) with the reference's own
+    functions (linewalk.event_details, the supervisor's); ``stop_s``: when the last thermal
+    stop began. "" for the kinds whose detail needs what the kernel does not keep (the
+    thermal stop's reason: the estimates at the safety supervisor's decision) or that have
+    none (drive shortfall, battery full, mission complete)."""
+    t, pos = float(e[0]), float(e[2])
+    a, b, c = (float(v) for v in e[L.EVENT_VALUES : L.EVENT_VALUES + 3])
+    p = packed.P[j]
+    if kind is EventKind.THERMAL_RESUME:  # the kernel's stops end by the hysteresis only
+        return details.thermal_resume(t - stop_s, details.COOLED)
+    if kind is EventKind.OVERSPEED:
+        return details.overspeed(a)
+    if kind is EventKind.BRAKING_CAPACITY_SHORTFALL:
+        return details.braking_shortfall(a, b)
+    # a motor's limit: the front's event is emitted before its edge flag (c) is raised, the
+    # rear's after the front's flag is set to where the front is now
+    if kind is EventKind.WINDING_LIMIT_EXCEEDED:
+        front = c == 0.0 and a > p[L.P_F_TWMAX]
+        return details.winding_limit("front" if front else "rear", a if front else b)
+    if kind is EventKind.ENCODER_LIMIT_EXCEEDED:
+        front = c == 0.0 and a > p[L.P_ENC_MAX]
+        return details.encoder_limit("front" if front else "rear", a if front else b)
+    if kind is EventKind.THERMAL_RUNAWAY:
+        front = c == 0.0 and math.sqrt(a) > p[L.P_RUNAWAY_F]
+        if front:
+            return details.thermal_runaway("front", math.sqrt(a), float(p[L.P_RUNAWAY_F]))
+        return details.thermal_runaway("rear", math.sqrt(b), float(p[L.P_RUNAWAY_R]))
+    if kind is EventKind.BATTERY_EMPTY:
+        return details.battery_empty(a)
+    if kind is EventKind.STALLED:
+        return details.stalled(a)
+    if kind is EventKind.TIMEOUT:
+        return details.timeout(packed.missions[j].config.simulation.max_time_s)
+    if kind in (EventKind.POWERED_BRAKING, EventKind.ABOVE_RATING):
+        env = packed.envelopes[j]
+        k = env.index_at(pos)
+        unplanned = c != 0.0
+        if not unplanned:  # the stretch of the worst means over the guard's preview
+            k = preview_worst(env, k, pos, max(a, 0.0), p[L.P_SP_PREVIEW])[1]
+        return escalation_detail(env, unplanned, a, k)
+    return ""
 
 
 def run_kernel(

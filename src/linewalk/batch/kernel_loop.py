@@ -27,7 +27,15 @@ from linewalk.batch.layout import (
     B_POWERED_BRAKING,
     B_THERMAL_STOP,
     EV_ABOVE_RATING,
+    EV_BATTERY_EMPTY,
+    EV_BRAKING_CAPACITY_SHORTFALL,
+    EV_ENCODER_LIMIT_EXCEEDED,
+    EV_OVERSPEED,
     EV_POWERED_BRAKING,
+    EV_STALLED,
+    EV_THERMAL_RUNAWAY,
+    EV_WINDING_LIMIT_EXCEEDED,
+    EVENT_VALUES,
     MODE_BRAKE,
     MODE_HOLD,
     MODE_SERVO,
@@ -62,6 +70,9 @@ from linewalk.batch.layout import (
     V_START,
     X_BRAKING_STEPS,
     X_CLAMPED,
+    X_E_ENCF,
+    X_E_RUNF,
+    X_E_TWF,
     X_ENV_K,
     X_ESC,
     X_EST_WF,
@@ -73,13 +84,20 @@ from linewalk.batch.layout import (
     X_LB_SLOPE,
     X_LB_U,
     X_LB_V,
+    X_MS_F,
+    X_MS_R,
     X_N_EVENTS,
     X_POS,
     X_SAFETY,
     X_SOC,
     X_SPEED_PREV,
+    X_STALL_S,
     X_STATUS,
     X_THERMAL_PREV,
+    X_TSF,
+    X_TSR,
+    X_TWF,
+    X_TWR,
     X_UNPL,
     X_UNPL_UNTIL,
     X_V,
@@ -151,6 +169,29 @@ def emit(x, ev, t, code, position, span):
     ev[n, 1] = code
     ev[n, 2] = position
     ev[n, 3] = span
+    # what the event's detail needs, from the state as it is now (batch.engine writes the
+    # text): a motor's limit keeps both motors' values and the front's edge flag, not yet
+    # raised when the front's event is emitted (its edge is watched before the rear's)
+    a = b = c = 0.0
+    if code == EV_OVERSPEED:
+        a = x[X_V]
+    elif code == EV_BRAKING_CAPACITY_SHORTFALL:
+        a, b = x[X_GEO_SLOPE], x[X_V]
+    elif code == EV_WINDING_LIMIT_EXCEEDED:
+        a, b, c = x[X_TWF], x[X_TWR], x[X_E_TWF]
+    elif code == EV_ENCODER_LIMIT_EXCEEDED:
+        a, b, c = x[X_TSF], x[X_TSR], x[X_E_ENCF]
+    elif code == EV_THERMAL_RUNAWAY:
+        a, b, c = x[X_MS_F], x[X_MS_R], x[X_E_RUNF]
+    elif code == EV_BATTERY_EMPTY:
+        a = x[X_SOC]
+    elif code == EV_STALLED:
+        a = x[X_STALL_S]
+    elif code in (EV_POWERED_BRAKING, EV_ABOVE_RATING):
+        a, c = x[X_V], x[X_UNPL]
+    ev[n, EVENT_VALUES] = a
+    ev[n, EVENT_VALUES + 1] = b
+    ev[n, EVENT_VALUES + 2] = c
     x[X_N_EVENTS] = n + 1
 
 

@@ -300,5 +300,9 @@ EV_BATTERY_EMPTY = 13
 EV_STALLED = 14
 EV_TIMEOUT = 15
 EV_MISSION_COMPLETE = 16
-#: an event row: time [s], code, position [m], span index
-EVENT_FIELDS = 4
+#: an event row: time [s], code, position [m], span index, then three values of the state
+#: when it was emitted that its detail text needs (kernel_loop.emit: which, by code;
+#: batch.engine builds the text from them with linewalk.event_details)
+EVENT_FIELDS = 7
+#: the first of the three values in an event row
+EVENT_VALUES = 4

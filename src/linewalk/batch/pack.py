@@ -70,6 +70,8 @@ class Packed:
     noise_of: np.ndarray
     span_names: list[list[str]] = field(default_factory=list)
     missions: list[Mission] = field(default_factory=list)
+    envelopes: list[EnvelopeMap] = field(default_factory=list)
+    """each scenario's envelope (its events' details name its stretches)"""
 
 
 def _line_table(line: Any) -> np.ndarray:
@@ -267,6 +269,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
     rows, states, envs, line_keys, noise_keys = [], [], [], [], []
     kept: list[tuple[int, Scenario]] = []
     missions: list[Mission] = []
+    envelopes: list[EnvelopeMap] = []
     others: list[tuple[int, Scenario, str]] = []
     lines: dict[bytes, tuple[int, Any]] = {}
     noises: dict[tuple[int, float], int] = {}
@@ -311,6 +314,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         noise_keys.append(noises[nk])
         kept.append((index, s))
         missions.append(mission)
+        envelopes.append(env)
     n = len(kept)
     max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
     line_arr = np.zeros((max(len(lines), 1), max_spans, L.L_SIZE))
@@ -344,5 +348,6 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         np.array(noise_keys, dtype=np.int64),
         [names[k] for k in line_keys],
         missions,
+        envelopes,
     )
     return packed, others
