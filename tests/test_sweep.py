@@ -312,3 +312,169 @@ def test_the_answer_is_the_design_without_stops_that_recovers_most():
     assert big["energy_to_battery_wh"].item() == 18.0 and big["thermal_stop_count"].item() == 1
     (line,) = answer(plan)
     assert "**'mid'**, 8.5 Wh" in line and "Jul (40 °C)" in line and "'big'" not in line
+
+
+# ------------------------------------------------------------------ the wire as data
+
+WIRE_SWEEP = """
+name = "wire"
+engine = "reference"
+step_s = 1.0
+ambients_c = [30.0]
+[[lines.generated]]
+name = "G2"
+spans = 2
+seed = 3
+max_tower_slope_deg = 10.0
+[mission]
+line_model = "loaded"
+{wire}
+"""
+
+
+def test_a_wire_file_named_by_the_sweep_travels_as_its_parameters(tmp_path, monkeypatch):
+    """The wire a file path names is read by the driver: a worker elsewhere (another working
+    directory, no sweep file) runs the same loaded line as with the preset's name."""
+    from linewalk.params import presets
+
+    folder = tmp_path / "sweep"
+    (folder / "wires").mkdir(parents=True)
+    preset = presets.resources.files("linewalk.params") / "presets" / "wire-gs-7x3.15.toml"
+    (folder / "wires" / "gs-7x3.15.toml").write_text(preset.read_text("utf-8"), "utf-8")
+    by_file = expand(
+        load_sweep(write(folder, WIRE_SWEEP.format(wire='wire = "wires/gs-7x3.15.toml"'))), folder
+    )
+    by_name = expand(load_sweep(write(folder, WIRE_SWEEP.format(wire=""), "named.toml")), folder)
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    (file_rows,) = [run_scenario(s) for s in by_file]
+    (name_rows,) = [run_scenario(s) for s in by_name]
+    assert file_rows.scenario["status"] == "ok", file_rows.scenario["error"]
+    assert name_rows.scenario["status"] == "ok", name_rows.scenario["error"]
+    from linewalk.line.loaded.section import LoadedSection
+
+    assert isinstance(build_mission(by_file[0]).line, LoadedSection)
+    for key in (
+        "end",
+        "energy_to_battery_wh",
+        "max_abs_winding_temperature_difference_k",
+        "mission_time_s",
+        "peak_winding_temperature_front_c",
+        "peak_winding_temperature_rear_c",
+        "distance_m",
+    ):
+        assert file_rows.scenario[key] == name_rows.scenario[key], key
+
+    def without_id(rows):
+        return [{k: v for k, v in r.items() if k != "scenario_id"} for r in rows]
+
+    assert without_id(file_rows.spans) == without_id(name_rows.spans)
+    assert without_id(file_rows.events) == without_id(name_rows.events)
+    # the wire's content, not its name, is the scenario: a changed file is a new scenario
+    (folder / "wires" / "gs-7x3.15.toml").write_text(
+        preset.read_text("utf-8").replace("rated_strength_n = 56000.0", "rated_strength_n = 6e4"),
+        "utf-8",
+    )
+    changed = expand(load_sweep(folder / "sweep.toml"), folder)
+    assert changed[0].wire is not None and changed[0].wire["rated_strength_n"] == 6e4
+    assert changed[0].scenario_id != by_file[0].scenario_id
+
+
+def test_a_wire_file_that_is_not_there_is_an_error_naming_it(tmp_path):
+    path = write(tmp_path, WIRE_SWEEP.format(wire='wire = "wires/none.toml"'))
+    with pytest.raises(ParameterError) as error:
+        expand(load_sweep(path), tmp_path)
+    text = str(error.value)
+    assert "wire = 'wires/none.toml'" in text and "file not found" in text
+    assert "expected a wire preset name or a TOML file" in text
+
+
+def test_the_unloaded_line_carries_no_wire(tmp_path):
+    text = WIRE_SWEEP.format(wire='wire = "wires/none.toml"').replace("loaded", "unloaded")
+    (spec,) = expand(load_sweep(write(tmp_path, text)), tmp_path)
+    assert spec.wire is None
+
+
+# ------------------------------------------------------------------ weather as data
+
+HOT_DAY = ROOT / "examples" / "reference-hot-day.toml"
+
+
+def hot_day_sweep(tmp_path: Path, ambients: str) -> tuple[Path, Path]:
+    """A sweep of the hot-day example on the unloaded wire, its files in a folder of their own:
+    (the sweep file, the mission file)."""
+    folder = tmp_path / "sweep"
+    (folder / "lines").mkdir(parents=True)
+    for name in ("reference-114-119-towers.csv", "seville-july-forecast.csv"):
+        (folder / "lines" / name).write_bytes((ROOT / "examples" / name).read_bytes())
+    text = HOT_DAY.read_text("utf-8").replace(
+        'strategy = "paper"', 'strategy = "paper"\nline_model = "unloaded"'
+    )
+    mission = write(folder / "lines", text, "hot-day.toml")
+    sweep = write(
+        folder,
+        f'name = "hot day"\nstep_s = 1.0\n{ambients}strategies = ["paper"]\n'
+        '[lines]\nmissions = ["lines/hot-day.toml"]\n',
+    )
+    return sweep, mission
+
+
+def test_a_weather_sweep_is_the_reference_run_of_its_mission_shifted_to_each_ambient(
+    tmp_path, monkeypatch
+):
+    """The driver loads the weather (csv and the site's sun); a worker elsewhere reads no file,
+    and each ambient shifts the weather's air to start there, as simulate(ambient_c=...) does.
+    The kernel has no weather: the batch engine hands it to the reference, saying why."""
+    from linewalk.sweep.batched import run_chunk
+    from linewalk.sweep.cluster import kernel_bound
+
+    sweep, mission_file = hot_day_sweep(tmp_path, "ambients_c = [30.0, 42.0]\n")
+    specs = expand(load_sweep(sweep), sweep.parent)
+    assert [s.ambient_c for s in specs] == [30.0, 42.0] and not any(map(kernel_bound, specs))
+    assert specs[0].weather is not None and specs[0].housing is not None
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    mission = load_mission(mission_file)
+    for spec in specs:
+        (rows,) = run_chunk([spec])
+        row = rows.scenario
+        assert row["status"] == "ok", row["error"]
+        assert row["engine_used"] == "reference" and "[weather]" in row["engine_reason"]
+        expected = simulate(mission, "paper", ambient_c=spec.ambient_c, step_s=1.0).summary()
+        for key in (
+            "energy_to_battery_wh",
+            "max_abs_winding_temperature_difference_k",
+            "peak_winding_temperature_front_c",
+            "peak_winding_temperature_rear_c",
+            "peak_housing_temperature_front_c",
+            "peak_housing_temperature_rear_c",
+            "mission_time_s",
+            "thermal_stop_count",
+        ):
+            assert row[key] == pytest.approx(expected[key], rel=1e-9, abs=1e-9), key
+    assert specs[0].scenario_id != specs[1].scenario_id
+
+
+def test_without_ambients_a_weather_sweep_runs_the_weathers_own_start(tmp_path):
+    sweep, mission_file = hot_day_sweep(tmp_path, "")
+    (spec,) = expand(load_sweep(sweep), sweep.parent)
+    assert spec.ambient_c == load_mission(mission_file).config.ambient_temperature_c == 38.8
+
+
+def test_a_sweep_without_weather_keeps_its_scenario_ids():
+    """The weather's, housing's and wire's fields are left out of the id while None: the ids
+    of examples/network-sweep.toml (unloaded wire, no weather) are those its specs had before
+    the fields were added (computed with the code of the commit before the wire's field,
+    4fae475, and copied here)."""
+    path = ROOT / "examples" / "network-sweep.toml"
+    specs = expand(load_sweep(path), path.parent)
+    assert len(specs) == 720
+    assert [s.scenario_id for s in specs[:4]] == [
+        "1730ea289cc5680c",
+        "9d045953335649f9",
+        "4464e7986a797962",
+        "ec5da7e8c1c19084",
+    ]
+    assert specs[-1].scenario_id == "f25b235ace2684bb"
