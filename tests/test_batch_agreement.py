@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("numba")
 
 from linewalk.batch import Scenario, run_batch
-from linewalk.batch.engine import DETAIL_NOT_KEPT, run_kernel
+from linewalk.batch.engine import run_kernel
 from linewalk.batch.pack import kernel_reason
 from linewalk.batch.scenario import scenario_mission
 from linewalk.line.generate import SpanDraw, generated_mission, random_ambient_c, random_robot
@@ -91,11 +91,8 @@ def _agree(result, scenario: Scenario) -> None:
     h = scenario.time_step_s
     want = [(round(e.time_s / h), str(e.kind)) for e in ref.events]
     assert _events(result) == want, scenario.name
-    # the details too: the reference's text, but the kinds whose detail the kernel does not keep
-    details = [
-        (step, kind, "" if e.kind in DETAIL_NOT_KEPT else e.detail)
-        for (step, kind), e in zip(want, ref.events, strict=True)
-    ]
+    # the details too: the reference's text
+    details = [(step, kind, e.detail) for (step, kind), e in zip(want, ref.events, strict=True)]
     assert _details(result) == details, scenario.name
     summary = ref.summary()
     for key in ENERGY_KEYS:

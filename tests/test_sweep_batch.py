@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 import linewalk.sweep.batched as batched
-from linewalk.batch.engine import DETAIL_NOT_KEPT
 from linewalk.params.sweep import load_sweep
 from linewalk.sweep.batched import run_chunk
 from linewalk.sweep.cluster import make_tasks
@@ -72,11 +71,9 @@ def same(a: object, b: object, key: str = "") -> bool:
     return a == b
 
 
-def assert_same_rows(reference, batch, *, detail: bool) -> None:
-    """Every field of the scenario, span and event rows equal (not close: the kernel's
-    arithmetic is the reference's, tests/test_batch_agreement.py); with ``detail`` False the
-    details of the kinds the kernel leaves empty (batch.engine.DETAIL_NOT_KEPT) are not
-    compared."""
+def assert_same_rows(reference, batch) -> None:
+    """Every field of the scenario, span and event rows equal, the events' details too (not
+    close: the kernel's arithmetic is the reference's, tests/test_batch_agreement.py)."""
     assert set(reference.scenario) == set(batch.scenario)
     for key, value in reference.scenario.items():
         if key not in ENGINE_COLUMNS | RUN_COLUMNS:
@@ -90,8 +87,7 @@ def assert_same_rows(reference, batch, *, detail: bool) -> None:
     assert len(reference.events) == len(batch.events) > 0
     for a, b in zip(reference.events, batch.events, strict=True):
         for key, value in a.items():
-            kept = detail or a["kind"] not in DETAIL_NOT_KEPT
-            if key != "scenario_id" and (kept or key != "detail"):
+            if key != "scenario_id":
                 assert value == b[key], (key, value, b[key])
 
 
@@ -110,7 +106,7 @@ def test_a_chunk_on_the_kernel_gives_the_reference_paths_rows(tmp_path):
         spec = next(s for s in specs if s.scenario_id == batch.scenario["scenario_id"])
         reference = run_scenario(spec.model_copy(update={"engine": "reference"}))
         assert reference.scenario["engine_used"] == "reference"
-        assert_same_rows(reference, batch, detail=False)
+        assert_same_rows(reference, batch)
         stops += batch.scenario["thermal_stop_count"]
         details += sum(bool(e["detail"]) for e in batch.events)
     assert stops >= 1  # the comparison covers the stop-and-cool rule and its span rows
@@ -129,7 +125,7 @@ def test_what_the_kernel_hands_back_runs_on_the_reference_in_the_same_chunk(tmp_
     assert [u for u, _ in used] == ["reference", "kernel", "reference", "kernel"]
     assert "line_model = 'loaded'" in used[0][1] and used[1][1] == ""
     reference = run_scenario(loaded[1].model_copy(update={"engine": "reference"}))
-    assert_same_rows(reference, rows[2], detail=True)
+    assert_same_rows(reference, rows[2])
 
 
 def test_a_failing_scenario_is_a_row_of_its_chunk(tmp_path, monkeypatch):

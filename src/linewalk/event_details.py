@@ -13,6 +13,10 @@ import math
 
 #: why a thermal stop ended by the hysteresis (every estimate back below its resume level)
 COOLED = "cooled"
+#: why a thermal stop began (the detail of its event): a flange estimate at its stop level,
+#: or a winding estimate at its stop level (or not finite)
+FLANGE_LIMIT = "flange_limit"
+WINDING_LIMIT = "winding_limit"
 
 
 def thermal_resume(stopped_s: float, why: str) -> str:

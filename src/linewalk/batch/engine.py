@@ -26,12 +26,8 @@ from linewalk.sim.result import ENDINGS, EnergyAudit
 from linewalk.units import joules_to_wh
 from linewalk.vocabulary import RUN_EVENT_KINDS, EventKind
 
-__all__ = ["DETAIL_NOT_KEPT", "HANDED_BACK", "event_detail", "kernel", "run_kernel", "run_packed"]
+__all__ = ["HANDED_BACK", "event_detail", "kernel", "run_kernel", "run_packed"]
 
-#: the event kinds whose detail the kernel's events leave empty: the thermal stop's reason
-#: ("flange_limit" or "winding_limit") is decided on the estimates before the step, which the
-#: kernel has replaced by the time it emits the stop
-DETAIL_NOT_KEPT = (EventKind.THERMAL_STOP,)
 
 #: why the kernel handed a run back (X_STATUS)
 HANDED_BACK = {
@@ -204,12 +200,13 @@ def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s:
     """The ``detail`` the reference simulator writes for scenario ``j``'s event row ``e``,
     from the values the kernel kept in it (kernel_loop.emit) with the reference's own
     functions (linewalk.event_details, the supervisor's); ``stop_s``: when the last thermal
-    stop began. "" for the kinds whose detail needs what the kernel does not keep (the
-    thermal stop's reason: the estimates at the safety supervisor's decision) or that have
-    none (drive shortfall, battery full, mission complete)."""
+    stop began. "" for the kinds that have none (drive shortfall, battery full, mission
+    complete)."""
     t, pos = float(e[0]), float(e[2])
     a, b, c = (float(v) for v in e[L.EVENT_VALUES : L.EVENT_VALUES + 3])
     p = packed.P[j]
+    if kind is EventKind.THERMAL_STOP:  # the reason the safety rule kept (X_SAFETY_REASON)
+        return details.FLANGE_LIMIT if a == L.STOP_FLANGE else details.WINDING_LIMIT
     if kind is EventKind.THERMAL_RESUME:  # the kernel's stops end by the hysteresis only
         return details.thermal_resume(t - stop_s, details.COOLED)
     if kind is EventKind.OVERSPEED:

@@ -56,6 +56,8 @@ from linewalk.batch.layout import (
     SAFETY_HOLDING,
     SAFETY_RUN,
     SAFETY_STOPPING,
+    STOP_FLANGE,
+    STOP_WINDING,
     STRATEGY_PAPER,
     STRATEGY_SERVO,
     X_BRAKING,
@@ -74,6 +76,7 @@ from linewalk.batch.layout import (
     X_PP_BALANCING,
     X_PP_SHARE,
     X_SAFETY,
+    X_SAFETY_REASON,
     X_STARTING,
 )
 from linewalk.batch.line_kernel import geometry_kept
@@ -127,12 +130,16 @@ def safety_update(p, x, clamped):
     winding = max(x[X_EST_WF], x[X_EST_WR])
     state = x[X_SAFETY]
     if state == SAFETY_RUN:
-        if flange >= p[P_FLANGE_STOP] or (
+        if flange >= p[P_FLANGE_STOP]:
+            x[X_SAFETY] = SAFETY_STOPPING
+            x[X_SAFETY_REASON] = STOP_FLANGE
+        elif (
             winding >= p[P_WIND_STOP]
             or not math.isfinite(x[X_EST_WF])
             or not math.isfinite(x[X_EST_WR])
         ):
             x[X_SAFETY] = SAFETY_STOPPING
+            x[X_SAFETY_REASON] = STOP_WINDING
     elif state == SAFETY_STOPPING:
         if clamped:
             x[X_SAFETY] = SAFETY_HOLDING

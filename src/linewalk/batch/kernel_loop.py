@@ -34,6 +34,7 @@ from linewalk.batch.layout import (
     EV_POWERED_BRAKING,
     EV_STALLED,
     EV_THERMAL_RUNAWAY,
+    EV_THERMAL_STOP,
     EV_WINDING_LIMIT_EXCEEDED,
     EVENT_VALUES,
     MODE_BRAKE,
@@ -89,6 +90,7 @@ from linewalk.batch.layout import (
     X_N_EVENTS,
     X_POS,
     X_SAFETY,
+    X_SAFETY_REASON,
     X_SOC,
     X_SPEED_PREV,
     X_STALL_S,
@@ -187,6 +189,8 @@ def emit(x, ev, t, code, position, span):
         a = x[X_SOC]
     elif code == EV_STALLED:
         a = x[X_STALL_S]
+    elif code == EV_THERMAL_STOP:
+        a = x[X_SAFETY_REASON]
     elif code in (EV_POWERED_BRAKING, EV_ABOVE_RATING):
         a, c = x[X_V], x[X_UNPL]
     ev[n, EVENT_VALUES] = a

@@ -256,6 +256,9 @@ MODE_HOLD = 2
 SAFETY_RUN = 0
 SAFETY_STOPPING = 1
 SAFETY_HOLDING = 2
+#: X_SAFETY_REASON: why the last thermal stop began (SafetySupervisor.reason)
+STOP_FLANGE = 1.0
+STOP_WINDING = 2.0
 
 #: the bindings the loop tells apart (linewalk.vocabulary.Binding)
 B_NONE = 0

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pydantic import Field, model_validator
 
-from linewalk.event_details import COOLED
+from linewalk.event_details import COOLED, FLANGE_LIMIT, WINDING_LIMIT
 from linewalk.interface import Measurement, WindingEstimate
 from linewalk.params.base import Record, check
 
@@ -76,9 +76,9 @@ class SafetySupervisor:
         lim = self.limits
         if self.state is SafetyState.RUN:
             if max(flanges) >= lim.flange_stop_c:
-                self.state, self.reason = SafetyState.STOPPING, "flange_limit"
+                self.state, self.reason = SafetyState.STOPPING, FLANGE_LIMIT
             elif max(windings) >= lim.winding_stop_c or not all(map(math.isfinite, windings)):
-                self.state, self.reason = SafetyState.STOPPING, "winding_limit"
+                self.state, self.reason = SafetyState.STOPPING, WINDING_LIMIT
         elif self.state is SafetyState.STOPPING:
             if m.clamped:
                 self.state = SafetyState.HOLDING

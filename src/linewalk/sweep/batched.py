@@ -10,8 +10,7 @@ The rows are those of :mod:`linewalk.sweep.runner` field by field (tests/test_sw
 compares them on the same scenarios), plus ``engine_used`` ("kernel" or "reference") and
 ``engine_reason`` (why the reference ran it). Two fields the kernel does not keep are rebuilt
 from what it does: ``distance_m`` is the position of the run's ending event and a span was
-``reached`` when it has a peak temperature. The kernel leaves a thermal stop's ``detail``
-empty (linewalk.batch.engine.DETAIL_NOT_KEPT).
+``reached`` when it has a peak temperature.
 """
 
 from __future__ import annotations
