@@ -94,10 +94,9 @@ def build(cls: type[R], data: dict[str, Any], source: str = "<input>") -> R:
 @functools.cache
 def _one_field(cls: type[BaseModel], name: str) -> type[Record]:
     field = cls.model_fields[name]
-    annotation: Any = field.annotation
-    model: type[Record] = create_model(  # the field with its bounds, alone, under cls's name
-        cls.__name__, __base__=Record, **{name: (annotation, field)}
-    )
+    definitions: dict[str, Any] = {name: (field.annotation, field)}
+    # the field with its bounds, alone, under cls's name
+    model: type[Record] = create_model(cls.__name__, __base__=Record, **definitions)
     return model
 
 
