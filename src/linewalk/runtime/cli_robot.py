@@ -156,12 +156,35 @@ def robot_main(argv: Sequence[str]) -> int:
     args = robot_parser().parse_args(argv)
     _logging(args.log_level)
     os.umask(0o077)
+    mission, robot_id, address, command_key = _robot_setup(args)
+    hardware = None if args.backend == "simulator" else _hardware(args, mission)
+    try:
+        return _robot_run(args, mission, robot_id, address, command_key, hardware)
+    finally:
+        # whatever ended the run (its end, a signal, an exception anywhere above): outputs
+        # safe, PWM off and the clamp engaged (close is idempotent)
+        _close(hardware)
+
+
+def _close(hardware: Any) -> None:
+    if hardware is None:
+        return
+    hardware.close()
+    logging.getLogger("linewalk.runtime").info("hardware closed: outputs off, clamp engaged")
+
+
+def _robot_run(
+    args: argparse.Namespace,
+    mission: Any,
+    robot_id: str,
+    address: Any,
+    command_key: bytes,
+    hardware: Any,
+) -> int:
     from linewalk.runtime.loop import RobotRuntime, line_profile
     from linewalk.telemetry.link import RobotLink
     from linewalk.telemetry.outbox import Outbox
 
-    mission, robot_id, address, command_key = _robot_setup(args)
-    hardware = None if args.backend == "simulator" else _hardware(args, mission)
     outbox = Outbox(str(args.outbox), args.outbox_budget_records, args.fsync)
     step_s = mission.config.simulation.step_s
     period = (args.telemetry_period_s or step_s) / args.speedup if args.speedup > 0 else None
@@ -181,8 +204,8 @@ def robot_main(argv: Sequence[str]) -> int:
         if runtime is not None:
             runtime.stop()
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        signal.signal(signum, on_signal)  # each ends the loop: the outputs go safe on the way out
     log = logging.getLogger("linewalk.runtime")
     log.info(
         "robot %s: boot %s, outbox %s holds %d records",
@@ -229,8 +252,10 @@ def robot_main(argv: Sequence[str]) -> int:
         link.start()
         if stop.is_set():
             runtime.stop()
-        reason = runtime.run()
-        hardware.close()
+        try:
+            reason = runtime.run()
+        finally:
+            _close(hardware)  # before the flush below, which may take seconds
         log.info(
             "robot %s: runtime ended (%s) after %d steps, %d overruns",
             robot_id,

@@ -26,10 +26,12 @@ disabled; in SERVO front/rear are.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
 
@@ -190,6 +192,14 @@ class PwmChannel:
         if enable != self._enabled:
             self._write("enable", "1" if enable else "0")
             self._enabled = enable
+
+    def off(self) -> None:
+        """Disabled, then a zero duty: written whatever was written before."""
+        self._duty_ns, self._enabled = -1, None
+        self._write("enable", "0")
+        self._enabled = False
+        self._write("duty_cycle", "0")
+        self._duty_ns = 0
 
 
 def _probe(
@@ -376,12 +386,22 @@ class LinuxHardware:
         )
 
     def close(self) -> None:
+        """Outputs safe: the probe's test current, every PWM channel off, the clamp engaged.
+        Each step is tried whatever the one before it raised (a write that fails must not keep
+        the clamp open); may be called more than once."""
         self._stop.set()
+        steps: list[tuple[str, Callable[[], None]]] = []
         if self.probe is not None:
-            self.probe.abort()
-        self._set_share(math.nan)
-        for channel in (self.front, self.rear, self.servo):
-            channel.set(0.0)
-        self._clamp(True)
-        if self._thread is not None:
+            steps.append(("winding probe", self.probe.abort))
+        if self.servo_share is not None:
+            steps.append(("servo share PWM", self.servo_share.off))
+        for name, channel in (("front", self.front), ("rear", self.rear), ("servo", self.servo)):
+            steps.append((f"{name} PWM", channel.off))
+        steps.append(("clamp", functools.partial(self._clamp, True)))
+        for name, action in steps:
+            try:
+                action()
+            except Exception as error:  # the next output must still go safe
+                log.error("closing the hardware: %s not made safe: %s", name, error)
+        if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2)
