@@ -35,7 +35,15 @@ stretch it cannot pass costs at most one full cool-down plus ``stall_timeout_s``
 auxiliaries; when the battery's remaining energy above its minimum charge falls to that, it
 stops, clamps and raises ``battery_reserve``.
 
-Both halts are final: the clamp holds and the supervisor says so every step until a person
+**Hardware fault.** On the robot, a measurement that fails its plausibility check (a NaN,
+text or absurd wheel-encoder speed, an odometry jump; :mod:`linewalk.runtime.plausibility`) is
+handed to :meth:`Supervisor.hardware_fault`: a ``hardware_fault`` event naming it, and a halt
+like the others. While the speed sensor is not trusted the halt cannot wait for the measured
+speed to fall: it brakes blind in servo mode (setpoint 0) for ``BLIND_STOP_FACTOR`` times the
+servo response's time from the last good speed down to the clamp's engage threshold (at once if
+it was below), then engages the clamp.
+
+The halts are final: the clamp holds and the supervisor says so every step until a person
 decides (on the robot: the ground station).
 """
 
@@ -52,6 +60,7 @@ from linewalk.control.controller import previewed
 from linewalk.control.envelope import MEANS_NAMES, EnvelopeMap, Means
 from linewalk.control.safety import SafetyState
 from linewalk.control.supervisor_records import (
+    BLIND_STOP_FACTOR,
     CLAMP_SPEED_FRACTION,
     MAX_PENDING_EVENTS,
     SHORT_BINDINGS,
@@ -60,6 +69,7 @@ from linewalk.control.supervisor_records import (
     SupervisorParams,
     _Watch,
     braking_short,
+    halt_binding,
 )
 from linewalk.control.supervisor_records import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
 from linewalk.interface import Command, EventKind, Measurement, Mode, WindingEstimate
@@ -100,6 +110,9 @@ class Supervisor:
         self._speed_prev = 0.0
         self._braking_steps = 0  # consecutive steps measured in unpowered braking
         self._watch = _Watch()
+        #: False once the speed sensor has failed (the measured speed is its last good value)
+        self.speed_trusted = True
+        self._blind_until_s = -math.inf  # the blind servo stop brakes until then
         # bounded: a loop that never asks for them cannot make the supervisor grow
         self._events: deque[SupervisorEvent] = deque(maxlen=MAX_PENDING_EVENTS)
 
@@ -115,7 +128,11 @@ class Supervisor:
 
     # ------------------------------------------------------------------ halts
     def _halt_command(self, m: Measurement, binding: str) -> Command:
-        if m.clamped or abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * self.clamp_speed_m_per_s:
+        if not self.speed_trusted:  # the speed is unknown: a timed servo stop, then the clamp
+            slowed = m.time_s >= self._blind_until_s - 1e-9
+        else:
+            slowed = abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * self.clamp_speed_m_per_s
+        if m.clamped or slowed:
             return Command(Mode.HOLD, binding=binding)
         return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=binding)
 
@@ -123,7 +140,24 @@ class Supervisor:
         self.halt, self.halt_reason = halt, reason
         self._leave_escalation()
         self._emit(EventKind(halt.value), m, reason, **data)
-        return self._halt_command(m, halt.value)
+        return self._halt_command(m, halt_binding(halt))
+
+    def hardware_fault(self, m: Measurement, detail: str, speed_trusted: bool = True) -> None:
+        """A sensor failed its plausibility check (``detail`` names it, its value and what was
+        expected; ``m`` carries the last good values): a ``hardware_fault`` event, and the robot
+        halts on the clamp (unless halted already). ``speed_trusted=False``: the measured speed
+        is no longer the robot's, so the halt brakes blind for a bounded time before it clamps."""
+        if not speed_trusted and self.speed_trusted:
+            self.speed_trusted = False
+            threshold = CLAMP_SPEED_FRACTION * self.clamp_speed_m_per_s
+            v = abs(m.speed_m_per_s)
+            tau = self.model.dt.robot.servo_amplifier.speed_time_constant_s
+            blind = BLIND_STOP_FACTOR * tau * math.log(v / threshold) if v > threshold else 0.0
+            self._blind_until_s = m.time_s + blind + (self.period_s if blind > 0.0 else 0.0)
+        self._emit(EventKind.HARDWARE_FAULT, m, detail)
+        if self.halt is None:
+            self.halt, self.halt_reason = Halt.HARDWARE_FAULT, detail
+            self._leave_escalation()
 
     def _leave_escalation(self) -> None:
         self.escalation, self.unplanned = Means.NOMINAL, False
@@ -206,7 +240,7 @@ class Supervisor:
         pos = m.position_m
         v = max(m.speed_m_per_s, 0.0)
         if self.halt is not None:
-            return self._halt_command(m, self.halt.value)
+            return self._halt_command(m, halt_binding(self.halt))
         why = self._watchdog(m, command, thermal)
         if why:
             return self._set_halt(m, Halt.CANNOT_PROCEED, why)

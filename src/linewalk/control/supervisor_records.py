@@ -75,6 +75,21 @@ class Halt(enum.Enum):
 
     CANNOT_PROCEED = EventKind.CANNOT_PROCEED.value
     BATTERY_RESERVE = EventKind.BATTERY_RESERVE.value
+    #: a sensor the robot cannot do without failed its plausibility check (the robot runtime's
+    #: :mod:`linewalk.runtime.plausibility`); its commands carry ``cannot_proceed`` (the wire's
+    #: bindings are fixed in schema version 1), the alarm names the fault
+    HARDWARE_FAULT = EventKind.HARDWARE_FAULT.value
+
+
+def halt_binding(halt: Halt) -> str:
+    """The binding a halt's commands carry (a :class:`~linewalk.vocabulary.Binding` text)."""
+    return Binding.CANNOT_PROCEED if halt is Halt.HARDWARE_FAULT else halt.value
+
+
+#: a halting robot whose speed sensor failed brakes blind in servo mode for this multiple of the
+#: time its servo amplifiers' first-order response needs to fall from the last good speed to the
+#: clamp's engage threshold, then engages the clamp (2×: margin for a force-limited braking)
+BLIND_STOP_FACTOR = 2.0
 
 
 @dataclass(frozen=True, slots=True)

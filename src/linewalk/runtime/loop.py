@@ -2,8 +2,8 @@
 
     loop = ClosedLoop(gate, estimator, hardware.apply, hardware.measure(0))   # linewalk.closed_loop
     each period:  operator commands queued since the last one are applied
-                  command → hardware → estimate (loop.step; the gate is the mission controller
-                  unless stopped)
+                  command → hardware → plausibility → estimate (loop.step; the gate is the
+                  mission controller unless stopped)
                   outbox.append(telemetry record); alarms on their rising edge
 
 The controller object is the one the simulator uses (``build_controller``); it runs unchanged.
@@ -29,13 +29,14 @@ from typing import Any
 from pydantic import ValidationError
 
 from linewalk.closed_loop import ClosedLoop, frozen_heap
-from linewalk.control.controller import SupervisedController
 from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.supervisor import Supervised
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission, estimator_name
 from linewalk.runtime.hardware import Hardware
 from linewalk.runtime.loop_records import RuntimeRecords, alarm_item
 from linewalk.runtime.loop_records import line_profile as line_profile
+from linewalk.runtime.plausibility import MeasurementCheck
 from linewalk.sim.simulator import (
     build_controller,
     build_estimator,
@@ -60,12 +61,13 @@ class OperatorGate:
     """Wraps the mission controller: after an operator ``stop`` it brakes to standstill in servo
     mode (speed setpoint 0), then holds on the clamp until ``resume``."""
 
-    def __init__(self, controller: SupervisedController) -> None:
+    def __init__(self, controller: Supervised) -> None:
         self.controller = controller
         self.stopped = False
 
     def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
-        if not self.stopped:
+        if not self.stopped or self.controller.supervisor.halt is not None:
+            # a supervisor's halt (a hardware fault: its speed may be unknown) comes first
             return self.controller.step(t_s, m, est)
         clamp_speed = self.controller.safety.clamp_speed_m_per_s
         if m.clamped or abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * clamp_speed:
@@ -125,6 +127,10 @@ class RobotRuntime(RuntimeRecords):
             estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain, air
         )
         self.gate = OperatorGate(self.controller)
+        #: every measurement of the hardware passes this before anything uses it
+        self.plausibility = MeasurementCheck(
+            mission.line.total_arc_length_m, mission.robot.max_speed_m_per_s
+        )
         #: an operator stop from an earlier boot still in force (alarmed once the loop starts)
         self.restored_stop = outbox.get_meta(OPERATOR_STOP_KEY, 0) == 1
         self.gate.stopped = self.restored_stop
@@ -280,6 +286,22 @@ class RobotRuntime(RuntimeRecords):
         if self.on_record is not None:
             self.on_record()
 
+    def _checked(self, m: Measurement, dt_s: float | None) -> Measurement:
+        """The hardware's measurement with only plausible values; each new fault goes to the
+        supervisor (a ``hardware_fault`` alarm and a halt on the clamp) and the log."""
+        m, faults = self.plausibility.check(m, dt_s)
+        for fault in faults:
+            log.error(
+                "robot %s: hardware fault at %.1f s: %s", self.robot_id, m.time_s, fault.message
+            )
+            self.controller.supervisor.hardware_fault(
+                m, fault.message, speed_trusted=self.plausibility.speed_trusted
+            )
+        return m
+
+    def _actuate(self, t_s: float, dt_s: float, command: Command) -> Measurement:
+        return self._checked(self.hardware.apply(t_s, dt_s, command), dt_s)
+
     def departure_check(self) -> tuple[str, dict[str, Any], float]:
         """The check before departure (linewalk.planning.check, the supervisor's own envelope;
         with ``check_twin`` a twin run for thermal stops and energy too) as one alarm: the
@@ -306,8 +328,8 @@ class RobotRuntime(RuntimeRecords):
         loop = ClosedLoop(
             self.gate,
             self.estimator,
-            self.hardware.apply,
-            self.hardware.measure(self.t_s),
+            self._actuate,
+            self._checked(self.hardware.measure(self.t_s), None),
             self.t_s,
         )
         first: list[tuple[str, dict[str, Any], float]] = [
