@@ -7,6 +7,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -14,6 +15,16 @@ from typing import Any
 from linewalk.units import unit_of
 
 MAX_TEXT_LENGTH = 200
+#: the longest integer literal a payload may hold, sign included (the schema's largest integer,
+#: 2**62, has 19 digits); a longer one is refused before Python converts it (CPython refuses
+#: more than 4300 digits with a ValueError, and converting is quadratic below that)
+MAX_INTEGER_DIGITS = 24
+#: Unicode categories replaced by U+FFFD in the text of a message from a robot: control
+#: characters (NUL, ESC, ...), format characters (the bidi overrides and isolates U+202A-U+202E,
+#: U+2066-U+2069, zero-width ones), lone surrogates (not encodable as UTF-8), line/paragraph
+#: separators
+UNSAFE_TEXT_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
+REPLACEMENT = "\ufffd"
 
 
 class SchemaError(ValueError):
@@ -104,17 +115,78 @@ def check_fields(obj: Any, specs: Mapping[str, FieldSpec], what: str) -> dict[st
     return obj
 
 
-def decode_json(payload: bytes, limit: int, what: str) -> Any:
+def decode_json(payload: bytes, limit: int, what: str, *, clean: bool = False) -> Any:
+    """The JSON of a payload, or SchemaError with the reason: every failure to decode (bad UTF-8,
+    bad JSON, too deep, an integer of more than :data:`MAX_INTEGER_DIGITS` digits, a number that
+    is not a finite float, NaN/Infinity) is a SchemaError, nothing else escapes.
+
+    ``clean``: every string (keys too) has its unsafe characters replaced
+    (:func:`clean_text`); the ground station decodes what robots send this way."""
     if len(payload) > limit:
         raise SchemaError(f"{what}: payload of {len(payload)} bytes, at most {limit}")
     try:
-        return json.loads(payload.decode("utf-8"), parse_constant=_reject_constant)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
-        raise SchemaError(f"{what}: not JSON ({error})") from None
+        obj = json.loads(
+            payload.decode("utf-8"),
+            parse_constant=_reject_constant,
+            parse_int=_parse_int,
+            parse_float=_parse_float,
+        )
+        return _clean(obj) if clean else obj
+    except SchemaError as error:
+        raise SchemaError(f"{what}: {error}") from None
+    except (ValueError, RecursionError, MemoryError) as error:  # JSONDecodeError, UTF-8 included
+        raise SchemaError(f"{what}: not JSON ({str(error)[:200]})") from None
+
+
+def _parse_int(text: str) -> int:
+    if len(text) > MAX_INTEGER_DIGITS:
+        raise SchemaError(f"an integer of {len(text)} characters, at most {MAX_INTEGER_DIGITS}")
+    return int(text)
+
+
+def _parse_float(text: str) -> float:
+    if len(text) > 64:
+        raise SchemaError(f"a number of {len(text)} characters, at most 64")
+    value = float(text)
+    if not math.isfinite(value):
+        raise SchemaError(f"number {text[:40]} is out of range (not a finite float)")
+    return value
 
 
 def _reject_constant(name: str) -> Any:
     raise SchemaError(f"JSON constant {name} is not allowed (send null for unknown)")
+
+
+def clean_text(text: str) -> str:
+    """``text`` with every character of :data:`UNSAFE_TEXT_CATEGORIES` replaced by U+FFFD (one
+    for one: the length is kept)."""
+    if text.isprintable():  # fast path: no Cc, Cf, Cs, Zl, Zp (nor others) in it
+        return text
+    return "".join(
+        REPLACEMENT if unicodedata.category(c) in UNSAFE_TEXT_CATEGORIES else c for c in text
+    )
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, str):
+        return clean_text(obj)
+    if isinstance(obj, dict):
+        return {clean_text(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def finite_float(value: Any) -> float | None:
+    """``value`` as a float if it is a finite number (not a bool), else None (an int too large
+    for a float included)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
 
 
 def dumps(obj: Any) -> bytes:

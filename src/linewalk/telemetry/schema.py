@@ -63,7 +63,12 @@ TOPICS: dict[str, tuple[str, int, bool, str]] = {
     ),
     "status": ("robot → ground", 1, True, "online/offline (the offline one is the MQTT will)"),
     "profile": ("robot → ground", 1, True, "the mission's line profile, for the dashboard"),
-    "ack": ("ground → robot", 1, False, "sequences the ground station has committed to its store"),
+    "ack": (
+        "ground → robot",
+        1,
+        False,
+        "sequences the ground station has committed to its store (or refused for good)",
+    ),
     "command": ("ground → robot", 1, False, "signed operator commands: stop, resume, ΔT_max"),
 }
 
@@ -80,6 +85,17 @@ MAX_RECORDS_PER_MESSAGE = 500
 MAX_CONTROL_MESSAGE_BYTES = 4096  # command, status
 MAX_ACK_MESSAGE_BYTES = 64 * 1024
 MAX_PROFILE_MESSAGE_BYTES = 128 * 1024
+MAX_PROFILE_POINTS = 10_000
+MAX_PROFILE_TOWERS = 1_000
+#: a profile's bounds: those of a telemetry record's chainage and elevation
+PROFILE_CHAINAGE_RANGE_M = (
+    FIELDS["telemetry"]["horizontal_chainage_m"].minimum or 0.0,
+    FIELDS["telemetry"]["horizontal_chainage_m"].maximum or 0.0,
+)
+PROFILE_ELEVATION_RANGE_M = (
+    FIELDS["telemetry"]["elevation_m"].minimum or 0.0,
+    FIELDS["telemetry"]["elevation_m"].maximum or 0.0,
+)
 
 #: the envelope of a records message
 ENVELOPE_FIELDS: dict[str, FieldSpec] = {
@@ -205,7 +221,7 @@ class RecordsMessage:
 def decode_records(payload: bytes, topic_robot_id: str | None = None) -> RecordsMessage:
     """Validate a records message. The envelope must be valid (else SchemaError); each record is
     checked on its own: invalid ones are returned in ``rejected`` with their reason."""
-    obj = decode_json(payload, MAX_RECORDS_MESSAGE_BYTES, "records message")
+    obj = decode_json(payload, MAX_RECORDS_MESSAGE_BYTES, "records message", clean=True)
     if not isinstance(obj, dict):
         raise SchemaError(f"records message: expected a JSON object, got {type(obj).__name__}")
     records = obj.get("records")
@@ -289,13 +305,18 @@ def to_ranges(sequences: Iterable[int]) -> list[list[int]]:
 
 
 def decode_status(payload: bytes) -> dict[str, Any]:
-    obj = decode_json(payload, MAX_CONTROL_MESSAGE_BYTES, "status")
+    obj = decode_json(payload, MAX_CONTROL_MESSAGE_BYTES, "status", clean=True)
     return _check_envelope(obj, STATUS_FIELDS, "status")
 
 
 def decode_profile(payload: bytes) -> dict[str, Any]:
+    """A line profile, bounded as telemetry is: chainages within
+    :data:`PROFILE_CHAINAGE_RANGE_M`, elevations within :data:`PROFILE_ELEVATION_RANGE_M`, at
+    most :data:`MAX_PROFILE_POINTS` points and :data:`MAX_PROFILE_TOWERS` towers."""
     obj = _check_envelope(
-        decode_json(payload, MAX_PROFILE_MESSAGE_BYTES, "profile"), PROFILE_FIELDS, "profile"
+        decode_json(payload, MAX_PROFILE_MESSAGE_BYTES, "profile", clean=True),
+        PROFILE_FIELDS,
+        "profile",
     )
     xs, ys = obj["horizontal_chainage_m"], obj["elevation_m"]
     tx, tids = obj["tower_horizontal_chainage_m"], obj["tower_ids"]
@@ -310,6 +331,19 @@ def decode_profile(payload: bytes) -> dict[str, Any]:
             "profile: chainage/elevation (and towers/ids) must be numbers of equal "
             "length, tower ids short strings"
         )
+    if len(xs) > MAX_PROFILE_POINTS or len(tx) > MAX_PROFILE_TOWERS:
+        raise SchemaError(
+            f"profile: {len(xs)} points and {len(tx)} towers, at most {MAX_PROFILE_POINTS} "
+            f"and {MAX_PROFILE_TOWERS}"
+        )
+    for name, values, (lo, hi) in (
+        ("horizontal_chainage_m", xs, PROFILE_CHAINAGE_RANGE_M),
+        ("elevation_m", ys, PROFILE_ELEVATION_RANGE_M),
+        ("tower_horizontal_chainage_m", tx, PROFILE_CHAINAGE_RANGE_M),
+    ):
+        bad = next((v for v in values if not lo <= v <= hi), None)
+        if bad is not None:
+            raise SchemaError(f"profile: {name} has {bad!r} m, expected {lo:g} … {hi:g} m")
     return obj
 
 
