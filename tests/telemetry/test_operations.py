@@ -48,6 +48,7 @@ def test_store_files_are_private_and_retention_deletes_by_age(tmp_path: Path) ->
         "telemetry": 0,
         "events": 0,
         "rejections": 0,
+        "refused_records": 0,
         "logins": 0,
         "commands": 0,
     }

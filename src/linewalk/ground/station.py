@@ -6,6 +6,14 @@ transaction and only then publishes, per (robot, boot), an ack naming every sequ
 (new or duplicate), plus the highest contiguous sequence. A crash between commit and ack costs
 only a retransmission (the duplicates are ignored and re-acknowledged).
 
+Every message is checked on its own: one that fails, in any way (bad JSON, a schema error, a bug
+its content triggers), is rejected alone (a row in the rejections, a log line) and the rest of
+its batch is stored and acknowledged; if the batch's commit fails, each message is committed on
+its own. A record the station refuses for good (it does not match the schema, e.g. a null where
+none is allowed) is recorded once with its reason and acknowledged like a stored one, so that
+the robot's outbox drops it instead of resending it forever. Warnings are rate-limited per robot
+(:class:`LogLimiter`); the rejections table keeps every one.
+
 The station's MQTT session is persistent (``clean_start=False``) so the broker queues records
 while the station is down; the broker is not trusted to be durable: the robot's outbox is. Every
 loss of the broker link is logged with the broker's reason (a taken-over session included) and
@@ -20,20 +28,20 @@ command. The robot's answer, a ``command_result`` record, completes the audit ro
 from __future__ import annotations
 
 import logging
-import math
 import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import paho.mqtt.client as mqtt
 from paho.mqtt.reasoncodes import ReasonCode
 
 from linewalk.ground.config import CommandLimits
-from linewalk.ground.store import GroundStore
+from linewalk.ground.store import BatchResult, GroundStore
 from linewalk.telemetry.commands import sign_command
+from linewalk.telemetry.fields import finite_float
 from linewalk.telemetry.link import BrokerAddress, connect_properties, make_client
 from linewalk.telemetry.schema import (
     COMMANDS,
@@ -51,6 +59,67 @@ log = logging.getLogger("linewalk.ground")
 
 #: sequences per ack message at most (keeps an ack well under MAX_ACK_MESSAGE_BYTES)
 ACK_CHUNK = 2000
+
+
+@dataclass(slots=True)
+class _Message:
+    """One message of a batch, checked: what it adds to the store."""
+
+    topic: str
+    robot_id: str  # "?" if the topic names none
+    records: list[tuple[str, str, dict[str, Any]]] = field(default_factory=list)
+    refused: list[tuple[str, str, int, str, str]] = field(default_factory=list)
+    rejections: list[tuple[str, str]] = field(default_factory=list)
+    status: dict[str, Any] | None = None
+    profile: dict[str, Any] | None = None
+
+
+def _robot_of(name: str) -> str:
+    try:
+        return parse_topic(name)[0]
+    except SchemaError:
+        return "?"
+
+
+class LogLimiter:
+    """At most ``per_window`` log lines per key (a robot) in ``window_s``; the number held back
+    is logged when the key's next window opens. Bounded: at most ``max_keys`` keys."""
+
+    def __init__(
+        self,
+        per_window: int = 10,
+        window_s: float = 60.0,
+        clock: Callable[[], float] = time.monotonic,
+        max_keys: int = 1000,
+    ) -> None:
+        self.per_window = per_window
+        self.window_s = window_s
+        self.clock = clock
+        self.max_keys = max_keys
+        self._windows: dict[str, list[float]] = {}  # key -> [start, logged, held back]
+        self.suppressed = 0
+
+    def allow(self, key: str) -> bool:
+        now = self.clock()
+        window = self._windows.get(key)
+        if window is None or now - window[0] >= self.window_s:
+            if window is not None and window[2]:
+                log.warning(
+                    "ground: %d more warnings about %s in %g s were not logged one by one "
+                    "(see the rejections on the admin page)",
+                    int(window[2]),
+                    key,
+                    self.window_s,
+                )
+            if window is None and len(self._windows) >= self.max_keys:
+                self._windows.clear()
+            window = self._windows[key] = [now, 0, 0]
+        if window[1] < self.per_window:
+            window[1] += 1
+            return True
+        window[2] += 1
+        self.suppressed += 1
+        return False
 
 
 class CommandRefused(ValueError):
@@ -109,6 +178,7 @@ class GroundStation:
         self.changed = threading.Condition()
         self.listeners: list[Callable[[], None]] = []
         self._queue: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        self._log_limit = LogLimiter()
         self._stop = threading.Event()
         self._connected = threading.Event()
         self._client = make_client(address)
@@ -211,47 +281,116 @@ class GroundStation:
                 n += 1
             try:
                 self._ingest(items)
-            except Exception:
+            except Exception:  # _ingest isolates each message; this is a last resort
                 log.exception("ground: ingest failed (the robots will retransmit)")
                 time.sleep(0.5)
 
+    def _decode(self, name: str, payload: bytes) -> _Message:
+        """One message, checked: what to store, what to refuse; SchemaError if it is rejected
+        as a whole. Changes nothing (a status is applied by the caller)."""
+        robot_id, kind = parse_topic(name)
+        msg = _Message(name, robot_id)
+        if kind == "records":
+            records = decode_records(payload, robot_id)
+            msg.records = [(robot_id, records.boot_id, r) for r in records.records]
+            for seq, reason in records.rejected:
+                if seq is None:  # no sequence to acknowledge: a rejection of its own
+                    msg.rejections.append((name, reason))
+                else:  # refused for good: recorded once and acknowledged
+                    msg.refused.append((robot_id, records.boot_id, seq, name, reason))
+        elif kind == "status":
+            status = decode_status(payload)
+            if status["robot_id"] != robot_id:
+                raise SchemaError("status: robot_id does not match the topic")
+            msg.status = status
+        elif kind == "profile":
+            profile = decode_profile(payload)
+            if profile["robot_id"] != robot_id:
+                raise SchemaError("profile: robot_id does not match the topic")
+            msg.profile = profile
+        else:
+            raise SchemaError(f"topic {name!r} is not one the ground station reads")
+        return msg
+
+    def _reject(self, name: str, reason: str) -> _Message:
+        """A message rejected as a whole: one rejection row, one (rate-limited) log line."""
+        self._warn(_robot_of(name), "ground: message on %s rejected: %s", name[:120], reason)
+        msg = _Message(name, _robot_of(name))
+        msg.rejections.append((name, reason))
+        return msg
+
+    def _warn(self, key: str, text: str, *args: object) -> None:
+        if self._log_limit.allow(key):
+            log.warning(text, *args)
+
     def _ingest(self, items: list[tuple[str, bytes]]) -> None:
-        records: list[tuple[str, str, dict[str, Any]]] = []
-        rejections: list[tuple[str, str]] = []
+        """Check each message on its own (a message that fails, in any way, is rejected alone),
+        commit the batch, then acknowledge. If the batch's commit fails, each message is
+        committed on its own, so one that cannot be stored holds back no other robot's."""
+        messages: list[_Message] = []
         for name, payload in items:
             self.stats.messages += 1
             try:
-                robot_id, kind = parse_topic(name)
-                if kind == "records":
-                    msg = decode_records(payload, robot_id)
-                    records.extend((robot_id, msg.boot_id, r) for r in msg.records)
-                    for seq, reason in msg.rejected:
-                        rejections.append((name, reason))
-                        log.warning("ground: record %s from %s rejected: %s", seq, robot_id, reason)
-                elif kind == "status":
-                    status = decode_status(payload)
-                    if status["robot_id"] != robot_id:
-                        raise SchemaError("status: robot_id does not match the topic")
-                    self.status[robot_id] = {**status, "received_unix_s": time.time()}
-                    if not status["online"]:
-                        log.warning(
-                            "ground: robot %s is offline (its last will or its goodbye)", robot_id
-                        )
-                elif kind == "profile":
-                    profile = decode_profile(payload)
-                    if profile["robot_id"] != robot_id:
-                        raise SchemaError("profile: robot_id does not match the topic")
-                    self.store.put_profile(robot_id, profile)
-                else:
-                    raise SchemaError(f"topic {name!r} is not one the ground station reads")
+                msg = self._decode(name, payload)
+                if msg.profile is not None:
+                    self.store.put_profile(msg.robot_id, msg.profile)
             except SchemaError as error:
-                rejections.append((name, str(error)))
-                log.warning("ground: message on %s rejected: %s", name[:120], error)
-        self.stats.rejected += len(rejections)
-        held, stored, duplicates = self.store.insert_batch(records, rejections)
-        self.stats.stored += stored
-        self.stats.duplicates += duplicates
-        for (robot_id, boot_id), seqs in held.items():
+                msg = self._reject(name, str(error))
+            except Exception as error:  # a bug or a store failure: this message alone
+                log.exception("ground: message on %s could not be processed", name[:120])
+                msg = self._reject(name, f"not processed ({type(error).__name__}: {error})"[:500])
+            if msg.status is not None:
+                self.status[msg.robot_id] = {**msg.status, "received_unix_s": time.time()}
+                if not msg.status["online"]:
+                    log.warning(
+                        "ground: robot %s is offline (its last will or its goodbye)", msg.robot_id
+                    )
+            messages.append(msg)
+        try:
+            results = [self._commit(messages)]
+        except Exception:
+            log.exception(
+                "ground: a batch of %d messages failed; committing each alone", len(items)
+            )
+            results = []
+            for msg in messages:
+                try:
+                    results.append(self._commit([msg]))
+                except Exception as error:
+                    self._warn(
+                        msg.robot_id,
+                        "ground: message on %s not stored (%s: %s); the robot will retransmit",
+                        msg.topic[:120],
+                        type(error).__name__,
+                        error,
+                    )
+                    self.stats.rejected += 1
+        for result in results:
+            self._acknowledge(result)
+        self._notify()
+
+    def _commit(self, messages: list[_Message]) -> BatchResult:
+        rejections = [r for m in messages for r in m.rejections]
+        result = self.store.commit_batch(
+            [r for m in messages for r in m.records],
+            rejections,
+            [r for m in messages for r in m.refused],
+        )
+        self.stats.rejected += len(rejections) + len(result.new_refusals)
+        self.stats.stored += result.stored
+        self.stats.duplicates += result.duplicates
+        for robot_id, _boot, seq, reason in result.new_refusals:
+            self._warn(
+                robot_id,
+                "ground: record %s from %s refused (recorded and acknowledged): %s",
+                seq,
+                robot_id,
+                reason,
+            )
+        return result
+
+    def _acknowledge(self, result: BatchResult) -> None:
+        for (robot_id, boot_id), seqs in result.held.items():
             high = self.store.advance_contiguous(robot_id, boot_id)
             ordered = sorted(set(seqs))
             for start in range(0, len(ordered), ACK_CHUNK):  # bounded ack size
@@ -261,7 +400,6 @@ class GroundStation:
                     qos=1,
                 )
                 self.stats.acks += 1
-        self._notify()
 
     # ------------------------------------------------------------ commands
     def check_command(self, robot_id: str, command: str, value: Any) -> float | None:
@@ -281,13 +419,13 @@ class GroundStation:
             return None
         lo = self.limits.temperature_difference_limit_min_k
         hi = self.limits.temperature_difference_limit_max_k
-        number = value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
-        if number is None or not math.isfinite(number) or not lo <= number <= hi:
+        number = finite_float(value)
+        if number is None or not lo <= number <= hi:
             raise CommandRefused(
                 f"temperature_difference_limit_k = {str(value)[:40]} K: expected "
                 f"a number from {lo:g} to {hi:g} K"
             )
-        return float(number)
+        return number
 
     def send_command(
         self,

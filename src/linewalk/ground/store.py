@@ -3,7 +3,10 @@ created 0600.
 
 Records are keyed by (robot_id, boot_id, sequence); inserting one already held is a duplicate and
 changes nothing (``INSERT OR IGNORE``). The station acknowledges a record only after the
-transaction holding it has committed. Beside the records: the command audit log (who sent what
+transaction holding it has committed. A record the station permanently refuses (it does not
+match the schema) is kept as its key and reason in ``refused_records`` (once: a retransmission
+of it changes nothing) and a row in ``rejections``; it is acknowledged too, so that the robot's
+outbox drops it instead of resending it forever. Beside the records: the command audit log (who sent what
 when, and the robot's answer), dashboard logins, rejected messages, line profiles.
 
 One connection writes (the ingest thread, commands, logins) and another reads (the dashboard),
@@ -21,6 +24,7 @@ import sqlite3
 import threading
 import time
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +60,18 @@ __all__ = [
 ]
 
 
+@dataclass(slots=True)
+class BatchResult:
+    """What one committed batch changed."""
+
+    #: (robot, boot) -> sequences now held (stored, duplicate or refused): the ones to ack
+    held: dict[tuple[str, str], list[int]] = field(default_factory=dict)
+    stored: int = 0
+    duplicates: int = 0
+    #: (robot, boot, sequence, reason) of the records refused for the first time
+    new_refusals: list[tuple[str, str, int, str]] = field(default_factory=list)
+
+
 class GroundStore(StoreQueries):
     """Thread-safe: the writer connection and the reader connection each behind a lock."""
 
@@ -85,8 +101,20 @@ class GroundStore(StoreQueries):
         command_result record answers its command in the audit log in the same transaction.
 
         Returns ({(robot, boot): sequences now held (new or duplicate)}, stored, duplicates)."""
-        held: dict[tuple[str, str], list[int]] = {}
-        stored = duplicates = 0
+        result = self.commit_batch(items, rejections)
+        return result.held, result.stored, result.duplicates
+
+    def commit_batch(
+        self,
+        items: Iterable[tuple[str, str, dict[str, Any]]],
+        rejections: Iterable[tuple[str, str]] = (),
+        refused: Iterable[tuple[str, str, int, str, str]] = (),
+    ) -> BatchResult:
+        """:meth:`insert_batch`, and ``refused`` (robot_id, boot_id, sequence, topic, reason)
+        records: each one's key is kept (and a rejection row written the first time only) and
+        its sequence counts as held (acknowledged)."""
+        result = BatchResult()
+        held = result.held
         now = time.time()
         with self._lock:
             self._db.execute("BEGIN IMMEDIATE")
@@ -110,16 +138,30 @@ class GroundStore(StoreQueries):
                             rec["kind"],
                             rec["time_s"],
                             now,
-                            json.dumps(rec, separators=(",", ":")),
+                            json.dumps(rec, separators=(",", ":"), allow_nan=False),
                         ),
                     )
                     if cur.rowcount:
-                        stored += 1
+                        result.stored += 1
                         if rec["kind"] == "command_result":
                             self._answer(robot_id, rec, now)
                     else:
-                        duplicates += 1
+                        result.duplicates += 1
                     held[key].append(rec["sequence"])
+                for robot_id, boot_id, seq, topic, reason in refused:
+                    cur = self._db.execute(
+                        "INSERT OR IGNORE INTO refused_records (robot_id, boot_id, sequence, "
+                        "received_unix_s, reason) VALUES (?, ?, ?, ?, ?)",
+                        (robot_id, boot_id, seq, now, reason[:500]),
+                    )
+                    if cur.rowcount:
+                        result.new_refusals.append((robot_id, boot_id, seq, reason))
+                        self._db.execute(
+                            "INSERT INTO rejections (received_unix_s, topic, reason) "
+                            "VALUES (?, ?, ?)",
+                            (now, topic[:200], reason[:500]),
+                        )
+                    held.setdefault((robot_id, boot_id), []).append(seq)
                 for topic, reason in rejections:
                     self._db.execute(
                         "INSERT INTO rejections (received_unix_s, topic, reason) VALUES (?, ?, ?)",
@@ -129,7 +171,7 @@ class GroundStore(StoreQueries):
             except BaseException:
                 self._db.execute("ROLLBACK")
                 raise
-        return held, stored, duplicates
+        return result
 
     def _answer(self, robot_id: str, rec: dict[str, Any], now: float) -> None:
         self._db.execute(
@@ -146,7 +188,8 @@ class GroundStore(StoreQueries):
         )
 
     def advance_contiguous(self, robot_id: str, boot_id: str) -> int:
-        """Highest n such that sequences 0..n of the boot are all stored (-1 if 0 is missing)."""
+        """Highest n such that sequences 0..n of the boot are all stored or refused (-1 if 0
+        is missing)."""
         with self._lock:
             row = self._db.execute(
                 "SELECT highest_contiguous FROM boots WHERE robot_id = ? AND boot_id = ?",
@@ -158,8 +201,10 @@ class GroundStore(StoreQueries):
                     s
                     for (s,) in self._db.execute(
                         "SELECT sequence FROM records WHERE robot_id = ? AND boot_id = ? AND "
-                        "sequence > ? ORDER BY sequence LIMIT 2000",
-                        (robot_id, boot_id, high),
+                        "sequence > ? UNION SELECT sequence FROM refused_records WHERE "
+                        "robot_id = ? AND boot_id = ? AND sequence > ? ORDER BY sequence "
+                        "LIMIT 2000",
+                        (robot_id, boot_id, high, robot_id, boot_id, high),
                     )
                 ]
                 moved = False
@@ -301,6 +346,7 @@ class GroundStore(StoreQueries):
                     ).rowcount
                     for table, column in (
                         ("rejections", "received_unix_s"),
+                        ("refused_records", "received_unix_s"),
                         ("logins", "time_unix_s"),
                         ("commands", "sent_unix_s"),
                     ):

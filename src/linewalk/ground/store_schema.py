@@ -22,6 +22,11 @@ CREATE INDEX IF NOT EXISTS records_received ON records (received_unix_s);
 CREATE TABLE IF NOT EXISTS boots (
     robot_id TEXT NOT NULL, boot_id TEXT NOT NULL, first_seen_unix_s REAL NOT NULL,
     highest_contiguous INTEGER NOT NULL DEFAULT -1, PRIMARY KEY (robot_id, boot_id));
+CREATE TABLE IF NOT EXISTS refused_records (
+    robot_id TEXT NOT NULL, boot_id TEXT NOT NULL, sequence INTEGER NOT NULL,
+    received_unix_s REAL NOT NULL, reason TEXT NOT NULL,
+    PRIMARY KEY (robot_id, boot_id, sequence));
+CREATE INDEX IF NOT EXISTS refused_received ON refused_records (received_unix_s);
 CREATE TABLE IF NOT EXISTS profiles (robot_id TEXT PRIMARY KEY, body TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS command_counters (robot_id TEXT PRIMARY KEY, counter INTEGER NOT NULL);
 CREATE TABLE IF NOT EXISTS rejections (
