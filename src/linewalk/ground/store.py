@@ -40,6 +40,7 @@ from linewalk.ground.store_schema import (
     SENT,
     TELEMETRY_COLUMNS,
 )
+from linewalk.telemetry.fields import finite_float
 from linewalk.telemetry.private import private_file
 
 # the names this module held before it was split, importable from here as before
@@ -293,8 +294,12 @@ class GroundStore(StoreQueries):
         address: str,
         reason: str,
     ) -> None:
-        """Audit a command the ground station refused to send (never reached the robot)."""
-        shown = value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+        """Audit a command the ground station refused to send (never reached the robot). The
+        value is stored only if it is a finite number (else null, and its text in the reason:
+        a stored inf/NaN would reach every page that shows the audit log)."""
+        shown = finite_float(value)
+        if value is not None and shown is None:
+            reason = f"{reason} [temperature_difference_limit_k given: {str(value)[:40]}]"
         with self._lock:
             self._db.execute(
                 "INSERT INTO commands (robot_id, command, temperature_difference_limit_k, user, "

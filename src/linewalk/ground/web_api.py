@@ -12,7 +12,6 @@ from typing import Any
 import anyio
 from starlette.requests import Request
 from starlette.responses import (
-    JSONResponse,
     Response,
     StreamingResponse,
 )
@@ -28,15 +27,17 @@ from linewalk.ground.web_live import (
     HISTORY_MAX_POINTS,
     STREAM_KEEPALIVE_S,
     STREAM_MAX_HZ,
+    SafeJSONResponse,
     history_columns,
     snapshot,
+    web_json,
 )
 from linewalk.telemetry.schema import COMMANDS
 
 
 async def snapshot_api(dash: Dashboard, request: Request, session: Session) -> Response:
     data = await anyio.to_thread.run_sync(snapshot, dash.station, dash.robot(request))
-    return JSONResponse(data, headers={"Cache-Control": "no-store"})
+    return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
 
 
 async def stream_api(dash: Dashboard, request: Request, session: Session) -> Response:
@@ -61,7 +62,7 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
                 data["profile"] = None
             else:  # the first one, one the robot sent after the page opened, or a new mission's
                 sent_profile = data["profile"]
-            yield f"data: {json.dumps(data)}\n\n"
+            yield f"data: {web_json(data)}\n\n"
             await asyncio.sleep(1.0 / STREAM_MAX_HZ)
 
     return StreamingResponse(
@@ -85,7 +86,7 @@ async def history_api(dash: Dashboard, request: Request, session: Session) -> Re
     data = await anyio.to_thread.run_sync(
         history_columns, dash.station, robot, boot, _points(request)
     )
-    return JSONResponse(data, headers={"Cache-Control": "no-store"})
+    return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
 
 
 def _export(kind: str) -> Handler:
@@ -114,26 +115,26 @@ def _export(kind: str) -> Handler:
 
 async def command_api(dash: Dashboard, request: Request, session: Session) -> Response:
     if not secrets.compare_digest(request.headers.get("x-linewalk-csrf", ""), session.csrf):
-        return JSONResponse({"message": "missing or wrong CSRF token"}, 403)
+        return SafeJSONResponse({"message": "missing or wrong CSRF token"}, 403)
     try:
         req = json.loads(await request.body())
     except ValueError as error:
-        return JSONResponse({"message": f"not sent: the request is not JSON ({error})"}, 400)
+        return SafeJSONResponse({"message": f"not sent: the request is not JSON ({error})"}, 400)
     if not isinstance(req, dict):
-        return JSONResponse({"message": "not sent: expected a JSON object"}, 400)
+        return SafeJSONResponse({"message": "not sent: expected a JSON object"}, 400)
     robot, name = str(req.get("robot_id", ""))[:64], str(req.get("command", ""))[:64]
     value = req.get("temperature_difference_limit_k")
     sender = Sender(session.user, session.role.value, "dashboard", _address(request))
     if name in COMMANDS and name != "stop" and req.get("confirmed") is not True:
-        return JSONResponse({"message": f"not sent: {name} must be confirmed"}, 400)
+        return SafeJSONResponse({"message": f"not sent: {name} must be confirmed"}, 400)
     try:
         counter = await anyio.to_thread.run_sync(
             dash.station.send_command, robot, name, value, sender
         )
     except CommandRefused as error:
-        return JSONResponse({"message": f"not sent: {error}"}, 400)
+        return SafeJSONResponse({"message": f"not sent: {error}"}, 400)
     shown = f" ΔT_max = {value:g} K" if name == "set_temperature_difference_limit" else ""
-    return JSONResponse(
+    return SafeJSONResponse(
         {
             "message": f"{name}{shown} sent to {robot} (counter {counter}); "
             "waiting for the robot's answer",

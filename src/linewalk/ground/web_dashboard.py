@@ -15,7 +15,6 @@ from jinja2 import Environment, PackageLoader, select_autoescape
 from starlette.requests import Request
 from starlette.responses import (
     HTMLResponse,
-    JSONResponse,
     PlainTextResponse,
     RedirectResponse,
     Response,
@@ -32,7 +31,7 @@ from linewalk.ground.auth import (
 )
 from linewalk.ground.config import HttpSettings, LoginPolicy
 from linewalk.ground.station import GroundStation
-from linewalk.ground.web_live import Hub
+from linewalk.ground.web_live import Hub, SafeJSONResponse
 
 # ---------------------------------------------------------------- the app
 
@@ -91,12 +90,12 @@ def _session(dash: Dashboard, request: Request, needed: Role, page: bool) -> Ses
         raise _Denied(
             RedirectResponse("/login", 303)
             if page
-            else JSONResponse({"message": "log in first"}, 401)
+            else SafeJSONResponse({"message": "log in first"}, 401)
         )
     if not session.role.allows(needed):
         message = f"the {needed.value} role is needed (you are {session.role.value})"
         raise _Denied(
-            PlainTextResponse(message, 403) if page else JSONResponse({"message": message}, 403)
+            PlainTextResponse(message, 403) if page else SafeJSONResponse({"message": message}, 403)
         )
     return session
 

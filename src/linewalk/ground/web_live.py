@@ -9,8 +9,25 @@ import time
 from typing import Any
 
 import anyio
+from starlette.responses import JSONResponse
 
 from linewalk.ground.station import GroundStation
+from linewalk.telemetry.fields import dumps
+
+
+def web_json(obj: Any) -> str:
+    """The JSON the web layer sends (API answers, the live stream): a non-finite float (a value
+    stored before it was refused, or any other) is written as null, never as the NaN/Infinity
+    a browser's JSON.parse refuses, and the encoding never fails on one."""
+    return dumps(obj).decode()
+
+
+class SafeJSONResponse(JSONResponse):
+    """A JSONResponse encoded with :func:`web_json`."""
+
+    def render(self, content: Any) -> bytes:
+        return web_json(content).encode()
+
 
 STREAM_MAX_HZ = 20.0
 STREAM_KEEPALIVE_S = 10.0
