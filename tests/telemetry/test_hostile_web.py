@@ -8,6 +8,7 @@ import json
 import sqlite3
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -16,6 +17,7 @@ from linewalk.ground.auth import UserDirectory, UsersFile
 from linewalk.ground.config import HttpSettings, LoginPolicy
 from linewalk.ground.service import DashboardServer
 from linewalk.ground.station import CommandRefused, GroundStation
+from linewalk.ground.store import GroundStore
 from linewalk.ground.web_live import SafeJSONResponse, snapshot, web_json
 
 from . import test_hostile_robots as hostile
@@ -95,3 +97,44 @@ def test_non_finite_commands_over_http_leave_every_page_working(
         json.loads(text)
     csv_text = client.request("/export/commands.csv?robot=r1")[2].decode()
     assert "inf" not in csv_text.split("reason")[0]  # no inf stored in the value column
+
+
+def test_the_history_page_of_a_robot_with_thousands_of_boots_stays_small(
+    web: tuple[DashboardServer, Https], ground: GroundStation
+) -> None:
+    from linewalk.ground.web_pages import BOOTS_PER_PAGE
+
+    _, client = web
+    boots = [f"{i:032x}" for i in range(1000)]
+    ground.store.insert_batch([("r1", b, record(0)) for b in boots])
+    status, _, page = client.request("/history?robot=r1")
+    assert status == 200 and len(page) < 30_000
+    text = page.decode()
+    assert text.count("&amp;boot=") == BOOTS_PER_PAGE
+    assert f"of {len(boots)}" in text and 'id="boots-older"' in text
+    assert boots[-1] in text and boots[0] not in text  # the newest first
+    last = client.request(f"/history?robot=r1&boots_from={len(boots) - 10}")[2].decode()
+    assert last.count("&amp;boot=") == 10 and 'id="boots-older"' not in last
+    one = client.request(f"/history?robot=r1&boot={boots[0]}")[2].decode()
+    assert f'data-boot="{boots[0]}"' in one  # an old boot is still reachable by its link
+    for bad in ("-5", "x", "9" * 30):
+        assert client.request(f"/history?robot=r1&boots_from={bad}")[0] == 200
+
+
+# ---------------------------------------------------------------- F11: boots
+
+
+def test_the_history_page_lists_a_bounded_page_of_boots(tmp_path: Path) -> None:
+    from linewalk.ground.web_pages import BOOTS_PER_PAGE
+
+    store = GroundStore(tmp_path / "ground.db")
+    boots = [f"{i:032x}" for i in range(BOOTS_PER_PAGE * 2 + 5)]
+    for b in boots:
+        store.insert_batch([("r1", b, record(0))])
+    page, total = store.boots_page("r1", BOOTS_PER_PAGE)
+    assert total == len(boots) and len(page) == BOOTS_PER_PAGE
+    assert page[0] == boots[-1]  # the newest first
+    older, _ = store.boots_page("r1", BOOTS_PER_PAGE, 2 * BOOTS_PER_PAGE)
+    assert older == list(reversed(boots[:5]))
+    assert store.has_boot("r1", boots[0]) and not store.has_boot("r1", "f" * 32)
+    store.close()

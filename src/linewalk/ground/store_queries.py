@@ -40,6 +40,27 @@ class StoreQueries:
             )
         ]
 
+    def boots_page(self, robot_id: str, limit: int, offset: int = 0) -> tuple[list[str], int]:
+        """A page of a robot's boots, the newest first (``offset`` of them skipped), and how
+        many it has in all."""
+        total = self._read("SELECT COUNT(*) FROM boots WHERE robot_id = ?", (robot_id,))[0][0]
+        page = [
+            b
+            for (b,) in self._read(
+                "SELECT boot_id FROM boots WHERE robot_id = ? "
+                "ORDER BY first_seen_unix_s DESC, boot_id DESC LIMIT ? OFFSET ?",
+                (robot_id, limit, offset),
+            )
+        ]
+        return page, int(total)
+
+    def has_boot(self, robot_id: str, boot_id: str) -> bool:
+        return bool(
+            self._read(
+                "SELECT 1 FROM boots WHERE robot_id = ? AND boot_id = ?", (robot_id, boot_id)
+            )
+        )
+
     def profile(self, robot_id: str) -> dict[str, Any] | None:
         rows = self._read("SELECT body FROM profiles WHERE robot_id = ?", (robot_id,))
         return json.loads(rows[0][0]) if rows else None

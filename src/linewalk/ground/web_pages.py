@@ -23,6 +23,10 @@ from linewalk.ground.auth import (
 )
 from linewalk.ground.web_dashboard import Dashboard, _address
 
+#: boots listed on a history page (the newest first; older ones a page further): a robot that
+#: rebooted (or claimed to) thousands of times must not make the page grow without bound
+BOOTS_PER_PAGE = 50
+
 log = logging.getLogger("linewalk.ground.web")
 
 
@@ -93,15 +97,25 @@ async def dashboard_page(dash: Dashboard, request: Request, session: Session) ->
 
 async def history_page(dash: Dashboard, request: Request, session: Session) -> Response:
     robot = dash.robot(request)
-    boots = await anyio.to_thread.run_sync(dash.station.store.boots, robot)
-    boot = request.query_params.get("boot", "")
+    store = dash.station.store
+    try:
+        offset = max(int(request.query_params.get("boots_from", "0")), 0)
+    except ValueError:
+        offset = 0
+    offset = min(offset, 10**9)
+    boots, total = await anyio.to_thread.run_sync(store.boots_page, robot, BOOTS_PER_PAGE, offset)
+    boot = request.query_params.get("boot", "")[:64]
+    known = bool(boot) and await anyio.to_thread.run_sync(store.has_boot, robot, boot)
     return dash.render(
         "history.html",
         robot=robot,
         robots=dash.robots(),
         session=session,
         boots=boots,
-        boot=boot if boot in boots else "",
+        boots_total=total,
+        boots_from=offset,
+        boots_per_page=BOOTS_PER_PAGE,
+        boot=boot if known else "",
         quote=quote,
     )
 
