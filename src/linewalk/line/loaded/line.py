@@ -52,15 +52,13 @@ the stretch until the errors are below `TABLE_TOLERANCES`; the errors reached ar
 
 from __future__ import annotations
 
-import math
 from bisect import bisect_right
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from linewalk.line import catenary
-from linewalk.line.loaded import elastic
+from linewalk.line.loaded import elastic, lookup
 from linewalk.line.loaded.contact import (
     _COLUMN,
     _FAST,
@@ -75,10 +73,6 @@ from linewalk.line.loaded.elastic import PointLoad
 from linewalk.line.loaded.solve import _LoadedLineSolve
 from linewalk.line.loaded.span_wire import _Piece, _SpanWire, span_wires
 from linewalk.line.section import Profile
-
-#: floats per interval in `_Piece.fast_wheels`: 4 cubic coefficients × (front, rear, tension,
-#: wire energy)
-_WHEEL_STRIDE = 16
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
@@ -117,28 +111,9 @@ class LoadedLine(_LoadedLineSolve):
         if not 0.0 <= position_m <= self._total:  # NaN fails too
             self._check_range(position_m)
         i = bisect_right(self._starts, position_m) - 1
-        start, h_a, x0, c, chainage, length, pieces = self._fast[i]
-        x, elevation, angle = catenary.point_at_arc(position_m - start, h_a, x0, c)
-        for piece_start, inverse_step, last, knots, coefficients, _ in pieces:  # noqa: B007 - the piece found is used after the break
-            if position_m >= piece_start:
-                break
-        k = int((position_m - piece_start) * inverse_step)
-        if k > last:
-            k = last
-        elif k < 0:
-            k = 0
-        t = position_m - knots[k]
-        j = 12 * k
-        cf = coefficients
-        dy = ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
-        dx = ((cf[j + 4] * t + cf[j + 5]) * t + cf[j + 6]) * t + cf[j + 7]
-        da = ((cf[j + 8] * t + cf[j + 9]) * t + cf[j + 10]) * t + cf[j + 11]
-        x += dx
-        if x < 0.0:
-            x = 0.0
-        elif x > length:
-            x = length
-        return i, elevation + dy, angle + da, chainage + x
+        return lookup.loaded_geometry(
+            self._spans, self._piece_rows, self._knots, self._geometry, i, position_m
+        )
 
     def state_at(self, position_m: float) -> RobotOnWire:
         """Everything `solve_at` gives, from the table (within `table_errors`)."""
@@ -185,60 +160,43 @@ class LoadedLine(_LoadedLineSolve):
             wire_strain_energy_j=float(v[col["wire_strain_energy_j"]]),
         )
 
-    def _wheel_table(self, position_m: float) -> tuple[int, _Piece, int, float]:
+    def _span_index(self, position_m: float) -> int:
         if not 0.0 <= position_m <= self._total:  # NaN fails too
             self._check_range(position_m)
-        i = bisect_right(self._starts, position_m) - 1
-        for piece_start, inverse_step, last, knots, _, piece in self._fast[i][6]:  # noqa: B007 - the piece found is used after the break
-            if position_m >= piece_start:
-                break
-        k = int((position_m - piece_start) * inverse_step)
-        if k > last:
-            k = last
-        elif k < 0:
-            k = 0
-        return i, piece, k, position_m - knots[k]
-
-    def _ledger_slope(self, span_index: int | None, arc_m: float, first: bool) -> float:
-        """The ledger's slope [rad] where a wheel at section position `arc_m` is reported."""
-        if span_index is None:
-            span_index = 0 if first else len(self._wires) - 1
-            start, length, t_start, c = self._slopes[span_index]
-            local = 0.0 if first else length
-        else:
-            start, length, t_start, c = self._slopes[span_index]
-            local = min(max(arc_m - start, 0.0), length)
-        return math.atan(t_start + local / c)
+        return bisect_right(self._starts, position_m) - 1
 
     def wheel_slopes_at(self, position_m: float) -> tuple[float, float]:
         """(front, rear) contact slopes [rad]: the mean of the wire's slope just behind and just
         ahead of each wheel, > 0 rising in the travel direction (from the table, ≈ 2 µs)."""
-        _, piece, k, t = self._wheel_table(position_m)
-        cf = piece.fast_wheels
-        j = _WHEEL_STRIDE * k
-        front = ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
-        rear = ((cf[j + 4] * t + cf[j + 5]) * t + cf[j + 6]) * t + cf[j + 7]
-        return (
-            self._ledger_slope(piece.front_span, position_m + self._half, False) + front,
-            self._ledger_slope(piece.rear_span, position_m - self._half, True) + rear,
+        return lookup.loaded_wheel_slopes(
+            self._spans,
+            self._piece_rows,
+            self._knots,
+            self._wheels,
+            len(self._wires),
+            self._span_index(position_m),
+            position_m,
+            self._half,
         )
 
     def horizontal_tension_at(self, position_m: float) -> float:
         """Horizontal tension [N] of the span the reference point is on (from the table)."""
-        i, piece, k, t = self._wheel_table(position_m)
-        cf = piece.fast_wheels
-        j = _WHEEL_STRIDE * k + 8
-        return self._wires[i].unloaded_tension_n + (
-            ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
+        i = self._span_index(position_m)
+        return self._wires[i].unloaded_tension_n + lookup.loaded_tension_change_n(
+            self._spans, self._piece_rows, self._knots, self._wheels, i, position_m
         )
 
     def wire_energy_at(self, position_m: float) -> float:
         """Gravitational + strain energy [J] the robot has stored in the wire (from the table,
         ≈ 1 µs); 0 with the robot's weight on the towers."""
-        _, piece, k, t = self._wheel_table(position_m)
-        cf = piece.fast_wheels
-        j = _WHEEL_STRIDE * k + 12
-        return ((cf[j] * t + cf[j + 1]) * t + cf[j + 2]) * t + cf[j + 3]
+        return lookup.loaded_wire_energy(
+            self._spans,
+            self._piece_rows,
+            self._knots,
+            self._wheels,
+            self._span_index(position_m),
+            position_m,
+        )
 
     def profile(self, positions_m: ArrayLike) -> Profile:
         """`geometry_at` over an array of positions [m], as `LineSection.profile`."""

@@ -9,7 +9,7 @@ from bisect import bisect_right
 
 import numpy as np
 
-from linewalk.line.loaded import elastic
+from linewalk.line.loaded import elastic, lookup
 from linewalk.line.loaded.contact import (
     _FIELDS,
     _MAX_REFINEMENTS,
@@ -19,10 +19,50 @@ from linewalk.line.loaded.contact import (
     _unit,
 )
 from linewalk.line.loaded.elastic import PointLoad, SpanSolution
-from linewalk.line.loaded.span_wire import _Piece, span_wires
+from linewalk.line.loaded.span_wire import _Piece, _SpanWire, span_wires
 from linewalk.line.section import LineSection
 from linewalk.params.records import WireParams
 from linewalk.units import GRAVITY_M_PER_S2
+
+
+def lookup_table(
+    line: LineSection, wires: tuple[_SpanWire, ...], pieces: list[list[_Piece]]
+) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
+    """The flat table of :mod:`linewalk.line.loaded.lookup` for the spans' wires and pieces."""
+    spans: list[float] = []
+    rows: list[float] = []
+    knots: list[float] = []
+    geometry: list[float] = []
+    wheels: list[float] = []
+    count = 0
+    intervals = 0
+    for s, w, span_pieces in zip(line.spans, wires, pieces, strict=True):
+        spans += [
+            s.start_arc_m,
+            s.start_elevation_m,
+            s.vertex_x_m,
+            s.catenary_constant_m,
+            s.start_horizontal_m,
+            s.horizontal_length_m,
+            s.arc_length_m,
+            w.start_slope,
+            count,
+            len(span_pieces),
+        ]
+        for p in span_pieces:
+            front = -1 if p.front_span is None else p.front_span
+            rear = -1 if p.rear_span is None else p.rear_span
+            rows += [p.start_m, p.inverse_step, p.count - 1, len(knots), intervals, front, rear]
+            knots += p.knots_list
+            geometry += p.fast
+            wheels += p.fast_wheels
+            intervals += p.count
+            count += 1
+    assert len(spans) == lookup.SPAN_STRIDE * len(line.spans)
+    assert len(rows) == lookup.PIECE_STRIDE * count
+    assert len(geometry) == lookup.GEOMETRY_STRIDE * intervals
+    assert len(wheels) == lookup.WHEEL_STRIDE * intervals
+    return spans, rows, knots, geometry, wheels
 
 
 class _LoadedLineSolve:
@@ -81,27 +121,11 @@ class _LoadedLineSolve:
             for piece in pieces:
                 self._tabulate(i, piece, knot_spacing_m, errors)
             self._pieces.append(pieces)
-        # plain Python floats for the lookup (numpy scalars would make it several times slower);
-        # pieces last first, so that the first with start ≤ position is the one
-        self._fast = [
-            (
-                s.start_arc_m,
-                s.start_elevation_m,
-                s.vertex_x_m,
-                s.catenary_constant_m,
-                s.start_horizontal_m,
-                s.horizontal_length_m,
-                [
-                    (p.start_m, p.inverse_step, p.count - 1, p.knots.tolist(), p.fast, p)
-                    for p in reversed(pieces)
-                ],
-            )
-            for s, pieces in zip(line.spans, self._pieces, strict=True)
-        ]
-        self._slopes = [
-            (s.start_arc_m, s.arc_length_m, w.start_slope, s.catenary_constant_m)
-            for s, w in zip(line.spans, self._wires, strict=True)
-        ]
+        self.lookup_table = lookup_table(line, self._wires, self._pieces)
+        """The table as :mod:`linewalk.line.loaded.lookup` reads it (the lookups and the batch
+        kernel): (spans, pieces, knots, geometry, wheels), flat lists of plain Python floats
+        (numpy scalars would make the lookup several times slower)."""
+        self._spans, self._piece_rows, self._knots, self._geometry, self._wheels = self.lookup_table
         self.table_errors: dict[str, float] = errors
         """Largest error [unit of the name] of the table at any interval midpoint, per field."""
 
