@@ -1,8 +1,10 @@
 """The batch kernel against the reference simulator (issue 12): on 120 random scenarios
 (short generated lines, random robots and ambients, the servo, baseline and paper
-strategies; fixed seeds) the winding temperatures agree within 1e-6 K at every step, the
-energies within 1e-6 relative, the events are the same at the same steps. A thermal stop and
-a halt the kernel does not run are checked on the reference mission.
+strategies; fixed seeds) on the ledger's catenary and 40 more on the loaded wire (issue 15:
+the wire bends under the robot) the winding temperatures agree within 1e-6 K at every step,
+the energies within 1e-6 relative (the wire's stored energy among them), the events are the
+same at the same steps. A thermal stop (on both wires) and a halt the kernel does not run are
+checked on the reference mission.
 
 The kernel is compiled once per machine (numba's cache); the first run of this file pays it."""
 
@@ -20,7 +22,8 @@ from linewalk.batch.engine import run_kernel
 from linewalk.batch.pack import kernel_reason
 from linewalk.batch.scenario import scenario_mission
 from linewalk.line.generate import SpanDraw, generated_mission, random_ambient_c, random_robot
-from linewalk.mission import load_mission
+from linewalk.line.loaded.section import LoadedSection
+from linewalk.mission import load_mission, mission_from_dict
 from linewalk.params import presets
 from linewalk.sim.simulator import simulate
 from linewalk.vocabulary import RUN_EVENT_KINDS, EventKind
@@ -28,6 +31,7 @@ from linewalk.vocabulary import RUN_EVENT_KINDS, EventKind
 ROOT = Path(__file__).resolve().parents[1]
 STRATEGIES = ("servo", "baseline", "paper")
 N_SCENARIOS = 120
+N_LOADED = 40
 TEMPERATURE_TOL_K = 1e-6
 ENERGY_REL_TOL = 1e-6
 ENERGY_KEYS = (
@@ -49,11 +53,12 @@ def _short_span(rng: np.random.Generator) -> SpanDraw:
             return span
 
 
-def _scenarios() -> list[Scenario]:
+def _scenarios(line_model: str = "unloaded", count: int = N_SCENARIOS) -> list[Scenario]:
     base = presets.load("robot", "default")
     out = []
-    for seed in range(N_SCENARIOS):
-        rng = np.random.default_rng(1000 + seed)
+    first = 1000 if line_model == "unloaded" else 5000
+    for seed in range(count):
+        rng = np.random.default_rng(first + seed)
         spans = [_short_span(rng) for _ in range(int(rng.integers(1, 3)))]
         strategy = STRATEGIES[seed % 3]
         mission = generated_mission(
@@ -62,7 +67,7 @@ def _scenarios() -> list[Scenario]:
             random_ambient_c(rng),
             strategy,
             f"gen-{seed}",
-            line_model="unloaded",  # the kernel's line (a loaded one is handed back)
+            line_model=line_model,
         )
         out.append(Scenario(mission, strategy, name=f"gen-{seed}"))
     return out
@@ -95,7 +100,13 @@ def _agree(result, scenario: Scenario) -> None:
         )
     spans = ref.audit.to_dict()["per_span"]
     for mine, theirs in zip(result.spans, spans, strict=True):
-        for key in ("recovered_to_battery_wh", "copper_loss_rear_wh", "battery_discharged_wh"):
+        for key in (
+            "recovered_to_battery_wh",
+            "copper_loss_rear_wh",
+            "battery_discharged_wh",
+            "potential_released_wh",
+            "wire_stored_wh",
+        ):
             assert mine[key] == pytest.approx(theirs[key], rel=ENERGY_REL_TOL, abs=1e-12)
 
 
@@ -122,13 +133,45 @@ def test_kernel_agrees_with_simulate_on_generated_scenarios(generated):
 
 
 @pytest.fixture(scope="module")
+def loaded():
+    scenarios = _scenarios("loaded", N_LOADED)
+    return scenarios, run_kernel(list(enumerate(scenarios)), traces=True)
+
+
+def test_the_kernel_runs_the_loaded_wire(loaded):
+    scenarios, results = loaded
+    assert all(isinstance(scenario_mission(s).line, LoadedSection) for s in scenarios)
+    on_kernel = [r for r in results if r.engine == "kernel"]
+    assert len(on_kernel) >= 30, [r.reference_reason for r in results if r.engine != "kernel"]
+    assert {
+        s.strategy_name for s, r in zip(scenarios, results, strict=True) if r.engine == "kernel"
+    } == set(STRATEGIES)
+    # the wire's stored energy is booked (it changes along a span, 0 with the robot on a tower)
+    assert any(abs(span["wire_stored_wh"]) > 0.0 for r in on_kernel for span in r.spans)
+
+
+def test_kernel_agrees_with_simulate_on_the_loaded_wire(loaded):
+    scenarios, results = loaded
+    for scenario, result in zip(scenarios, results, strict=True):
+        if result.engine == "kernel":
+            _agree(result, scenario)
+
+
+@pytest.fixture(scope="module")
 def reference():
     return load_mission(ROOT / "examples" / "reference-114-119.toml")
 
 
-def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference):
+@pytest.mark.parametrize("line_model", ["unloaded", "loaded"])
+def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, line_model):
     """57 °C: the flanges reach the 80 °C stop on the last climb (a stop of 18 min), and the
-    supervisor's powered braking and above-rating stretches on #115-#116."""
+    supervisor's powered braking and above-rating stretches on #115-#116; on the example's
+    ledger catenary and on the wire bending under the robot."""
+    if line_model != reference.config.line_model:
+        path = ROOT / "examples" / "reference-114-119.toml"
+        data = presets.read_toml(path)
+        data["line_model"] = line_model
+        reference = mission_from_dict(data, path.parent, str(path))
     s = Scenario(reference, "paper", ambient_c=57.0)
     (result,) = run_kernel([(0, s)], traces=True)
     assert result.engine == "kernel"

@@ -14,8 +14,16 @@ import pytest
 
 from linewalk.batch import layout as L
 from linewalk.batch.kernel_loop import env_index, env_index_from
-from linewalk.batch.line_kernel import forget_geometry, geometry_at, geometry_kept
+from linewalk.batch.line_kernel import (
+    forget_geometry,
+    geometry_at,
+    geometry_kept,
+    span_at,
+    wheel_slopes,
+    wire_energy,
+)
 from linewalk.models.channels import chopper_duty_for_mean, chopper_waveform
+from linewalk.params import presets
 
 
 @pytest.mark.parametrize("ratio", [0.01, 0.2, 1.0, 10.0])
@@ -73,7 +81,7 @@ def test_kept_geometry_is_geometry_at_bit_for_bit(reference_mission):
 
     mission = reference_mission
     packed, _ = pack([(0, Scenario(mission, "paper"))])
-    line, nspan = packed.lines[0], int(packed.nspans[0])
+    line, nspan = packed.line(0), int(packed.nspans[0])
     x = np.zeros(L.X_SIZE)
     forget_geometry(x)
     total = mission.line.total_arc_length_m
@@ -87,3 +95,41 @@ def test_kept_geometry_is_geometry_at_bit_for_bit(reference_mission):
         got = geometry_kept(x, line, nspan, float(q))
         assert got == geometry_at(line, nspan, float(q))
         assert got == mission.line.geometry_at(float(q))
+
+
+def test_the_kernels_loaded_line_is_the_loaded_sections_bit_for_bit(reference_mission):
+    """The kernel's line functions on the packed loaded table (numpy arrays) answer exactly
+    what LoadedSection's geometry_at, wheel_slopes_at and wire_energy_at do (Python lists,
+    the same lookups), at random positions, at the towers and where a wheel crosses one."""
+    import dataclasses
+
+    from linewalk.batch.pack import pack
+    from linewalk.batch.scenario import Scenario
+    from linewalk.line.loaded.section import LoadedSection
+
+    ledger = reference_mission.line
+    robot = reference_mission.robot
+    loaded = LoadedSection.build(
+        ledger,
+        robot.mass_kg,
+        robot.wheelbase_m,
+        presets.load("wire", reference_mission.config.wire),
+    )
+    mission = dataclasses.replace(reference_mission, line=loaded)
+    packed, others = pack([(0, Scenario(mission, "servo"))])
+    assert not others
+    line, nspan = packed.line(0), int(packed.nspans[0])
+    total = loaded.total_arc_length_m
+    half = 0.5 * robot.wheelbase_m
+    rng = np.random.default_rng(15)
+    queries = [0.0, total, *rng.uniform(0.0, total, 400)]
+    for tower in loaded.tower_arc_positions_m:
+        for q in (tower, tower - half, tower + half, np.nextafter(tower + half, -1.0)):
+            if 0.0 <= q <= total:
+                queries.append(float(q))
+    for q in map(float, queries):
+        i, _, slope, _ = got = geometry_at(line, nspan, q)
+        assert got == loaded.geometry_at(q), q
+        assert i == span_at(line[0], nspan, q)
+        assert wheel_slopes(line, nspan, i, q, slope) == loaded.wheel_slopes_at(q), q
+        assert wire_energy(line, i, q) == loaded.wire_energy_at(q), q

@@ -114,16 +114,27 @@ def test_a_chunk_on_the_kernel_gives_the_reference_paths_rows(tmp_path):
 
 
 def test_what_the_kernel_hands_back_runs_on_the_reference_in_the_same_chunk(tmp_path):
-    """The loaded wire is not in the kernel: those scenarios run on the reference simulator
-    inside the chunk, with the reason, and their rows are the reference path's, details too."""
-    loaded = [s for s in specs_of(tmp_path, "loaded") if s.section == 0][:2]
-    unloaded = [s for s in specs_of(tmp_path) if s.section == 0][:2]
-    rows = run_chunk([loaded[0], unloaded[0], loaded[1], unloaded[1]])
+    """A starting charge at the battery's reserve (the supervisor halts the robot: not in the
+    kernel) runs on the reference simulator inside the chunk, with the reason, and its rows
+    are the reference path's, details too; the loaded wire (issue 15) runs on the kernel, and
+    its rows are the reference path's too."""
+    extra = "[designs.low]\nmass_kg = 32.0\ninitial_state_of_charge = 0.08\n"
+    loaded = [s for s in specs_of(tmp_path, "loaded", extra) if s.section == 0]
+    low = [s for s in loaded if s.design == "low"][:2]
+    wire = [s for s in loaded if s.design == "heavy"][:2]
+    rows = run_chunk([low[0], wire[0], low[1], wire[1]])
     used = [(r.scenario["engine_used"], r.scenario["engine_reason"]) for r in rows]
     assert [u for u, _ in used] == ["reference", "kernel", "reference", "kernel"]
-    assert "line_model = 'loaded'" in used[0][1] and used[1][1] == ""
-    reference = run_scenario(loaded[1].model_copy(update={"engine": "reference"}))
+    assert "battery_reserve" in used[0][1] and used[1][1] == ""
+    reference = run_scenario(low[1].model_copy(update={"engine": "reference"}))
+    # distance_m of a run the supervisor halts: the chunk's row takes the ending event's
+    # position (where the halt is decided), the reference path's the final one (the robot
+    # comes to rest a little further on); the rest is the same
+    assert rows[2].scenario["distance_m"] < reference.scenario["distance_m"]
+    reference.scenario["distance_m"] = rows[2].scenario["distance_m"]
     assert_same_rows(reference, rows[2], detail=True)
+    reference = run_scenario(wire[1].model_copy(update={"engine": "reference"}))
+    assert_same_rows(reference, rows[3], detail=False)
 
 
 def test_a_failing_scenario_is_a_row_of_its_chunk(tmp_path, monkeypatch):
@@ -166,9 +177,12 @@ def test_chunks_keep_a_section_design_and_ambient_together(tmp_path):
     assert [len(t) for t in make_tasks(reference, 4)] == [1, 1, 1]
     # few scenarios for the cluster's threads: smaller chunks, about four tasks a thread
     assert sorted(len(t) for t in make_tasks(specs, 24, threads=2)) == [2] * 8
-    # what the kernel cannot run (the loaded wire, the default) goes one scenario a task
+    # the loaded wire (the default) is chunked alike; what the kernel cannot run (another
+    # strategy) goes one scenario a task
     loaded = specs_of(tmp_path, "loaded")
-    assert [len(t) for t in make_tasks(loaded, 4)] == [1] * len(loaded)
+    assert sorted(len(t) for t in make_tasks(loaded, 4)) == [4] * 4
+    optimal = [s.model_copy(update={"strategy": "optimal"}) for s in loaded]
+    assert [len(t) for t in make_tasks(optimal, 4)] == [1] * len(optimal)
 
 
 def test_traces_on_request_from_the_kernel(tmp_path):

@@ -67,6 +67,7 @@ def run_packed(packed: Packed, traces: bool = False) -> dict[str, np.ndarray]:
             packed.P,
             X,
             packed.lines,
+            packed.wires,
             packed.line_of,
             packed.nspans,
             packed.envs,

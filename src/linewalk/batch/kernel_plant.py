@@ -41,6 +41,7 @@ from linewalk.batch.layout import (
     E_ROLLING_J,
     E_SIZE,
     E_SNUBBER,
+    E_WIRE_STORED,
     MODE_HOLD,
     MODE_SERVO,
     P_A_EFF,
@@ -112,8 +113,9 @@ from linewalk.batch.layout import (
     X_TWF,
     X_TWR,
     X_V,
+    X_WIRE_J,
 )
-from linewalk.batch.line_kernel import geometry_kept
+from linewalk.batch.line_kernel import geometry_kept, wheel_slopes, wire_energy
 from linewalk.models.battery import (
     charge_acceptance_power_w,
     open_circuit_voltage_v,
@@ -220,9 +222,10 @@ def brake(p, x, fl, front_a, duty_cmd, v0, slope, r_f, r_r, h):
     )
 
 
-def servo(p, x, fl, vset_cmd, v0, slope, r_f, r_r, h):
+def servo(p, x, fl, vset_cmd, v0, slope, wheel_f, wheel_r, r_f, r_r, h):
     """SimulatedPlant._servo with the amplifiers' own split (the kernel's strategies never
-    command one): (distance, v1, recovered, |I1|, |I2|)."""
+    command one), each wheel on its contact slope (wheel_f, wheel_r): (distance, v1,
+    recovered, |I1|, |I2|)."""
     vset = max(vset_cmd, 0.0)
     v_goal = vset + (v0 - vset) * math.exp(-h / p[P_A_TAU])
     v_mid = 0.5 * (v0 + v_goal)
@@ -234,7 +237,7 @@ def servo(p, x, fl, vset_cmd, v0, slope, r_f, r_r, h):
     resist = gravity + rolling + drag
     force = p[P_M_EFF] * (v_goal - v0) / h + resist
     normal_front, normal_rear = normal_loads_n(
-        p[P_MASS], slope, force - rolling, p[P_WHEELBASE], p[P_COM_BELOW]
+        p[P_MASS], wheel_f, force - rolling, p[P_WHEELBASE], p[P_COM_BELOW], wheel_r
     )
     share = normal_front / (normal_front + normal_rear)
     v_bus = battery_ocv(p, x[X_SOC])
@@ -354,7 +357,9 @@ def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):
     i_r = 0.0
     rms_f = 0.0
     rms_r = 0.0
-    if mode == MODE_HOLD and (x[X_CLAMPED] != 0.0 or abs(v0) <= p[P_CLAMP_V]):
+    if mode == MODE_HOLD and (
+        x[X_CLAMPED] != 0.0 or abs(v0) <= p[P_CLAMP_V] or x[X_POS] >= p[P_TOTAL_M]
+    ):
         if x[X_CLAMPED] == 0.0:
             fl[E_CLAMP_J] += 0.5 * p[P_M_EFF] * v0 * v0
         x[X_CLAMPED] = 1.0
@@ -362,7 +367,10 @@ def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):
         v1 = 0.0
     elif mode == MODE_SERVO:
         x[X_CLAMPED] = 0.0
-        distance, v1, recovered, i_f, i_r = servo(p, x, fl, vset, v0, slope, r_f, r_r, h)
+        wheel_f, wheel_r = wheel_slopes(line, nspan, span_index, mid, slope)
+        distance, v1, recovered, i_f, i_r = servo(
+            p, x, fl, vset, v0, slope, wheel_f, wheel_r, r_f, r_r, h
+        )
         rms_f = i_f
         rms_r = i_r
     else:
@@ -376,6 +384,9 @@ def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):
     x[X_GEO_SPAN] = span_now
     x[X_GEO_ELEV] = y1
     x[X_GEO_SLOPE] = slope_now
+    wire_j = wire_energy(line, span_now, x[X_POS])
+    fl[E_WIRE_STORED] += wire_j - x[X_WIRE_J]
+    x[X_WIRE_J] = wire_j
     drop_j = p[P_MASS] * GRAVITY_M_PER_S2 * (y0 - y1)
     if drop_j >= 0.0:
         fl[E_POTENTIAL_RELEASED] += drop_j

@@ -199,7 +199,9 @@ X_GM1_SPAN = 90
 X_GM1_ELEV = 91
 X_GM1_SLOPE = 92
 X_GM1_HOR = 93
-X_SIZE = 94
+#: energy the robot's weight stores in a loaded wire now [J] (SimulatedPlant._wire_j)
+X_WIRE_J = 94
+X_SIZE = 95
 
 #: the energy terms of a step or a span, in the order of EnergyFlows' fields
 E_POTENTIAL_RELEASED = 0
@@ -220,15 +222,16 @@ E_AUXILIARY = 14
 E_CLAMP_J = 15
 E_POTENTIAL_GAINED = 16
 E_BATTERY_STORED = 17
-E_SIZE = 18
-S_RECOVERED = 18
-S_PEAK_TWF = 19
-S_PEAK_TWR = 20
-S_PEAK_TSF = 21
-S_PEAK_TSR = 22
-S_MAX_DIFF = 23
-S_TIME = 24
-S_SIZE = 25
+E_WIRE_STORED = 18
+E_SIZE = 19
+S_RECOVERED = 19
+S_PEAK_TWF = 20
+S_PEAK_TWR = 21
+S_PEAK_TSF = 22
+S_PEAK_TSR = 23
+S_MAX_DIFF = 24
+S_TIME = 25
+S_SIZE = 26
 
 V_START = 0
 V_END = 1
@@ -245,7 +248,12 @@ L_VERTEX_X = 2
 L_C = 3
 L_HORIZONTAL = 4
 L_START_HORIZONTAL = 5
-L_SIZE = 6
+#: the line's model, on every span's row: 1 loaded (the wire bends under the robot: the
+#: geometry, wheel slopes and wire energy from the loaded table, linewalk.line.loaded.lookup),
+#: 0 the ledger's catenary; and half the wheelbase the loaded table was built for [m]
+L_LOADED = 6
+L_HALF_WHEELBASE = 7
+L_SIZE = 8
 
 #: linewalk.interface.MODE_CODES
 MODE_BRAKE = 0

@@ -1,6 +1,12 @@
 """The line's geometry for the kernel: :meth:`linewalk.line.section.LineSection.geometry_at`
 over a table of spans (one row per span, :mod:`.layout`'s ``L_`` columns), through the same
-catenary function."""
+catenary function; on a loaded line (``L_LOADED``) the geometry, the wheels' slopes and the
+wire's energy of :class:`linewalk.line.loaded.line.LoadedLine`, through the same lookups
+(:mod:`linewalk.line.loaded.lookup`).
+
+``line`` is a scenario's line: the tuple (span table, and the loaded table's spans, pieces,
+knots, geometry and wheels arrays, :attr:`LoadedLine.lookup_table`; empty on an unloaded
+line)."""
 
 from __future__ import annotations
 
@@ -8,7 +14,9 @@ import math
 
 from linewalk.batch.layout import (
     L_C,
+    L_HALF_WHEELBASE,
     L_HORIZONTAL,
+    L_LOADED,
     L_START_ARC,
     L_START_ELEV,
     L_START_HORIZONTAL,
@@ -25,6 +33,7 @@ from linewalk.batch.layout import (
     X_GM1_SPAN,
 )
 from linewalk.line.catenary import point_at_arc
+from linewalk.line.loaded.lookup import loaded_geometry, loaded_wheel_slopes, loaded_wire_energy
 
 
 def bisect_right_column(table, n, column, value):
@@ -40,19 +49,44 @@ def bisect_right_column(table, n, column, value):
     return lo
 
 
-def span_at(line, nspan, position):
+def span_at(table, nspan, position):
     """bisect_right over the spans' start positions, less one (the span starting at a tower)."""
-    return bisect_right_column(line, nspan, L_START_ARC, position) - 1
+    return bisect_right_column(table, nspan, L_START_ARC, position) - 1
 
 
 def geometry_at(line, nspan, position):
     """(span index, elevation [m], slope angle [rad], horizontal [m]) at an arc position [m]."""
-    i = span_at(line, nspan, position)
+    table = line[0]
+    i = span_at(table, nspan, position)
+    if table[0, L_LOADED] != 0.0:
+        return loaded_geometry(line[1], line[2], line[3], line[4], i, position)
     x, elevation, angle = point_at_arc(
-        position - line[i, L_START_ARC], line[i, L_START_ELEV], line[i, L_VERTEX_X], line[i, L_C]
+        position - table[i, L_START_ARC],
+        table[i, L_START_ELEV],
+        table[i, L_VERTEX_X],
+        table[i, L_C],
     )
-    x = min(max(x, 0.0), line[i, L_HORIZONTAL])
-    return i, elevation, angle, line[i, L_START_HORIZONTAL] + x
+    x = min(max(x, 0.0), table[i, L_HORIZONTAL])
+    return i, elevation, angle, table[i, L_START_HORIZONTAL] + x
+
+
+def wheel_slopes(line, nspan, i, position, slope):
+    """LineSection.wheel_slopes_at: (front, rear) contact slopes [rad] at a position on span i
+    whose slope (its geometry's) is ``slope``: both that slope on the ledger's catenary."""
+    table = line[0]
+    if table[0, L_LOADED] != 0.0:
+        return loaded_wheel_slopes(
+            line[1], line[2], line[3], line[5], nspan, i, position, table[0, L_HALF_WHEELBASE]
+        )
+    return slope, slope
+
+
+def wire_energy(line, i, position):
+    """LineSection.wire_energy_at: the energy [J] the robot's weight stores in the wire at a
+    position on span i (0 on the ledger's catenary)."""
+    if line[0][0, L_LOADED] != 0.0:
+        return loaded_wire_energy(line[1], line[2], line[3], line[5], i, position)
+    return 0.0
 
 
 def forget_geometry(x):

@@ -15,6 +15,7 @@ from linewalk.batch import layout as L
 from linewalk.batch.scenario import Scenario, scenario_mission
 from linewalk.control.braking import BrakingModel
 from linewalk.control.envelope import EnvelopeMap, Means
+from linewalk.line.loaded.section import LoadedSection
 from linewalk.mission import Mission, estimator_name
 from linewalk.models.battery import open_circuit_voltage_v
 from linewalk.models.thermal import time_constants_s
@@ -42,11 +43,6 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
     est = estimator_name(strategy, mission.config.estimator)
     if est != "paper-mapping":
         return f"estimator {est!r} (the kernel runs the paper's mapping)"
-    if mission.config.line_model != "unloaded":
-        return (
-            f"line_model = {mission.config.line_model!r} (the kernel runs the ledger's catenary, "
-            "line_model = 'unloaded')"
-        )
     if mission.config.weather is not None:
         return "a [weather] table (the kernel runs one constant ambient in still air)"
     if envelope is not None and bool(np.any(envelope.means >= int(Means.BEYOND))):
@@ -62,6 +58,9 @@ class Packed:
     P: np.ndarray
     X: np.ndarray
     lines: np.ndarray
+    #: the loaded tables (spans, pieces, knots, geometry, wheels: LoadedLine.lookup_table), one
+    #: zero-padded row per line like ``lines`` (empty on an unloaded line)
+    wires: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     line_of: np.ndarray
     nspans: np.ndarray
     envs: np.ndarray
@@ -71,9 +70,24 @@ class Packed:
     span_names: list[list[str]] = field(default_factory=list)
     missions: list[Mission] = field(default_factory=list)
 
+    def line(self, k: int) -> tuple[np.ndarray, ...]:
+        """Line ``k`` as the kernel's functions take it (:mod:`.line_kernel`)."""
+        return (self.lines[k], *(w[k] for w in self.wires))
+
+
+def _lookup_table(line: Any) -> tuple[list[float], ...]:
+    """The loaded line's table (:mod:`linewalk.line.loaded.lookup`); five empty lists for the
+    ledger's catenary."""
+    if isinstance(line, LoadedSection):
+        return line.loaded.lookup_table
+    return ([], [], [], [], [])
+
 
 def _line_table(line: Any) -> np.ndarray:
     rows = np.zeros((len(line.spans), L.L_SIZE))
+    if isinstance(line, LoadedSection):
+        rows[:, L.L_LOADED] = 1.0
+        rows[:, L.L_HALF_WHEELBASE] = 0.5 * line.loaded.wheelbase_m
     for i, s in enumerate(line.spans):
         rows[i, L.L_START_ARC] = s.start_arc_m
         rows[i, L.L_START_ELEV] = s.start_elevation_m
@@ -229,6 +243,7 @@ def initial_state(p: np.ndarray, mission: Mission) -> np.ndarray:
     for name in ("TWF", "TSF", "TWR", "TSR", "LAGF", "LAGR"):
         x[getattr(L, f"X_{name}")] = t0
     x[L.X_CLAMPED] = 1.0
+    x[L.X_LAST_MODE] = L.MODE_HOLD  # the recorder's first row: the plant's StepFlows() (hold)
     x[L.X_SOC] = p[L.P_B_SOC0]
     x[L.X_LAST_VOLT] = open_circuit_voltage_v(
         p[L.P_B_SOC0], int(p[L.P_B_CELLS]), p[L.P_B_VE], p[L.P_B_VF]
@@ -240,6 +255,7 @@ def initial_state(p: np.ndarray, mission: Mission) -> np.ndarray:
     for name in ("PEAK_TWF", "PEAK_TWR", "PEAK_TSF", "PEAK_TSR"):
         x[getattr(L, f"X_{name}")] = -math.inf
     x[L.X_GEO_SPAN], x[L.X_GEO_ELEV], x[L.X_GEO_SLOPE] = span, elevation, slope
+    x[L.X_WIRE_J] = mission.line.wire_energy_at(0.0)
     return x
 
 
@@ -250,8 +266,10 @@ def noise_stream(seed: int, noise_std_k: float, count: int) -> np.ndarray:
 
 
 def _line_key(line: Any) -> bytes:
-    """A line by its content (scenarios that travelled through pickling share it too)."""
-    return _line_table(line).tobytes() + "|".join(line.tower_ids).encode("utf-8")
+    """A line by its content (scenarios that travelled through pickling share it too): its
+    spans, towers and loaded table (which the robot's weight and wheelbase and the wire make)."""
+    tables = b"".join(np.asarray(t, dtype=float).tobytes() + b"|" for t in _lookup_table(line))
+    return _line_table(line).tobytes() + "|".join(line.tower_ids).encode("utf-8") + tables
 
 
 def _envelope_robot(mission: Mission) -> str:
@@ -315,11 +333,19 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
     max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
     line_arr = np.zeros((max(len(lines), 1), max_spans, L.L_SIZE))
     nspans = np.ones(max(len(lines), 1), dtype=np.int64)
+    tables = {k: _lookup_table(line) for k, line in lines.values()}
+    widths = [max((len(t[c]) for t in tables.values()), default=0) for c in range(5)]
+    spans_w, pieces_w, knots_w, geometry_w, wheels_w = (
+        np.zeros((max(len(lines), 1), max(w, 1))) for w in widths
+    )
+    wires = (spans_w, pieces_w, knots_w, geometry_w, wheels_w)
     names: dict[int, list[str]] = {}
     for k, line in lines.values():
         table = _line_table(line)
         line_arr[k, : len(table)] = table
         nspans[k] = len(table)
+        for c, column in enumerate(tables[k]):
+            wires[c][k, : len(column)] = column
         ids = line.tower_ids
         names[k] = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
     max_seg = max((len(e) for e in envs), default=1)
@@ -336,6 +362,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         np.array(rows).reshape(n, L.P_SIZE),
         np.array(states).reshape(n, L.X_SIZE),
         line_arr,
+        wires,
         np.array(line_keys, dtype=np.int64),
         nspans,
         env_arr,

@@ -151,14 +151,11 @@ def make_tasks(
 
 def kernel_bound(spec: ScenarioSpec) -> bool:
     """Whether the batch kernel may run the scenario, as far as the spec tells: a kernel
-    strategy on the unloaded wire (the loaded wire, the default, goes to the reference
-    simulator; the kernel says so again, with the reason, when it runs the chunk of one)."""
+    strategy, on either wire (what else the kernel does not run it says, with the reason, when
+    it runs the chunk of one)."""
     from linewalk.batch.pack import KERNEL_STRATEGIES
-    from linewalk.mission import MissionConfig
 
-    default = MissionConfig.model_fields["line_model"].default
-    model = spec.mission.get("line_model", default)
-    return spec.strategy in KERNEL_STRATEGIES and model == "unloaded"
+    return spec.strategy in KERNEL_STRATEGIES
 
 
 def _run_task(specs: list[ScenarioSpec], numba_threads: int | None) -> list[ScenarioRows]:
