@@ -182,6 +182,23 @@ def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, 
     assert result.summary["thermal_stop_time_s"] > 600.0
 
 
+def test_a_design_bends_the_loaded_wire_under_its_own_weight(reference):
+    """A scenario's heavier robot on the loaded wire rides a line tabulated for its weight
+    (the mission's robot's line is not reused), on both engines alike."""
+    path = ROOT / "examples" / "reference-114-119.toml"
+    data = presets.read_toml(path)
+    data["line_model"] = "loaded"
+    mission = mission_from_dict(data, path.parent, str(path))
+    heavy = mission.robot.mass_kg + 5.0
+    s = Scenario(mission, "servo", robot={"mass_kg": heavy})
+    line = scenario_mission(s).line
+    assert isinstance(line, LoadedSection) and line.loaded.robot_mass_kg == heavy
+    assert mission.line.loaded.robot_mass_kg == mission.robot.mass_kg
+    (result,) = run_kernel([(0, s)], traces=True)
+    assert result.engine == "kernel"
+    _agree(result, s)
+
+
 def test_what_the_kernel_does_not_run_goes_to_the_reference(reference):
     """A battery that reaches its reserve (the kernel detects the supervisor's halt and hands
     the run back) runs on simulate(), with the reason; so would a strategy beyond the kernel

@@ -7,7 +7,9 @@ preset (``{"mass_kg": 45.0, "battery": {"capacity_ah": 12.0}}``), of either moto
 gearhead (``{"ratio": 15.0}``), each merged into the mission's record and validated as a
 preset file is (an unknown key or a value out of range is a :class:`ParameterError` naming
 the field). ``bound_k`` is the paper strategy's front–rear threshold ΔT_max (its release
-keeps the mission's gap below it) and the optimal strategy's bound.
+keeps the mission's gap below it) and the optimal strategy's bound. On a loaded wire
+(``line_model = "loaded"``) the wire bends under the scenario's robot: a changed mass or
+wheelbase rebuilds the line's table.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from linewalk.line.loaded.section import LoadedSection
+from linewalk.line.section import LineSection
 from linewalk.mission import Mission
 from linewalk.params.base import ParameterError, build
 from linewalk.params.records import GearheadParams, MotorParams, RobotParams
@@ -92,6 +96,21 @@ def _merged(record: Any, overrides: dict[str, Any], cls: type, what: str) -> Any
     return build(cls, data, f"scenario's {what}")
 
 
+def _ridden_line(line: LineSection, robot: RobotParams) -> LineSection:
+    """The mission's line for the scenario's robot: a loaded wire bends under the robot's own
+    weight on its own wheelbase, so a design that changes them rebuilds its table (cached for
+    the same spans, robot and wire); the ledger's catenary is the same for every robot."""
+    if not isinstance(line, LoadedSection):
+        return line
+    table = line.loaded
+    if (table.robot_mass_kg, table.wheelbase_m) == (robot.mass_kg, robot.wheelbase_m):
+        return line
+    try:
+        return LoadedSection.build(line.unloaded, robot.mass_kg, robot.wheelbase_m, table.wire)
+    except ValueError as error:
+        raise ParameterError(f"scenario's robot on the loaded wire: {error}") from error
+
+
 def scenario_mission(s: Scenario) -> Mission:
     """The scenario's mission: its records with the overrides merged and validated."""
     m = s.mission
@@ -108,10 +127,12 @@ def scenario_mission(s: Scenario) -> Mission:
         data["paper"]["temperature_difference_release_k"] = max(s.bound_k - gap, 0.0)
         data["optimal"]["temperature_difference_bound_k"] = s.bound_k
         config = build(type(config), data, "scenario's bound")
+    robot = _merged(m.robot, s.robot, RobotParams, "robot")
     return dataclasses.replace(
         m,
         config=config,
-        robot=_merged(m.robot, s.robot, RobotParams, "robot"),
+        line=_ridden_line(m.line, robot),
+        robot=robot,
         front_motor=_merged(m.front_motor, s.front_motor, MotorParams, "front motor"),
         rear_motor=_merged(m.rear_motor, s.rear_motor, MotorParams, "rear motor"),
         gearhead=_merged(m.gearhead, s.gearhead, GearheadParams, "gearhead"),
