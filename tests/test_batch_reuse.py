@@ -130,6 +130,6 @@ def test_the_kernels_loaded_line_is_the_loaded_sections_bit_for_bit(reference_mi
     for q in map(float, queries):
         i, _, slope, _ = got = geometry_at(line, nspan, q)
         assert got == loaded.geometry_at(q), q
-        assert i == span_at(line[0], nspan, q)
+        assert i == span_at(line, nspan, q)
         assert wheel_slopes(line, nspan, i, q, slope) == loaded.wheel_slopes_at(q), q
         assert wire_energy(line, i, q) == loaded.wire_energy_at(q), q

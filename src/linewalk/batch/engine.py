@@ -53,7 +53,7 @@ def kernel() -> CompiledModule:
 def run_packed(packed: Packed, traces: bool = False) -> dict[str, np.ndarray]:
     """Run packed scenarios on the kernel; its output arrays."""
     n = packed.P.shape[0]
-    nsp = packed.lines.shape[1]
+    nsp = int(packed.nspans.max())
     S = np.zeros((n, nsp, L.S_SIZE))
     for col in (L.S_PEAK_TWF, L.S_PEAK_TWR, L.S_PEAK_TSF, L.S_PEAK_TSR, L.S_MAX_DIFF):
         S[:, :, col] = -math.inf
@@ -67,7 +67,6 @@ def run_packed(packed: Packed, traces: bool = False) -> dict[str, np.ndarray]:
             packed.P,
             X,
             packed.lines,
-            packed.wires,
             packed.line_of,
             packed.nspans,
             packed.envs,

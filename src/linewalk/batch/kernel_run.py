@@ -265,15 +265,14 @@ def run_one(p, x, line, nspan, env, nseg, noise, s, ev, tr, fl):
         x[X_STATUS] = STATUS_BUDGET
 
 
-def run_all(P, X, lines, wires, line_of, nspans, envs, nsegs, noises, noise_of, S, EV, TR, FL):
-    """Every scenario, in parallel over the machine's cores (numba.prange). ``wires``: the
-    loaded tables' five arrays (:mod:`.line_kernel`), one row per line like ``lines``."""
+def run_all(P, X, lines, line_of, nspans, envs, nsegs, noises, noise_of, S, EV, TR, FL):
+    """Every scenario, in parallel over the machine's cores (numba.prange)."""
     for j in prange(P.shape[0]):
         li = line_of[j]
         run_one(
             P[j],
             X[j],
-            (lines[li], wires[0][li], wires[1][li], wires[2][li], wires[3][li], wires[4][li]),
+            lines[li],
             nspans[li],
             envs[j],
             nsegs[j],

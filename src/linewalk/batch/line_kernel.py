@@ -4,9 +4,11 @@ catenary function; on a loaded line (``L_LOADED``) the geometry, the wheels' slo
 wire's energy of :class:`linewalk.line.loaded.line.LoadedLine`, through the same lookups
 (:mod:`linewalk.line.loaded.lookup`).
 
-``line`` is a scenario's line: the tuple (span table, and the loaded table's spans, pieces,
-knots, geometry and wheels arrays, :attr:`LoadedLine.lookup_table`; empty on an unloaded
-line)."""
+``line`` is a scenario's line: one 2-D array, a row per span (``L_`` columns); on a loaded
+line the rows after the spans hold the loaded table (:attr:`LoadedLine.lookup_table`, its five
+parts one after the other, read as one flat run of floats from the offsets in the first span's
+row, ``L_TABLE_*``). One array, not a tuple of them: the loop hands the line down through
+every call of a step, and a tuple of arrays costs ≈ 200 ns a step more on the unloaded wire."""
 
 from __future__ import annotations
 
@@ -20,6 +22,12 @@ from linewalk.batch.layout import (
     L_START_ARC,
     L_START_ELEV,
     L_START_HORIZONTAL,
+    L_TABLE_END,
+    L_TABLE_GEOMETRY,
+    L_TABLE_KNOTS,
+    L_TABLE_PIECES,
+    L_TABLE_SPANS,
+    L_TABLE_WHEELS,
     L_VERTEX_X,
     X_GM0_ELEV,
     X_GM0_HOR,
@@ -54,38 +62,48 @@ def span_at(table, nspan, position):
     return bisect_right_column(table, nspan, L_START_ARC, position) - 1
 
 
+def loaded_table(line):
+    """The loaded table's five parts (spans, pieces, knots, geometry, wheels): views of the
+    line's rows after its spans."""
+    head = line[0]
+    flat = line.reshape(line.size)
+    a = int(head[L_TABLE_SPANS])
+    b = int(head[L_TABLE_PIECES])
+    c = int(head[L_TABLE_KNOTS])
+    d = int(head[L_TABLE_GEOMETRY])
+    e = int(head[L_TABLE_WHEELS])
+    return flat[a:b], flat[b:c], flat[c:d], flat[d:e], flat[e : int(head[L_TABLE_END])]
+
+
 def geometry_at(line, nspan, position):
     """(span index, elevation [m], slope angle [rad], horizontal [m]) at an arc position [m]."""
-    table = line[0]
-    i = span_at(table, nspan, position)
-    if table[0, L_LOADED] != 0.0:
-        return loaded_geometry(line[1], line[2], line[3], line[4], i, position)
+    i = span_at(line, nspan, position)
+    if line[0, L_LOADED] != 0.0:
+        spans, pieces, knots, geometry, _ = loaded_table(line)
+        return loaded_geometry(spans, pieces, knots, geometry, i, position)
     x, elevation, angle = point_at_arc(
-        position - table[i, L_START_ARC],
-        table[i, L_START_ELEV],
-        table[i, L_VERTEX_X],
-        table[i, L_C],
+        position - line[i, L_START_ARC], line[i, L_START_ELEV], line[i, L_VERTEX_X], line[i, L_C]
     )
-    x = min(max(x, 0.0), table[i, L_HORIZONTAL])
-    return i, elevation, angle, table[i, L_START_HORIZONTAL] + x
+    x = min(max(x, 0.0), line[i, L_HORIZONTAL])
+    return i, elevation, angle, line[i, L_START_HORIZONTAL] + x
 
 
 def wheel_slopes(line, nspan, i, position, slope):
     """LineSection.wheel_slopes_at: (front, rear) contact slopes [rad] at a position on span i
     whose slope (its geometry's) is ``slope``: both that slope on the ledger's catenary."""
-    table = line[0]
-    if table[0, L_LOADED] != 0.0:
-        return loaded_wheel_slopes(
-            line[1], line[2], line[3], line[5], nspan, i, position, table[0, L_HALF_WHEELBASE]
-        )
+    if line[0, L_LOADED] != 0.0:
+        spans, pieces, knots, _, wheels = loaded_table(line)
+        half = line[0, L_HALF_WHEELBASE]
+        return loaded_wheel_slopes(spans, pieces, knots, wheels, nspan, i, position, half)
     return slope, slope
 
 
 def wire_energy(line, i, position):
     """LineSection.wire_energy_at: the energy [J] the robot's weight stores in the wire at a
     position on span i (0 on the ledger's catenary)."""
-    if line[0][0, L_LOADED] != 0.0:
-        return loaded_wire_energy(line[1], line[2], line[3], line[5], i, position)
+    if line[0, L_LOADED] != 0.0:
+        spans, pieces, knots, _, wheels = loaded_table(line)
+        return loaded_wire_energy(spans, pieces, knots, wheels, i, position)
     return 0.0
 
 

@@ -34,6 +34,14 @@ BUDGET_LENGTHS = 3.0
 BUDGET_STOPS_S = 4 * 3600.0
 #: events a scenario may raise in the kernel
 EVENT_CAPACITY = 256
+#: where each part of a loaded table (LoadedLine.lookup_table's order) starts in its line
+_TABLE_COLUMNS = (
+    L.L_TABLE_SPANS,
+    L.L_TABLE_PIECES,
+    L.L_TABLE_KNOTS,
+    L.L_TABLE_GEOMETRY,
+    L.L_TABLE_WHEELS,
+)
 
 
 def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None = None) -> str:
@@ -57,10 +65,8 @@ class Packed:
     items: list[tuple[int, Scenario]]
     P: np.ndarray
     X: np.ndarray
+    #: per line: a row per span, then (a loaded line) its loaded table (:mod:`.line_kernel`)
     lines: np.ndarray
-    #: the loaded tables (spans, pieces, knots, geometry, wheels: LoadedLine.lookup_table), one
-    #: zero-padded row per line like ``lines`` (empty on an unloaded line)
-    wires: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     line_of: np.ndarray
     nspans: np.ndarray
     envs: np.ndarray
@@ -70,9 +76,9 @@ class Packed:
     span_names: list[list[str]] = field(default_factory=list)
     missions: list[Mission] = field(default_factory=list)
 
-    def line(self, k: int) -> tuple[np.ndarray, ...]:
+    def line(self, k: int) -> np.ndarray:
         """Line ``k`` as the kernel's functions take it (:mod:`.line_kernel`)."""
-        return (self.lines[k], *(w[k] for w in self.wires))
+        return self.lines[k]
 
 
 def _lookup_table(line: Any) -> tuple[list[float], ...]:
@@ -331,21 +337,25 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         missions.append(mission)
     n = len(kept)
     max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
-    line_arr = np.zeros((max(len(lines), 1), max_spans, L.L_SIZE))
-    nspans = np.ones(max(len(lines), 1), dtype=np.int64)
+    # a loaded line's table after the spans' rows: its five parts one after the other
     tables = {k: _lookup_table(line) for k, line in lines.values()}
-    widths = [max((len(t[c]) for t in tables.values()), default=0) for c in range(5)]
-    spans_w, pieces_w, knots_w, geometry_w, wheels_w = (
-        np.zeros((max(len(lines), 1), max(w, 1))) for w in widths
-    )
-    wires = (spans_w, pieces_w, knots_w, geometry_w, wheels_w)
+    flat = max((sum(map(len, t)) for t in tables.values()), default=0)
+    rows_needed = max_spans + -(-flat // L.L_SIZE)
+    line_arr = np.zeros((max(len(lines), 1), rows_needed, L.L_SIZE))
+    nspans = np.ones(max(len(lines), 1), dtype=np.int64)
     names: dict[int, list[str]] = {}
     for k, line in lines.values():
         table = _line_table(line)
         line_arr[k, : len(table)] = table
         nspans[k] = len(table)
-        for c, column in enumerate(tables[k]):
-            wires[c][k, : len(column)] = column
+        if isinstance(line, LoadedSection):
+            view = line_arr[k].reshape(-1)
+            at = max_spans * L.L_SIZE
+            for column, part in zip(_TABLE_COLUMNS, tables[k], strict=True):
+                line_arr[k, 0, column] = at
+                view[at : at + len(part)] = part
+                at += len(part)
+            line_arr[k, 0, L.L_TABLE_END] = at
         ids = line.tower_ids
         names[k] = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
     max_seg = max((len(e) for e in envs), default=1)
@@ -362,7 +372,6 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         np.array(rows).reshape(n, L.P_SIZE),
         np.array(states).reshape(n, L.X_SIZE),
         line_arr,
-        wires,
         np.array(line_keys, dtype=np.int64),
         nspans,
         env_arr,
