@@ -20,12 +20,13 @@ strategy's bound). A :class:`BatchResult` carries the summary (peak temperatures
 events with their step, kind and position), one row per span, which engine ran it and why,
 and the error if the scenario failed (a failed scenario is a result, never an exception).
 
-Scope: today's line (the wire as its ledger describes it, no load from the robot) and one
-constant ambient per scenario; the strategies servo, baseline and paper with the paper's
-mapping estimator, the stop-and-cool rule and the supervisor's envelope (above-rating and
-powered braking). A run in which the supervisor would halt (no progress, battery reserve), a
-line with a stretch beyond the robot, and every other strategy run on the reference simulator
-(``engine`` says which ran and ``reference_reason`` why). docs/batch.md has the figures.
+Scope: both wires (``line_model = "loaded"``, the wire bending under the robot, and
+``"unloaded"``, the ledger's catenary) and one constant ambient per scenario; the strategies
+servo, baseline and paper with the paper's mapping estimator, the stop-and-cool rule and the
+supervisor's envelope (above-rating and powered braking). A run in which the supervisor would
+halt (no progress, battery reserve), a line with a stretch beyond the robot, and every other
+strategy run on the reference simulator (``engine`` says which ran and ``reference_reason``
+why). docs/batch.md has the figures.
 
 Modules: :mod:`.scenario` (the records), :mod:`.run` (run_batch), :mod:`.engine` (the
 compiled kernel and its results), :mod:`.pack` (scenarios into the kernel's arrays, which

@@ -253,15 +253,10 @@ L_START_HORIZONTAL = 5
 #: 0 the ledger's catenary; and half the wheelbase the loaded table was built for [m]
 L_LOADED = 6
 L_HALF_WHEELBASE = 7
-#: on the first span's row of a loaded line: where the loaded table's parts (spans, pieces,
-#: knots, geometry, wheels) start and end in the line's array read flat (after its spans' rows)
-L_TABLE_SPANS = 8
-L_TABLE_PIECES = 9
-L_TABLE_KNOTS = 10
-L_TABLE_GEOMETRY = 11
-L_TABLE_WHEELS = 12
-L_TABLE_END = 13
-L_SIZE = 14
+#: on the first span's row of a loaded line: where the loaded table starts in the line's array
+#: read flat (after its spans' rows)
+L_TABLE = 8
+L_SIZE = 9
 
 #: linewalk.interface.MODE_CODES
 MODE_BRAKE = 0

@@ -5,10 +5,11 @@ wire's energy of :class:`linewalk.line.loaded.line.LoadedLine`, through the same
 (:mod:`linewalk.line.loaded.lookup`).
 
 ``line`` is a scenario's line: one 2-D array, a row per span (``L_`` columns); on a loaded
-line the rows after the spans hold the loaded table (:attr:`LoadedLine.lookup_table`, its five
-parts one after the other, read as one flat run of floats from the offsets in the first span's
-row, ``L_TABLE_*``). One array, not a tuple of them: the loop hands the line down through
-every call of a step, and a tuple of arrays costs ≈ 200 ns a step more on the unloaded wire."""
+line the rows after the spans hold the loaded table (:attr:`LoadedLine.lookup_table`), read as
+one flat run of floats from the index in the first span's row (``L_TABLE``). One array, not a
+tuple of them, and one view of it, not one per part of the table: the loop hands the line down
+through every call of a step, and a tuple of six arrays cost ≈ 200 ns a step on the unloaded
+wire, five views ≈ 150 ns a step on the loaded one."""
 
 from __future__ import annotations
 
@@ -22,12 +23,7 @@ from linewalk.batch.layout import (
     L_START_ARC,
     L_START_ELEV,
     L_START_HORIZONTAL,
-    L_TABLE_END,
-    L_TABLE_GEOMETRY,
-    L_TABLE_KNOTS,
-    L_TABLE_PIECES,
-    L_TABLE_SPANS,
-    L_TABLE_WHEELS,
+    L_TABLE,
     L_VERTEX_X,
     X_GM0_ELEV,
     X_GM0_HOR,
@@ -62,25 +58,11 @@ def span_at(table, nspan, position):
     return bisect_right_column(table, nspan, L_START_ARC, position) - 1
 
 
-def loaded_table(line):
-    """The loaded table's five parts (spans, pieces, knots, geometry, wheels): views of the
-    line's rows after its spans."""
-    head = line[0]
-    flat = line.reshape(line.size)
-    a = int(head[L_TABLE_SPANS])
-    b = int(head[L_TABLE_PIECES])
-    c = int(head[L_TABLE_KNOTS])
-    d = int(head[L_TABLE_GEOMETRY])
-    e = int(head[L_TABLE_WHEELS])
-    return flat[a:b], flat[b:c], flat[c:d], flat[d:e], flat[e : int(head[L_TABLE_END])]
-
-
 def geometry_at(line, nspan, position):
     """(span index, elevation [m], slope angle [rad], horizontal [m]) at an arc position [m]."""
     i = span_at(line, nspan, position)
     if line[0, L_LOADED] != 0.0:
-        spans, pieces, knots, geometry, _ = loaded_table(line)
-        return loaded_geometry(spans, pieces, knots, geometry, i, position)
+        return loaded_geometry(line.reshape(line.size), int(line[0, L_TABLE]), i, position)
     x, elevation, angle = point_at_arc(
         position - line[i, L_START_ARC], line[i, L_START_ELEV], line[i, L_VERTEX_X], line[i, L_C]
     )
@@ -92,9 +74,9 @@ def wheel_slopes(line, nspan, i, position, slope):
     """LineSection.wheel_slopes_at: (front, rear) contact slopes [rad] at a position on span i
     whose slope (its geometry's) is ``slope``: both that slope on the ledger's catenary."""
     if line[0, L_LOADED] != 0.0:
-        spans, pieces, knots, _, wheels = loaded_table(line)
-        half = line[0, L_HALF_WHEELBASE]
-        return loaded_wheel_slopes(spans, pieces, knots, wheels, nspan, i, position, half)
+        tab = line.reshape(line.size)
+        o = int(line[0, L_TABLE])
+        return loaded_wheel_slopes(tab, o, nspan, i, position, line[0, L_HALF_WHEELBASE])
     return slope, slope
 
 
@@ -102,8 +84,7 @@ def wire_energy(line, i, position):
     """LineSection.wire_energy_at: the energy [J] the robot's weight stores in the wire at a
     position on span i (0 on the ledger's catenary)."""
     if line[0, L_LOADED] != 0.0:
-        spans, pieces, knots, _, wheels = loaded_table(line)
-        return loaded_wire_energy(spans, pieces, knots, wheels, i, position)
+        return loaded_wire_energy(line.reshape(line.size), int(line[0, L_TABLE]), i, position)
     return 0.0
 
 

@@ -34,14 +34,6 @@ BUDGET_LENGTHS = 3.0
 BUDGET_STOPS_S = 4 * 3600.0
 #: events a scenario may raise in the kernel
 EVENT_CAPACITY = 256
-#: where each part of a loaded table (LoadedLine.lookup_table's order) starts in its line
-_TABLE_COLUMNS = (
-    L.L_TABLE_SPANS,
-    L.L_TABLE_PIECES,
-    L.L_TABLE_KNOTS,
-    L.L_TABLE_GEOMETRY,
-    L.L_TABLE_WHEELS,
-)
 
 
 def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None = None) -> str:
@@ -81,12 +73,12 @@ class Packed:
         return self.lines[k]
 
 
-def _lookup_table(line: Any) -> tuple[list[float], ...]:
-    """The loaded line's table (:mod:`linewalk.line.loaded.lookup`); five empty lists for the
-    ledger's catenary."""
+def _lookup_table(line: Any) -> list[float]:
+    """The loaded line's table (:mod:`linewalk.line.loaded.lookup`); empty for the ledger's
+    catenary."""
     if isinstance(line, LoadedSection):
         return line.loaded.lookup_table
-    return ([], [], [], [], [])
+    return []
 
 
 def _line_table(line: Any) -> np.ndarray:
@@ -274,7 +266,7 @@ def noise_stream(seed: int, noise_std_k: float, count: int) -> np.ndarray:
 def _line_key(line: Any) -> bytes:
     """A line by its content (scenarios that travelled through pickling share it too): its
     spans, towers and loaded table (which the robot's weight and wheelbase and the wire make)."""
-    tables = b"".join(np.asarray(t, dtype=float).tobytes() + b"|" for t in _lookup_table(line))
+    tables = np.asarray(_lookup_table(line), dtype=float).tobytes()
     return _line_table(line).tobytes() + "|".join(line.tower_ids).encode("utf-8") + tables
 
 
@@ -337,9 +329,9 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         missions.append(mission)
     n = len(kept)
     max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
-    # a loaded line's table after the spans' rows: its five parts one after the other
+    # a loaded line's table after the spans' rows
     tables = {k: _lookup_table(line) for k, line in lines.values()}
-    flat = max((sum(map(len, t)) for t in tables.values()), default=0)
+    flat = max((len(t) for t in tables.values()), default=0)
     rows_needed = max_spans + -(-flat // L.L_SIZE)
     line_arr = np.zeros((max(len(lines), 1), rows_needed, L.L_SIZE))
     nspans = np.ones(max(len(lines), 1), dtype=np.int64)
@@ -349,13 +341,9 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         line_arr[k, : len(table)] = table
         nspans[k] = len(table)
         if isinstance(line, LoadedSection):
-            view = line_arr[k].reshape(-1)
             at = max_spans * L.L_SIZE
-            for column, part in zip(_TABLE_COLUMNS, tables[k], strict=True):
-                line_arr[k, 0, column] = at
-                view[at : at + len(part)] = part
-                at += len(part)
-            line_arr[k, 0, L.L_TABLE_END] = at
+            line_arr[k, 0, L.L_TABLE] = at
+            line_arr[k].reshape(-1)[at : at + len(tables[k])] = tables[k]
         ids = line.tower_ids
         names[k] = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
     max_seg = max((len(e) for e in envs), default=1)

@@ -111,9 +111,7 @@ class LoadedLine(_LoadedLineSolve):
         if not 0.0 <= position_m <= self._total:  # NaN fails too
             self._check_range(position_m)
         i = bisect_right(self._starts, position_m) - 1
-        return lookup.loaded_geometry(
-            self._spans, self._piece_rows, self._knots, self._geometry, i, position_m
-        )
+        return lookup.loaded_geometry(self.lookup_table, 0, i, position_m)
 
     def state_at(self, position_m: float) -> RobotOnWire:
         """Everything `solve_at` gives, from the table (within `table_errors`)."""
@@ -169,10 +167,8 @@ class LoadedLine(_LoadedLineSolve):
         """(front, rear) contact slopes [rad]: the mean of the wire's slope just behind and just
         ahead of each wheel, > 0 rising in the travel direction (from the table, ≈ 2 µs)."""
         return lookup.loaded_wheel_slopes(
-            self._spans,
-            self._piece_rows,
-            self._knots,
-            self._wheels,
+            self.lookup_table,
+            0,
             len(self._wires),
             self._span_index(position_m),
             position_m,
@@ -183,19 +179,14 @@ class LoadedLine(_LoadedLineSolve):
         """Horizontal tension [N] of the span the reference point is on (from the table)."""
         i = self._span_index(position_m)
         return self._wires[i].unloaded_tension_n + lookup.loaded_tension_change_n(
-            self._spans, self._piece_rows, self._knots, self._wheels, i, position_m
+            self.lookup_table, 0, i, position_m
         )
 
     def wire_energy_at(self, position_m: float) -> float:
         """Gravitational + strain energy [J] the robot has stored in the wire (from the table,
         ≈ 1 µs); 0 with the robot's weight on the towers."""
         return lookup.loaded_wire_energy(
-            self._spans,
-            self._piece_rows,
-            self._knots,
-            self._wheels,
-            self._span_index(position_m),
-            position_m,
+            self.lookup_table, 0, self._span_index(position_m), position_m
         )
 
     def profile(self, positions_m: ArrayLike) -> Profile:

@@ -1,20 +1,22 @@
-"""The loaded line's table lookups as plain functions over flat sequences of floats, written
-once for both their callers: :class:`linewalk.line.loaded.line.LoadedLine` (on Python lists)
-and the batch kernel (on numpy arrays, :mod:`linewalk.batch.generate` compiles their source).
+"""The loaded line's table lookups as plain functions over one flat sequence of floats, written
+once for both their callers: :class:`linewalk.line.loaded.line.LoadedLine` (on a Python list)
+and the batch kernel (on a numpy array, :mod:`linewalk.batch.generate` compiles their source).
 
-The table (`LoadedLine.lookup_table`) is five flat sequences:
+The table (`LoadedLine.lookup_table`) starts at index ``o`` of the sequence (0 in
+`LoadedLine`; the kernel keeps it after a line's span rows) with a header of `HEADER` entries,
+where each part starts (from ``o``), the ``H_`` offsets; then the parts:
 
-* ``spans``: `SPAN_STRIDE` floats per span (the ``SP_`` offsets): the ledger's catenary
-  (start arc, start elevation, vertex x, c, start horizontal, horizontal length, arc length,
-  the slope's tangent at tower A) and where its pieces are in ``pieces`` (first, count);
-* ``pieces``: `PIECE_STRIDE` floats per piece (the ``PC_`` offsets), a span's pieces in
-  order of position: start [m], intervals per metre, last interval, its first knot in
-  ``knots``, its first interval (of the coefficient arrays), the front and the rear wheel's
-  span (−1: on the tower beyond the section's end);
-* ``knots``: each piece's knots [m], piece after piece;
-* ``geometry``: `GEOMETRY_STRIDE` coefficients per interval: the cubics (highest power first)
-  of the change of elevation, horizontal position and slope at the reference point;
-* ``wheels``: `WHEEL_STRIDE` per interval: the cubics of the front and rear contact slopes'
+* spans (right after the header): `SPAN_STRIDE` floats per span (the ``SP_`` offsets): the
+  ledger's catenary (start arc, start elevation, vertex x, c, start horizontal, horizontal
+  length, arc length, the slope's tangent at tower A) and its pieces (first, count);
+* pieces: `PIECE_STRIDE` floats per piece (the ``PC_`` offsets), a span's pieces in order of
+  position: start [m], intervals per metre, last interval, its first knot, its first interval
+  (of the coefficient parts), the front and the rear wheel's span (−1: on the tower beyond the
+  section's end);
+* knots: each piece's knots [m], piece after piece;
+* geometry: `GEOMETRY_STRIDE` coefficients per interval: the cubics (highest power first) of
+  the change of elevation, horizontal position and slope at the reference point;
+* wheels: `WHEEL_STRIDE` per interval: the cubics of the front and rear contact slopes'
   change, the change of the horizontal tension and the wire's stored energy.
 
 A position's span index ``i`` is the caller's (`bisect_right` over the spans' starts, less
@@ -27,6 +29,13 @@ import math
 from collections.abc import Sequence
 
 from linewalk.line.catenary import point_at_arc
+
+H_PIECES = 0
+H_KNOTS = 1
+H_GEOMETRY = 2
+H_WHEELS = 3
+H_END = 4
+HEADER = 5
 
 SP_START_ARC = 0
 SP_START_ELEVATION = 1
@@ -61,122 +70,93 @@ def cubic(cf: Sequence[float], j: int, t: float) -> float:
 
 
 def piece_interval(
-    spans: Sequence[float],
-    pieces: Sequence[float],
-    knots: Sequence[float],
-    i: int,
-    position_m: float,
+    tab: Sequence[float], o: int, i: int, position_m: float
 ) -> tuple[int, int, float]:
-    """(piece, interval, t [m] from the interval's knot) of span ``i`` at ``position_m``: the
-    last of the span's pieces starting at or before the position (the first if none does)."""
-    b = SPAN_STRIDE * i
-    first = int(spans[b + SP_FIRST_PIECE])
-    q = first + int(spans[b + SP_PIECES]) - 1
-    while q > first and position_m < pieces[PIECE_STRIDE * q + PC_START]:
+    """(piece's index in ``tab``, interval, t [m] from the interval's knot) of span ``i`` at
+    ``position_m``: the last of the span's pieces starting at or before the position (the first
+    if none does)."""
+    b = o + HEADER + SPAN_STRIDE * i
+    pieces = o + int(tab[o + H_PIECES])
+    first = int(tab[b + SP_FIRST_PIECE])
+    q = first + int(tab[b + SP_PIECES]) - 1
+    while q > first and position_m < tab[pieces + PIECE_STRIDE * q + PC_START]:
         q -= 1
-    r = PIECE_STRIDE * q
-    k = int((position_m - pieces[r + PC_START]) * pieces[r + PC_INVERSE_STEP])
-    last = int(pieces[r + PC_LAST])
+    r = pieces + PIECE_STRIDE * q
+    k = int((position_m - tab[r + PC_START]) * tab[r + PC_INVERSE_STEP])
+    last = int(tab[r + PC_LAST])
     if k > last:
         k = last
     elif k < 0:
         k = 0
-    t = position_m - knots[int(pieces[r + PC_FIRST_KNOT]) + k]
-    return q, int(pieces[r + PC_FIRST_INTERVAL]) + k, t
+    t = position_m - tab[o + int(tab[o + H_KNOTS]) + int(tab[r + PC_FIRST_KNOT]) + k]
+    return r, int(tab[r + PC_FIRST_INTERVAL]) + k, t
 
 
 def loaded_geometry(
-    spans: Sequence[float],
-    pieces: Sequence[float],
-    knots: Sequence[float],
-    geometry: Sequence[float],
-    i: int,
-    position_m: float,
+    tab: Sequence[float], o: int, i: int, position_m: float
 ) -> tuple[int, float, float, float]:
     """(span index, elevation [m], slope [rad], horizontal [m]) of the robot's reference point
     on span ``i``: the ledger's point plus the table's change (`LoadedLine.geometry_at`)."""
-    b = SPAN_STRIDE * i
+    b = o + HEADER + SPAN_STRIDE * i
     x, elevation, angle = point_at_arc(
-        position_m - spans[b + SP_START_ARC],
-        spans[b + SP_START_ELEVATION],
-        spans[b + SP_VERTEX_X],
-        spans[b + SP_C],
+        position_m - tab[b + SP_START_ARC],
+        tab[b + SP_START_ELEVATION],
+        tab[b + SP_VERTEX_X],
+        tab[b + SP_C],
     )
-    _, n, t = piece_interval(spans, pieces, knots, i, position_m)
-    j = GEOMETRY_STRIDE * n
-    dy = cubic(geometry, j, t)
-    dx = cubic(geometry, j + 4, t)
-    da = cubic(geometry, j + 8, t)
+    _, n, t = piece_interval(tab, o, i, position_m)
+    j = o + int(tab[o + H_GEOMETRY]) + GEOMETRY_STRIDE * n
+    dy = cubic(tab, j, t)
+    dx = cubic(tab, j + 4, t)
+    da = cubic(tab, j + 8, t)
     x += dx
-    length = spans[b + SP_HORIZONTAL_LENGTH]
+    length = tab[b + SP_HORIZONTAL_LENGTH]
     if x < 0.0:
         x = 0.0
     elif x > length:
         x = length
-    return i, elevation + dy, angle + da, spans[b + SP_START_HORIZONTAL] + x
+    return i, elevation + dy, angle + da, tab[b + SP_START_HORIZONTAL] + x
 
 
 def ledger_slope_rad(
-    spans: Sequence[float], nspan: int, span: int, arc_m: float, first: bool
+    tab: Sequence[float], o: int, nspan: int, span: int, arc_m: float, first: bool
 ) -> float:
     """The ledger's slope [rad] where a wheel at section position ``arc_m`` [m] on ``span`` is
     reported (``span`` < 0: on the first tower if ``first``, else on the last)."""
     if span < 0:
-        b = 0 if first else SPAN_STRIDE * (nspan - 1)
-        local = 0.0 if first else spans[b + SP_ARC_LENGTH]
+        b = o + HEADER + (0 if first else SPAN_STRIDE * (nspan - 1))
+        local = 0.0 if first else tab[b + SP_ARC_LENGTH]
     else:
-        b = SPAN_STRIDE * span
-        local = min(max(arc_m - spans[b + SP_START_ARC], 0.0), spans[b + SP_ARC_LENGTH])
-    return math.atan(spans[b + SP_START_SLOPE] + local / spans[b + SP_C])
+        b = o + HEADER + SPAN_STRIDE * span
+        local = min(max(arc_m - tab[b + SP_START_ARC], 0.0), tab[b + SP_ARC_LENGTH])
+    return math.atan(tab[b + SP_START_SLOPE] + local / tab[b + SP_C])
 
 
 def loaded_wheel_slopes(
-    spans: Sequence[float],
-    pieces: Sequence[float],
-    knots: Sequence[float],
-    wheels: Sequence[float],
-    nspan: int,
-    i: int,
-    position_m: float,
-    half_m: float,
+    tab: Sequence[float], o: int, nspan: int, i: int, position_m: float, half_m: float
 ) -> tuple[float, float]:
     """(front, rear) contact slopes [rad] with the wheels ``half_m`` [m] either side of the
     reference point on span ``i`` (`LoadedLine.wheel_slopes_at`)."""
-    q, n, t = piece_interval(spans, pieces, knots, i, position_m)
-    j = WHEEL_STRIDE * n
-    front = cubic(wheels, j, t)
-    rear = cubic(wheels, j + 4, t)
-    r = PIECE_STRIDE * q
+    r, n, t = piece_interval(tab, o, i, position_m)
+    j = o + int(tab[o + H_WHEELS]) + WHEEL_STRIDE * n
+    front = cubic(tab, j, t)
+    rear = cubic(tab, j + 4, t)
     return (
-        ledger_slope_rad(spans, nspan, int(pieces[r + PC_FRONT_SPAN]), position_m + half_m, False)
+        ledger_slope_rad(tab, o, nspan, int(tab[r + PC_FRONT_SPAN]), position_m + half_m, False)
         + front,
-        ledger_slope_rad(spans, nspan, int(pieces[r + PC_REAR_SPAN]), position_m - half_m, True)
+        ledger_slope_rad(tab, o, nspan, int(tab[r + PC_REAR_SPAN]), position_m - half_m, True)
         + rear,
     )
 
 
-def loaded_tension_change_n(
-    spans: Sequence[float],
-    pieces: Sequence[float],
-    knots: Sequence[float],
-    wheels: Sequence[float],
-    i: int,
-    position_m: float,
-) -> float:
+def loaded_tension_change_n(tab: Sequence[float], o: int, i: int, position_m: float) -> float:
     """The change [N] of span ``i``'s horizontal tension with the reference point there."""
-    _, n, t = piece_interval(spans, pieces, knots, i, position_m)
-    return cubic(wheels, WHEEL_STRIDE * n + 8, t)
+    _, n, t = piece_interval(tab, o, i, position_m)
+    return cubic(tab, o + int(tab[o + H_WHEELS]) + WHEEL_STRIDE * n + 8, t)
 
 
-def loaded_wire_energy(
-    spans: Sequence[float],
-    pieces: Sequence[float],
-    knots: Sequence[float],
-    wheels: Sequence[float],
-    i: int,
-    position_m: float,
-) -> float:
+def loaded_wire_energy(tab: Sequence[float], o: int, i: int, position_m: float) -> float:
     """Energy [J] the robot's weight stores in the wire with the reference point at
     ``position_m`` on span ``i`` (`LoadedLine.wire_energy_at`)."""
-    _, n, t = piece_interval(spans, pieces, knots, i, position_m)
-    return cubic(wheels, WHEEL_STRIDE * n + 12, t)
+    _, n, t = piece_interval(tab, o, i, position_m)
+    return cubic(tab, o + int(tab[o + H_WHEELS]) + WHEEL_STRIDE * n + 12, t)

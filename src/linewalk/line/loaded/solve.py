@@ -27,7 +27,7 @@ from linewalk.units import GRAVITY_M_PER_S2
 
 def lookup_table(
     line: LineSection, wires: tuple[_SpanWire, ...], pieces: list[list[_Piece]]
-) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
+) -> list[float]:
     """The flat table of :mod:`linewalk.line.loaded.lookup` for the spans' wires and pieces."""
     spans: list[float] = []
     rows: list[float] = []
@@ -62,7 +62,18 @@ def lookup_table(
     assert len(rows) == lookup.PIECE_STRIDE * count
     assert len(geometry) == lookup.GEOMETRY_STRIDE * intervals
     assert len(wheels) == lookup.WHEEL_STRIDE * intervals
-    return spans, rows, knots, geometry, wheels
+    header = [0] * lookup.HEADER
+    at = lookup.HEADER + len(spans)
+    for name, part in (
+        (lookup.H_PIECES, rows),
+        (lookup.H_KNOTS, knots),
+        (lookup.H_GEOMETRY, geometry),
+        (lookup.H_WHEELS, wheels),
+    ):
+        header[name] = at
+        at += len(part)
+    header[lookup.H_END] = at
+    return [*header, *spans, *rows, *knots, *geometry, *wheels]
 
 
 class _LoadedLineSolve:
@@ -123,9 +134,8 @@ class _LoadedLineSolve:
             self._pieces.append(pieces)
         self.lookup_table = lookup_table(line, self._wires, self._pieces)
         """The table as :mod:`linewalk.line.loaded.lookup` reads it (the lookups and the batch
-        kernel): (spans, pieces, knots, geometry, wheels), flat lists of plain Python floats
-        (numpy scalars would make the lookup several times slower)."""
-        self._spans, self._piece_rows, self._knots, self._geometry, self._wheels = self.lookup_table
+        kernel): one flat list of plain Python numbers (numpy scalars would make the lookup
+        several times slower)."""
         self.table_errors: dict[str, float] = errors
         """Largest error [unit of the name] of the table at any interval midpoint, per field."""
 
