@@ -113,9 +113,10 @@ def test_weather_missions_go_to_the_reference_simulator():
 
     root = Path(__file__).resolve().parents[1]
     hot = load_mission(root / "examples" / "reference-hot-day.toml")
-    unloaded = hot.config.model_copy(update={"line_model": "unloaded"})
-    assert "weather" in kernel_reason(SimpleNamespace(config=unloaded), "paper")
+    for line_model in ("unloaded", "loaded"):
+        config = hot.config.model_copy(update={"line_model": line_model})
+        assert "weather" in kernel_reason(SimpleNamespace(config=config), "paper")
     plain = load_mission(root / "examples" / "reference-114-119.toml")
     assert kernel_reason(plain, "paper") == ""  # the reference example rides the unloaded wire
     loaded = _short_mission().config.model_copy(update={"line_model": "loaded"})
-    assert "line_model" in kernel_reason(SimpleNamespace(config=loaded), "paper")
+    assert kernel_reason(SimpleNamespace(config=loaded), "paper") == ""  # both wires
