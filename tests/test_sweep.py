@@ -463,12 +463,15 @@ def test_without_ambients_a_weather_sweep_runs_the_weathers_own_start(tmp_path):
     assert spec.ambient_c == load_mission(mission_file).config.ambient_temperature_c == 38.8
 
 
-def test_a_sweep_without_weather_keeps_its_scenario_ids():
+def test_a_sweep_without_weather_keeps_its_scenario_ids(tmp_path):
     """The weather's, housing's and wire's fields are left out of the id while None: the ids
-    of examples/network-sweep.toml (unloaded wire, no weather) are those its specs had before
-    the fields were added (computed with the code of the commit before the wire's field,
-    4fae475, and copied here)."""
-    path = ROOT / "examples" / "network-sweep.toml"
+    of examples/network-sweep.toml as it was then (unloaded wire, no weather) are those its
+    specs had before the fields were added (computed with the code of the commit before the
+    wire's field, 4fae475, and copied here)."""
+    text = (ROOT / "examples" / "network-sweep.toml").read_text(encoding="utf-8")
+    pinned = text.replace('robot = "default"\n', 'robot = "default"\nline_model = "unloaded"\n', 1)
+    assert pinned != text
+    path = write(tmp_path, pinned)
     specs = expand(load_sweep(path), path.parent)
     assert len(specs) == 720
     assert [s.scenario_id for s in specs[:4]] == [

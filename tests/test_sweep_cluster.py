@@ -37,7 +37,7 @@ chunk_size = 5                  # five tasks: chunks mixing ok and error rows
 ledgers = "lines"
 section_spans = 1
 [mission]
-line_model = "unloaded"         # the batch engine's kernel runs it (the loaded wire: reference)
+line_model = "unloaded"         # the ledger's catenary (no wire table to build: quicker)
 [designs.light]
 mass_kg = 35.0
 [designs.heavy]
