@@ -471,3 +471,27 @@ def test_check_late_s_sets_how_late_the_forecast_allows(tmp_path, capsys):
         assert runs[None][key] >= runs["0"][key]
     assert main(["check", hot, "--late-s", "-5"]) == 2
     assert "argument --late-s: '-5' must not be negative" in capsys.readouterr().err
+
+
+def test_check_an_ambient_at_the_encoder_limit_is_not_feasible(tmp_path, capsys):
+    """Air at or above the robot's encoder limit: the flanges cannot be kept below it, whatever
+    the supervisor does; `check` says so (exit 4), naming the ambient and the limit."""
+    from conftest import write_ledger
+
+    write_ledger(tmp_path, [("A", 300.0, 100.0), ("B", None, 110.0)])
+    base = (Path(presets.__file__).parent / "presets" / "robot-default.toml").read_text()
+    old = "encoder_max_temperature_c = 85.0"
+    assert old in base
+    (tmp_path / "robot.toml").write_text(base.replace(old, "encoder_max_temperature_c = 55.0"))
+    mission = tmp_path / "hot.toml"
+    mission.write_text(
+        'name = "hot"\nledger = "towers.csv"\nrobot = "robot.toml"\nambient_temperature_c = 56.0\n'
+        'line_model = "unloaded"\n[simulation]\nmax_time_s = 600.0\n'
+        "[safety]\nflange_stop_c = 50.0\nflange_resume_c = 45.0\n",
+        encoding="utf-8",
+    )
+    assert main(["check", str(mission), "--out", str(tmp_path / "o")]) == 4
+    out = capsys.readouterr().out
+    assert "encoder_limit" in out and "verdict: not feasible" in out
+    assert "ambient 56 °C is at or above the robot's encoder limit" in out
+    assert "encoder_max_temperature_c = 55 °C" in out

@@ -435,3 +435,41 @@ def test_a_step_given_to_a_run_is_checked_as_the_mission_files_is(entry, step_s,
     with pytest.raises(ParameterError) as error:
         _overridden_runs()[entry](mission, step_s=step_s)
     assert named in str(error.value)
+
+
+# ------------------------------------------------------------- the robot's encoder limit
+
+
+def _robot_with_encoder(folder: Path, encoder_c: float) -> str:
+    """A copy of the default robot, its encoder limit ``encoder_c``, as a file in ``folder``."""
+    import re
+
+    text = (resources.files("linewalk.params") / "presets" / "robot-default.toml").read_text()
+    text, n = re.subn(
+        r"(?m)^encoder_max_temperature_c = .*$", f"encoder_max_temperature_c = {encoder_c}", text
+    )
+    assert n == 1
+    path = folder / "robot.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize(("encoder_c", "stop_c"), [(75.0, 80.0), (80.0, 80.0), (81.0, 80.0)])
+def test_a_flange_stop_not_below_the_encoder_limit_is_refused(tmp_path, encoder_c, stop_c):
+    """The supervisor stops on flange_stop_c alone: a stop level at or above the robot's
+    encoder limit (or inside the margin for the sensor's lag) is refused, naming both."""
+    data = reference_mission_data()
+    data["robot"] = _robot_with_encoder(tmp_path, encoder_c)
+    data["safety"]["flange_stop_c"] = stop_c
+    msg = mission_error(data)
+    assert f"safety.flange_stop_c = {stop_c!r} °C" in msg
+    assert f"encoder_max_temperature_c = {encoder_c!r} °C" in msg
+    assert f"at most {encoder_c - 2:g} °C" in msg
+
+
+def test_a_flange_stop_within_the_encoder_margin_loads(tmp_path):
+    data = reference_mission_data()
+    data["robot"] = _robot_with_encoder(tmp_path, 82.0)
+    data["safety"]["flange_stop_c"] = 80.0
+    mission = mission_from_dict(data, EXAMPLES, "test mission")
+    assert mission.robot.encoder_max_temperature_c == 82.0

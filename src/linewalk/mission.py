@@ -187,8 +187,36 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     rear = presets.load("motor", robot.rear_motor, robot_dir)
     gear = presets.load("gearhead", robot.gearhead, robot_dir)
     housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
+    check_encoder_limit(config, robot, source)
     line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
     return Mission(config, line, robot, front, rear, gear, source, weather, housing)
+
+
+#: how far below the robot's ``encoder_max_temperature_c`` a mission's ``[safety]
+#: flange_stop_c must be [K]. The supervisor stops on the flange sensor's reading, which lags
+#: the housing (a first-order lag, ``flange_sensor.time_constant_s``, 10 s on the default
+#: robot), and the housing keeps warming after the stop while the winding's heat flows into it:
+#: the twin measures about 1 K of overshoot past the stop level (57 °C air, stop 74 °C,
+#: encoder 75 °C: peak 74.8 °C; stop 80 °C: peak 81.2 °C). 2 K covers that, as the look-ahead
+#: planner's default ``housing_margin_k`` does; the paper's robot kept 5 K (80 against 85 °C).
+ENCODER_MARGIN_K = 2.0
+
+
+def check_encoder_limit(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a mission whose flange stop level would let the flanges pass the robot's
+    encoder limit: the supervisor stops on ``flange_stop_c`` only, so that level (and with it
+    ``flange_resume_c``, always below it) must sit :data:`ENCODER_MARGIN_K` under
+    ``encoder_max_temperature_c``."""
+    stop = config.safety.flange_stop_c
+    encoder = robot.encoder_max_temperature_c
+    if stop > encoder - ENCODER_MARGIN_K:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - safety.flange_stop_c = {stop!r} °C: "
+            f"expected at most {encoder - ENCODER_MARGIN_K:g} °C, {ENCODER_MARGIN_K:g} K below "
+            f"the robot's encoder_max_temperature_c = {encoder!r} °C (robot {config.robot!r}; "
+            f"the flange sensor lags and the housing warms on after a stop, so a stop at the "
+            f"encoder's limit lets the flanges pass it)"
+        )
 
 
 def run_ambient_c(

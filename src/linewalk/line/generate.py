@@ -210,7 +210,13 @@ def generated_mission(
     table ``weather`` if given (:func:`random_weather`)."""
     from pathlib import Path
 
-    from linewalk.mission import Mission, MissionConfig, load_mission_weather, ridden_line
+    from linewalk.mission import (
+        Mission,
+        MissionConfig,
+        check_encoder_limit,
+        load_mission_weather,
+        ridden_line,
+    )
     from linewalk.params import presets
 
     data: dict[str, Any] = {
@@ -225,6 +231,7 @@ def generated_mission(
         data["weather"] = dict(weather)
     data, air = load_mission_weather(data, Path("."), name)
     config = build(MissionConfig, data, name)
+    check_encoder_limit(config, robot, name)
     return Mission(
         config,
         ridden_line(line_from_spans(spans), config, robot, source=name),

@@ -43,10 +43,19 @@ EXIT_FEASIBLE = 0
 EXIT_NEEDS_HELP = 3
 EXIT_NOT_FEASIBLE = 4
 
-#: stretch kinds, mildest first; the last two make a mission infeasible
-KINDS = ("above_rating", "powered_braking", "thermal_stop", "cannot_proceed", "battery_reserve")
+#: stretch kinds, mildest first; the last three make a mission infeasible
+#: ("encoder_limit": the air is at or above the robot's encoder limit, or the twin run
+#: heats a flange past it)
+KINDS = (
+    "above_rating",
+    "powered_braking",
+    "thermal_stop",
+    "cannot_proceed",
+    "battery_reserve",
+    "encoder_limit",
+)
 NEEDS_HELP = frozenset({"powered_braking", "thermal_stop"})
-NOT_FEASIBLE = frozenset({"cannot_proceed", "battery_reserve"})
+NOT_FEASIBLE = frozenset({"cannot_proceed", "battery_reserve", "encoder_limit"})
 
 
 @dataclass(frozen=True)
@@ -217,8 +226,27 @@ def check_mission(
                 data,
             )
         )
+    encoder_c = mission.robot.encoder_max_temperature_c
+    if ambient >= encoder_c:
+        # the flanges cannot cool below the air: every moment of the mission is beyond the
+        # encoder, whatever the strategy
+        stretches.append(
+            CheckStretch(
+                0.0,
+                float(mission.line.total_arc_length_m),
+                _span_name(mission, 0),
+                "encoder_limit",
+                f"ambient {ambient:g} °C is at or above the robot's encoder limit "
+                f"(encoder_max_temperature_c = {encoder_c:g} °C): the flanges cannot be kept "
+                "below it",
+                data={"ambient_temperature_c": ambient, "encoder_max_temperature_c": encoder_c},
+            )
+        )
     if run is not None:
-        stretches.extend(_from_run(mission, run))
+        from_run = _from_run(mission, run)
+        if ambient >= encoder_c:  # told once, by the air
+            from_run = [s for s in from_run if s.kind != "encoder_limit"]
+        stretches.extend(from_run)
         prediction = _prediction(mission, run)
         if lateness is not None:
             prediction["forecast_lateness_s"] = lateness
@@ -258,6 +286,19 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
                         )
                     ),
                 },
+            )
+        )
+    encoder_c = mission.robot.encoder_max_temperature_c
+    for ev in run.events_of(EventKind.ENCODER_LIMIT_EXCEEDED)[:1]:
+        out.append(
+            CheckStretch(
+                ev.position_m,
+                ev.position_m,
+                ev.span,
+                "encoder_limit",
+                f"{ev.detail} reaches the robot's encoder limit "
+                f"(encoder_max_temperature_c = {encoder_c:g} °C) after {ev.time_s:.0f} s",
+                data={"time_s": ev.time_s, "encoder_max_temperature_c": encoder_c},
             )
         )
     for ev in run.events_of(EventKind.BATTERY_RESERVE):

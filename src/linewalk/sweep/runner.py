@@ -26,7 +26,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from linewalk.line.ledger import parse_ledger
-from linewalk.mission import STRATEGIES, Mission, MissionConfig, ridden_line
+from linewalk.mission import (
+    STRATEGIES,
+    Mission,
+    MissionConfig,
+    check_encoder_limit,
+    ridden_line,
+)
 from linewalk.params.base import ParameterError, build
 from linewalk.params.records import (
     GearheadParams,
@@ -96,6 +102,7 @@ def build_mission(spec: ScenarioSpec) -> Mission:
     config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
     weather, housing = _weather_of(spec, config, source)
     robot = build(RobotParams, records["robot"], source)
+    check_encoder_limit(config, robot, source)
     # the line the robot rides (config.line_model): the ledger's, or bending under this
     # design's weight on the wire the spec carries (resolved by the driver: a worker has no
     # file of the sweep's)
