@@ -428,7 +428,12 @@ def test_an_ambient_given_to_a_run_is_checked_as_the_mission_files_is(entry, amb
 
 @pytest.mark.parametrize("entry", ["simulate", "run_batch"])
 @pytest.mark.parametrize(
-    ("step_s", "named"), [(100.0, "step_s = 100.0 s"), (0.0, "step_s = 0.0 s")]
+    ("step_s", "named"),
+    [
+        (100.0, "step_s = 100.0 s"),
+        (0.0, "step_s = 0.0 s"),
+        (1e-300, "step_s = 1e-300 s: Input should be greater than or equal to 0.01"),
+    ],
 )
 def test_a_step_given_to_a_run_is_checked_as_the_mission_files_is(entry, step_s, named):
     mission = load_mission(EXAMPLES / "reference-114-119.toml")
@@ -473,3 +478,14 @@ def test_a_flange_stop_within_the_encoder_margin_loads(tmp_path):
     data["safety"]["flange_stop_c"] = 80.0
     mission = mission_from_dict(data, EXAMPLES, "test mission")
     assert mission.robot.encoder_max_temperature_c == 82.0
+
+
+def test_a_mission_files_step_below_the_models_resolution_is_refused() -> None:
+    """1e-300 s once hung `check` in the thermal step's expm: a step below 10 ms (the models
+    average the PWM and the electrical transients) is refused, naming the field."""
+    data = reference_mission_data()
+    data.setdefault("simulation", {})["step_s"] = 1e-300
+    msg = mission_error(data)
+    assert "simulation.step_s = 1e-300 s: Input should be greater than or equal to 0.01" in msg
+    data["simulation"]["step_s"] = 0.01
+    assert mission_from_dict(data, EXAMPLES, "m").config.simulation.step_s == 0.01

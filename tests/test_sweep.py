@@ -96,6 +96,10 @@ brake_resistance_ohm = [0.5, 0.8]
             'name = "x"\n[lines]\nledgers = "l"\n[designs.a]\nmass_kg = nan\n',
             "designs.a.mass_kg = nan",
         ),
+        (
+            'name = "x"\nstep_s = 1e-300\n[lines]\nledgers = "l"\n',
+            "step_s = 1e-300 s: Input should be greater than or equal to 0.01",
+        ),
     ],
 )
 def test_a_bad_sweep_file_is_an_error_naming_the_key(tmp_path, text, named):

@@ -162,6 +162,20 @@ def test_site_weather_covers_its_duration_on_a_grid() -> None:
     assert weather.altitude_m == 450.0
 
 
+def test_a_site_step_below_a_second_is_refused() -> None:
+    """The sun's spacing over up to a week: 1e-9 s would ask for 6e14 samples."""
+    data = {
+        "line_azimuth_deg": 0.0,
+        "ambient_temperature_c": 25.0,
+        "wind_speed_m_per_s": 2.0,
+        "wind_direction_deg": 180.0,
+        "site": {**ZURICH, "start": "2024-12-21T20:00:00+01:00", "step_s": 1e-9},
+    }
+    with pytest.raises(ParameterError) as error:
+        build(WeatherParams, data)
+    assert "site.step_s = 1e-09 s: Input should be greater than or equal to 1" in str(error.value)
+
+
 # --- the clear sky ------------------------------------------------------------------------------
 
 

@@ -60,10 +60,20 @@ def estimator_name(strategy: str, estimator: str) -> str:
     return STRATEGY_ESTIMATORS.get(strategy, "paper-mapping") if estimator == "auto" else estimator
 
 
+#: the shortest integration step [s]: the plant averages the chopper's PWM (kHz) and the
+#: motors' electrical transients (L/R well under 1 ms) over a step and integrates the thermal
+#: nodes exactly, so no step below 10 ms adds accuracy (the convergence test's 0.25 s already
+#: agrees with 0.5 s); a shorter one only multiplies the steps (1e-300 s never ends)
+MIN_STEP_S = 0.01
+#: the longest integration step [s] (the supervisor's and the controllers' sample period)
+MAX_STEP_S = 5.0
+
+
 class SimulationSettings(Record):
     """Integration settings. The default step is the one the convergence test shows accurate."""
 
-    step_s: float = Field(default=0.5, gt=0.0, le=5.0, allow_inf_nan=False)
+    step_s: float = Field(default=0.5, ge=MIN_STEP_S, le=MAX_STEP_S, allow_inf_nan=False)
+    """integration and control step [s], :data:`MIN_STEP_S` to :data:`MAX_STEP_S`"""
     max_time_s: float = Field(default=86_400.0, gt=0.0, allow_inf_nan=False)
     seed: int = 0
     final_hold_s: float = Field(default=0.0, ge=0.0, le=86_400.0, allow_inf_nan=False)
@@ -232,7 +242,7 @@ def run_ambient_c(
 
 def run_step_s(config: MissionConfig, step_s: float | None, source: str = "step_s") -> float:
     """The run's step [s]: the mission's ``[simulation] step_s``, or ``step_s`` checked as that
-    field is (0 < step ≤ 5 s; ParameterError)."""
+    field is (0.01 s ≤ step ≤ 5 s; ParameterError)."""
     if step_s is None:
         return config.simulation.step_s
     return float(validate_field(SimulationSettings, "step_s", step_s, source))

@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Discriminator, Field, Tag, model_validator
 
+from linewalk.mission import MAX_STEP_S, MIN_STEP_S
 from linewalk.params import presets
 from linewalk.params.base import (
     ParameterError,
@@ -140,8 +141,10 @@ class SweepConfig(Record):
     chunk_size: int = Field(default=24, ge=1, le=10_000)
     """scenarios per Dask task for the batch engine (a task's scenarios share the supervisor's
     envelope per line, design and ambient; resume and progress count in chunks)"""
-    step_s: float | None = Field(default=None, gt=0.0, le=5.0, allow_inf_nan=False)
-    """integration step [s] (default: each mission's own)"""
+    step_s: float | None = Field(default=None, ge=MIN_STEP_S, le=MAX_STEP_S, allow_inf_nan=False)
+    """integration step [s] (default: each mission's own), within a mission file's
+    ``[simulation] step_s`` bounds (:data:`linewalk.mission.MIN_STEP_S`: below it the models
+    gain nothing and the run never ends)"""
     max_time_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     """a scenario's time limit [s] (default: each mission's own)"""
     traces: bool = False

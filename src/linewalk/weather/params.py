@@ -30,8 +30,10 @@ class SiteParams(Record):
     """ground albedo F of TB 601 eq. 9 (its table: 0.2 for soil, grass and crops)"""
     duration_s: Annotated[float, Field(gt=0.0, le=7 * 86_400.0, allow_inf_nan=False)] = 86_400.0
     """how long after the start the sun is computed"""
-    step_s: Annotated[float, Field(gt=0.0, le=3600.0, allow_inf_nan=False)] = 60.0
-    """spacing of the computed irradiance (interpolated linearly between)"""
+    step_s: Annotated[float, Field(ge=1.0, le=3600.0, allow_inf_nan=False)] = 60.0
+    """spacing of the computed irradiance (interpolated linearly between), at least 1 s: the
+    sun moves 0.004° a second and clear-sky irradiance changes over minutes, and a shorter
+    spacing over a week's ``duration_s`` only fills memory"""
 
     @model_validator(mode="after")
     def _start_has_offset(self) -> SiteParams:
