@@ -411,3 +411,55 @@ def test_load_ledger_names_the_file(tmp_path: Path) -> None:
     path.write_text(body("A,0,100,2830", "B,x,95,"))
     with pytest.raises(LedgerError, match=r"bad\.csv: line 3 \(tower 'B'\): column 'chainage_m'"):
         load_ledger(path)
+
+
+# --- a span no real line has ---------------------------------------------------------------------
+
+TENSION = "tower_id,span_length_m,attachment_elevation_m,horizontal_tension_n,wire_mass_kg_per_m\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        # c = 1 m on a 520 m span once overflowed the envelope's linspace
+        (
+            HEADER.replace("chainage_m", "span_length_m") + "114,520,250,1\n115,,215,\n",
+            "span '114'-'115': the wire hangs 90.0° at a tower with catenary_constant_m = 1.0 m"
+            " over a span of 520 m rising -35 m; expected at most 60°",
+        ),
+        # c = 20 m: an 8,848 km wire, 89 s and 756 MB before
+        (
+            HEADER.replace("chainage_m", "span_length_m") + "114,520,250,20\n115,,215,\n",
+            "catenary_constant_m = 20.0 m over a span of 520 m",
+        ),
+        # H = 1 N: c = 0.24 m, an OverflowError in the catenary before
+        (TENSION + "114,520,250,1,0.428\n115,,215,,\n", "expected at most 60°"),
+        # a 1,000 m drop over 100 m, even with a real wire's c
+        (TENSION + "114,100,1000,11199.2,0.428\n115,,0,,\n", "hangs 84.4° at a tower"),
+        (
+            TENSION + "114,1e7,250,11199.2,0.428\n115,,215,,\n",
+            "span '114'-'115': span length 10000000.0 m; expected 10-6000 m",
+        ),
+        (TENSION + "114,0.001,250,11199.2,0.428\n115,,215,,\n", "span length 0.001 m"),
+        (
+            TENSION + "114,520,1e300,11199.2,0.428\n115,,215,,\n",
+            "tower '114': attachment_elevation_m = 1e+300 m; expected within ±10000 m",
+        ),
+    ],
+    ids=["c-1m", "c-20m", "tension-1N", "drop", "span-1e7", "span-1mm", "elevation-1e300"],
+)
+def test_a_span_no_real_line_has_is_a_ledger_error(text: str, named: str) -> None:
+    """Length 10-6000 m, elevations within ±10 km and the wire at most 60° at its towers: a
+    ledger beyond is refused at once, naming the towers, the value and the bound (not an
+    OverflowError, a multi-GB envelope or a minute-long run on an absurd wire)."""
+    with pytest.raises(LedgerError) as info:
+        parse_ledger(text, "towers.csv")
+    assert str(info.value).startswith("towers.csv: ")
+    assert named in str(info.value)
+
+
+def test_the_longest_plausible_spans_load() -> None:
+    """A 5 km span on a real ground wire (c ≈ 2,670 m: 47° at the towers) is a line."""
+    line = parse_ledger(TENSION + "A,5000,100,11199.2,0.428\nB,,100,,\n", "long.csv")
+    assert line.total_arc_length_m > 5000.0
+    assert parse_ledger(TENSION + "A,10,100,11199.2,0.428\nB,,101,,\n", "short.csv")

@@ -90,10 +90,17 @@ def test_bad_line_model_and_wire_are_rejected_with_a_clear_message(tmp_path: Pat
 
 
 def test_a_wheelbase_the_loaded_span_cannot_take_is_a_parameter_error(tmp_path: Path) -> None:
-    rows = [("1", 2.0, 300.0), ("2", None, 300.0)]  # a 2 m span: a quarter is 0.5 m < 0.6 m
-    with pytest.raises(ParameterError, match=r"line_model = 'loaded': wheelbase_m = 0\.6"):
-        make_mission(tmp_path, rows)
-    assert type(make_mission(tmp_path, rows, line_model="unloaded").line) is LineSection
+    # the shortest span a ledger takes, 10 m: a quarter is 2.5 m < a 3 m wheelbase
+    rows = [("1", 10.0, 300.0), ("2", None, 300.0)]
+    from linewalk.params import presets
+
+    base = (Path(presets.__file__).parent / "presets" / "robot-default.toml").read_text()
+    assert "wheelbase_m = 0.60" in base
+    (tmp_path / "robot.toml").write_text(base.replace("wheelbase_m = 0.60", "wheelbase_m = 3.0"))
+    with pytest.raises(ParameterError, match=r"line_model = 'loaded': wheelbase_m = 3\.0"):
+        make_mission(tmp_path, rows, robot="robot.toml")
+    unloaded = make_mission(tmp_path, rows, robot="robot.toml", line_model="unloaded")
+    assert type(unloaded.line) is LineSection
 
 
 # --- 2. one source -------------------------------------------------------------------------------

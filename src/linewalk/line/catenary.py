@@ -59,6 +59,45 @@ def span_vertex_x_m(
     return 0.5 * horizontal_length_m - c * math.asinh(rise / (2.0 * c * math.sinh(half)))
 
 
+def tower_slopes_deg(
+    horizontal_length_m: float, height_difference_m: float, catenary_constant_m: float
+) -> tuple[float, float]:
+    """The wire's slope angle at tower A and at tower B [°], > 0 rising toward B, of a span of
+    horizontal length L [m] rising ``height_difference_m`` [m] from A to B.
+
+    sinh overflows past L/c ≈ 1420: :func:`slopes_within` where L/c may be that large.
+    """
+    c = catenary_constant_m
+    x0 = span_vertex_x_m(horizontal_length_m, 0.0, height_difference_m, c)
+    return (
+        math.degrees(slope_angle_rad(0.0, x0, c)),
+        math.degrees(slope_angle_rad(horizontal_length_m, x0, c)),
+    )
+
+
+def slopes_within(
+    horizontal_length_m: float,
+    height_difference_m: float,
+    catenary_constant_m: float,
+    bound_deg: float,
+) -> tuple[bool, float]:
+    """(whether the wire's slope at both towers is within ±``bound_deg``, the steepest tower
+    slope [°], ``math.inf`` where L/c is too large to evaluate the catenary: past 700, where
+    sinh nears its overflow at about 710 and the wire is vertical to the last digit anyway).
+
+    The wire turns by L/c in the hyperbolic angle between its towers, so if L/c exceeds
+    2·asinh(tan(bound)) one tower's slope is beyond the bound whatever the height difference.
+    """
+    ratio = horizontal_length_m / catenary_constant_m
+    if not ratio <= 700.0:
+        return False, math.inf
+    steepest = max(
+        map(abs, tower_slopes_deg(horizontal_length_m, height_difference_m, catenary_constant_m))
+    )
+    reach = 2.0 * math.asinh(math.tan(math.radians(bound_deg)))
+    return ratio <= reach and steepest <= bound_deg + 1e-9, steepest
+
+
 def vertex_elevation_m(
     start_elevation_m: float, vertex_x_m: float, catenary_constant_m: float
 ) -> float:

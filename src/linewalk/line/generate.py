@@ -20,7 +20,6 @@ the same objects from its own draws, so that a failure shrinks to a small ledger
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -55,12 +54,8 @@ class SpanDraw:
 
     def tower_slopes_deg(self) -> tuple[float, float]:
         """The wire's slope angle at tower A and at tower B [°], > 0 rising toward B."""
-        x0 = catenary.span_vertex_x_m(
-            self.length_m, 0.0, self.height_difference_m, self.catenary_constant_m
-        )
-        return (
-            math.degrees(catenary.slope_angle_rad(0.0, x0, self.catenary_constant_m)),
-            math.degrees(catenary.slope_angle_rad(self.length_m, x0, self.catenary_constant_m)),
+        return catenary.tower_slopes_deg(
+            self.length_m, self.height_difference_m, self.catenary_constant_m
         )
 
     def problems(self) -> list[str]:

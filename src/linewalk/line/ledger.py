@@ -220,7 +220,10 @@ def parse_ledger(text: str, source_name: str = "<ledger>") -> LineSection:
         towers.append(TowerRecord(row.tower_id, chainage, elevation, c))
         if "span_length_m" in row.cells and not last:
             chainage = _next_chainage_m(rows, k, chainage)
-    return LineSection.from_towers(towers)
+    try:  # a span no real line has (section.span_problems), named by its towers
+        return LineSection.from_towers(towers)
+    except ValueError as error:
+        raise LedgerError(f"{source_name}: {error}") from None
 
 
 def load_ledger(path: str | os.PathLike[str]) -> LineSection:

@@ -21,6 +21,55 @@ from numpy.typing import ArrayLike, NDArray
 
 from linewalk.line import catenary
 
+#: the shortest span a line may have [m]: below any distance between towers (substation
+#: gantries and line entries are some 20 m and more); on a shorter one the loaded wire's table
+#: cannot resolve the robot's wheelbase against the span
+MIN_SPAN_LENGTH_M = 10.0
+#: the longest span a line may have [m]: the longest in service, the Ameralik fjord crossing
+#: in Greenland, is 5,376 m (the long river and strait crossings are some 2.7-3 km)
+MAX_SPAN_LENGTH_M = 6000.0
+#: the largest attachment elevation, up or down [m], as telemetry bounds elevations: beyond
+#: the highest lines (about 5,400 m, Tibet) and the lowest ground (the Dead Sea shore, −430 m)
+MAX_ABS_ELEVATION_M = 10_000.0
+#: the steepest the wire may hang at a tower [°]: the steepest mountain spans' ground wires
+#: reach some 40-45° at their upper tower; a catenary constant far too small for its span
+#: hangs the wire near vertical there (c = 20 m on a 520 m span: an 8,848 km wire)
+MAX_WIRE_SLOPE_DEG = 60.0
+
+
+def span_problems(a: TowerRecord, b: TowerRecord) -> list[str]:
+    """Why the span from tower ``a`` to tower ``b`` is not one a real line has (empty if it
+    is): its length, its towers' elevations and the wire's slope at them, each with the value,
+    its unit and the bound. ``a`` carries the span's catenary constant (positive, finite)."""
+    out = []
+    for t in (a, b):
+        if not abs(t.attachment_elevation_m) <= MAX_ABS_ELEVATION_M:
+            out.append(
+                f"tower {t.tower_id!r}: attachment_elevation_m = {t.attachment_elevation_m!r} m; "
+                f"expected within ±{MAX_ABS_ELEVATION_M:g} m"
+            )
+    length = b.chainage_m - a.chainage_m
+    if not MIN_SPAN_LENGTH_M <= length <= MAX_SPAN_LENGTH_M:
+        out.append(
+            f"span {a.tower_id!r}-{b.tower_id!r}: span length {length!r} m; expected "
+            f"{MIN_SPAN_LENGTH_M:g}-{MAX_SPAN_LENGTH_M:g} m (the longest span in service is "
+            "5,376 m)"
+        )
+    c = a.catenary_constant_m
+    if out or c is None:
+        return out
+    rise = b.attachment_elevation_m - a.attachment_elevation_m
+    ok, steepest = catenary.slopes_within(length, rise, c, MAX_WIRE_SLOPE_DEG)
+    if not ok:
+        shown = "vertical" if math.isinf(steepest) else f"{steepest:.1f}°"
+        out.append(
+            f"span {a.tower_id!r}-{b.tower_id!r}: the wire hangs {shown} at a tower with "
+            f"catenary_constant_m = {c!r} m over a span of {length:g} m rising {rise:g} m; "
+            f"expected at most {MAX_WIRE_SLOPE_DEG:g}° (a catenary constant of some hundreds "
+            "to thousands of metres, c = H/w, and a height difference the span can hang)"
+        )
+    return out
+
 
 @dataclass(frozen=True)
 class TowerRecord:
@@ -122,8 +171,9 @@ class LineSection:
     def from_towers(cls, towers: Sequence[TowerRecord]) -> LineSection:
         """Section through `towers` in travel order (chainage strictly increasing [m]).
 
-        Every tower but the last needs a positive finite `catenary_constant_m` [m]; raises
-        ValueError naming the tower otherwise.
+        Every tower but the last needs a positive finite `catenary_constant_m` [m], and every
+        span must be one a real line has (:func:`span_problems`); raises ValueError naming the
+        towers otherwise.
         """
         if len(towers) < 2:
             raise ValueError(f"a line section needs at least 2 towers, got {len(towers)}")
@@ -152,6 +202,9 @@ class LineSection:
                     f"tower {b.tower_id!r}: chainage_m = {b.chainage_m!r} [m] must "
                     f"exceed {a.chainage_m!r} [m] of tower {a.tower_id!r}"
                 )
+            problems = span_problems(a, b)
+            if problems:
+                raise ValueError("; ".join(problems))
             span = Span.between(a, b, c, start_arc)
             spans.append(span)
             start_arc = span.start_arc_m + span.arc_length_m
