@@ -489,3 +489,44 @@ def test_a_mission_files_step_below_the_models_resolution_is_refused() -> None:
     assert "simulation.step_s = 1e-300 s: Input should be greater than or equal to 0.01" in msg
     data["simulation"]["step_s"] = 0.01
     assert mission_from_dict(data, EXAMPLES, "m").config.simulation.step_s == 0.01
+
+
+def _robot_with_speeds(folder: Path, **speeds: float) -> str:
+    """A copy of the default robot with these speed lines changed, as a file in ``folder``."""
+    import re
+
+    text = (resources.files("linewalk.params") / "presets" / "robot-default.toml").read_text()
+    for key, value in speeds.items():
+        text, n = re.subn(rf"(?m)^{key} = \S+", f"{key} = {value}", text)
+        assert n == 1
+    path = folder / "robot.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize("max_speed", [0.31, 0.35, 0.367])
+def test_a_max_speed_inside_the_working_speeds_tolerance_band_is_refused(tmp_path, max_speed):
+    """The supervisor brakes powered above 0.95 × max speed, and a working speed may run
+    (1 + speed_tolerance) × itself + 0.02 m/s before braking counts as short: a max speed of
+    0.31 against 0.30 m/s switched powered braking on and off every 5 s (453 events)."""
+    data = reference_mission_data()
+    data["robot"] = _robot_with_speeds(
+        tmp_path,
+        descent_speed_m_per_s=0.3,
+        servo_speed_m_per_s=0.3,
+        max_speed_m_per_s=max_speed,
+    )
+    msg = mission_error(data)
+    assert f"max_speed_m_per_s = {max_speed!r} m/s" in msg
+    assert "expected at least 0.368 m/s for descent_speed_m_per_s = 0.3 m/s" in msg
+    assert "0.95 × the maximum speed" in msg and "supervisor.speed_tolerance = 0.1" in msg
+
+
+def test_the_speed_band_follows_the_tolerance_and_the_look_aheads_descent(tmp_path):
+    data = reference_mission_data()
+    data["robot"] = _robot_with_speeds(tmp_path, max_speed_m_per_s=0.6)  # servo 0.5 m/s
+    assert "servo_speed_m_per_s = 0.5 m/s" in mission_error(data)
+    data["supervisor"] = {"speed_tolerance": 0.05}  # 0.545 / 0.95 = 0.574 m/s
+    assert mission_from_dict(data, EXAMPLES, "m").robot.max_speed_m_per_s == 0.6
+    data["optimal"] = {"max_descent_speed_m_per_s": 0.55}
+    assert "optimal.max_descent_speed_m_per_s = 0.55 m/s" in mission_error(data)

@@ -197,7 +197,7 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     rear = presets.load("motor", robot.rear_motor, robot_dir)
     gear = presets.load("gearhead", robot.gearhead, robot_dir)
     housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
-    check_encoder_limit(config, robot, source)
+    check_robot_in_mission(config, robot, source)
     line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
     return Mission(config, line, robot, front, rear, gear, source, weather, housing)
 
@@ -227,6 +227,47 @@ def check_encoder_limit(config: MissionConfig, robot: RobotParams, source: str) 
             f"the flange sensor lags and the housing warms on after a stop, so a stop at the "
             f"encoder's limit lets the flanges pass it)"
         )
+
+
+def check_speed_thresholds(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a robot whose maximum speed is too close to its working speeds for the
+    supervisor's thresholds: it brakes powered, unplanned, above
+    :data:`~linewalk.control.supervisor_records.NEAR_MAX_SPEED_FRACTION` × the maximum speed,
+    and a working speed (descent, servo, the look-ahead's ``optimal.max_descent_speed_m_per_s``)
+    may run ``(1 + supervisor.speed_tolerance)`` times over, plus
+    :data:`~linewalk.control.supervisor_records.SPEED_SLACK_M_PER_S`, before its braking counts
+    as short. A maximum inside that band switches powered braking on at the working speed
+    itself, off after ``unplanned_hold_s``, and on again (a run of 0.31 against 0.30 m/s
+    alternated every 5 s, 453 times)."""
+    from linewalk.control.supervisor_records import NEAR_MAX_SPEED_FRACTION, SPEED_SLACK_M_PER_S
+
+    speeds = {
+        "descent_speed_m_per_s": robot.descent_speed_m_per_s,
+        "servo_speed_m_per_s": robot.servo_speed_m_per_s,
+    }
+    if config.optimal.max_descent_speed_m_per_s is not None:
+        speeds["optimal.max_descent_speed_m_per_s"] = config.optimal.max_descent_speed_m_per_s
+    name, fastest = max(speeds.items(), key=lambda item: item[1])
+    tolerance = config.supervisor.speed_tolerance
+    band = fastest * (1.0 + tolerance) + SPEED_SLACK_M_PER_S
+    least = band / NEAR_MAX_SPEED_FRACTION
+    if robot.max_speed_m_per_s < least:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - max_speed_m_per_s = "
+            f"{robot.max_speed_m_per_s!r} m/s (robot {config.robot!r}): expected at least "
+            f"{least:.3g} m/s for {name} = {fastest!r} m/s: the supervisor brakes powered above "
+            f"{NEAR_MAX_SPEED_FRACTION:g} × the maximum speed, and the working speed may run "
+            f"to {band:.3g} m/s (1 + supervisor.speed_tolerance = {tolerance!r}, plus "
+            f"{SPEED_SLACK_M_PER_S:g} m/s) before its braking counts as short; closer, powered "
+            "braking switches on and off at the working speed"
+        )
+
+
+def check_robot_in_mission(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """The checks where a robot and a mission's settings meet (ParameterError):
+    :func:`check_encoder_limit` and :func:`check_speed_thresholds`."""
+    check_encoder_limit(config, robot, source)
+    check_speed_thresholds(config, robot, source)
 
 
 def run_ambient_c(

@@ -61,6 +61,7 @@ from linewalk.control.supervisor_records import (
     _Watch,
     braking_short,
 )
+from linewalk.control.supervisor_records import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
 from linewalk.control.supervisor_records import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
 from linewalk.interface import Command, EventKind, Measurement, Mode, WindingEstimate
 from linewalk.line.section import LineSection
@@ -285,7 +286,7 @@ class Supervisor:
         too_fast = braking_short(
             v, self._speed_prev, reference, p.speed_tolerance, self._braking_steps
         )
-        if too_fast or v > 0.95 * self.max_speed_m_per_s:
+        if too_fast or v > NEAR_MAX_SPEED_FRACTION * self.max_speed_m_per_s:
             self._unplanned_until_s = t_s + p.unplanned_hold_s
             return True
         return False

@@ -23,6 +23,10 @@ CLAMP_SPEED_FRACTION = 0.8
 
 #: absolute slack on the speed tolerance [m/s] (sensor resolution at low speed)
 SPEED_SLACK_M_PER_S = 0.02
+#: above this fraction of the robot's maximum speed the supervisor brakes powered, unplanned,
+#: whatever the tolerance says (a mission whose working speeds run within their tolerance
+#: band above it is refused: :func:`linewalk.mission.check_speed_thresholds`)
+NEAR_MAX_SPEED_FRACTION = 0.95
 
 
 def braking_short(

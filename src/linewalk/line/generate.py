@@ -208,7 +208,7 @@ def generated_mission(
     from linewalk.mission import (
         Mission,
         MissionConfig,
-        check_encoder_limit,
+        check_robot_in_mission,
         load_mission_weather,
         ridden_line,
     )
@@ -226,7 +226,7 @@ def generated_mission(
         data["weather"] = dict(weather)
     data, air = load_mission_weather(data, Path("."), name)
     config = build(MissionConfig, data, name)
-    check_encoder_limit(config, robot, name)
+    check_robot_in_mission(config, robot, name)
     return Mission(
         config,
         ridden_line(line_from_spans(spans), config, robot, source=name),

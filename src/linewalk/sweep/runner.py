@@ -30,7 +30,7 @@ from linewalk.mission import (
     STRATEGIES,
     Mission,
     MissionConfig,
-    check_encoder_limit,
+    check_robot_in_mission,
     ridden_line,
 )
 from linewalk.params.base import ParameterError, build
@@ -102,7 +102,7 @@ def build_mission(spec: ScenarioSpec) -> Mission:
     config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
     weather, housing = _weather_of(spec, config, source)
     robot = build(RobotParams, records["robot"], source)
-    check_encoder_limit(config, robot, source)
+    check_robot_in_mission(config, robot, source)
     # the line the robot rides (config.line_model): the ledger's, or bending under this
     # design's weight on the wire the spec carries (resolved by the driver: a worker has no
     # file of the sweep's)
