@@ -459,7 +459,7 @@ def _robot_with_encoder(folder: Path, encoder_c: float) -> str:
     return str(path)
 
 
-@pytest.mark.parametrize(("encoder_c", "stop_c"), [(75.0, 80.0), (80.0, 80.0), (81.0, 80.0)])
+@pytest.mark.parametrize(("encoder_c", "stop_c"), [(75.0, 80.0), (80.0, 80.0), (84.0, 80.0)])
 def test_a_flange_stop_not_below_the_encoder_limit_is_refused(tmp_path, encoder_c, stop_c):
     """The supervisor stops on flange_stop_c alone: a stop level at or above the robot's
     encoder limit (or inside the margin for the sensor's lag) is refused, naming both."""
@@ -469,15 +469,15 @@ def test_a_flange_stop_not_below_the_encoder_limit_is_refused(tmp_path, encoder_
     msg = mission_error(data)
     assert f"safety.flange_stop_c = {stop_c!r} °C" in msg
     assert f"encoder_max_temperature_c = {encoder_c!r} °C" in msg
-    assert f"at most {encoder_c - 2:g} °C" in msg
+    assert f"at most {encoder_c - 5:g} °C, 5 K below" in msg
 
 
 def test_a_flange_stop_within_the_encoder_margin_loads(tmp_path):
     data = reference_mission_data()
-    data["robot"] = _robot_with_encoder(tmp_path, 82.0)
+    data["robot"] = _robot_with_encoder(tmp_path, 85.0)  # the paper's 80 against 85 °C
     data["safety"]["flange_stop_c"] = 80.0
     mission = mission_from_dict(data, EXAMPLES, "test mission")
-    assert mission.robot.encoder_max_temperature_c == 82.0
+    assert mission.robot.encoder_max_temperature_c == 85.0
 
 
 def test_a_mission_files_step_below_the_models_resolution_is_refused() -> None:

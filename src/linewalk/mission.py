@@ -206,10 +206,11 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
 #: flange_stop_c must be [K]. The supervisor stops on the flange sensor's reading, which lags
 #: the housing (a first-order lag, ``flange_sensor.time_constant_s``, 10 s on the default
 #: robot), and the housing keeps warming after the stop while the winding's heat flows into it:
-#: the twin measures about 1 K of overshoot past the stop level (57 °C air, stop 74 °C,
-#: encoder 75 °C: peak 74.8 °C; stop 80 °C: peak 81.2 °C). 2 K covers that, as the look-ahead
-#: planner's default ``housing_margin_k`` does; the paper's robot kept 5 K (80 against 85 °C).
-ENCODER_MARGIN_K = 2.0
+#: the twin's flanges pass the stop level by 1.2 K on the reference line at 57 °C and by up to
+#: 4.2 K on the steep spur (45-55 °C, a stop at 80 °C). 5 K covers that, and is the paper's own
+#: margin (its robot stopped at 80 °C, the encoder's limit 85 °C); ``check`` still reports a
+#: twin run that passes the encoder limit (``encoder_limit``).
+ENCODER_MARGIN_K = 5.0
 
 
 def check_encoder_limit(config: MissionConfig, robot: RobotParams, source: str) -> None:
