@@ -225,6 +225,44 @@ def test_heating_csv_approaches_steady_state(tmp_path: Path) -> None:
     assert runaway["runaway"].all()
 
 
+def test_heating_above_the_runaway_current_stops_where_the_winding_reaches_its_limit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """20 A and 42 A (beyond the 5.9 A runaway current) once printed NaN or a 190-digit
+    temperature: the curve now ends at the time the winding reaches T_max, every value finite."""
+    out = tmp_path / "heat"
+    args = ["heating", "--motor", "re40-148877", "--out", str(out), "--no-plots"]
+    assert main([*args, "--current-a", "20", "42", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "nan" not in printed and "runaway (no steady state), T_max 155 °C after" in printed
+    table = pd.read_csv(out / "heating.csv")
+    assert np.isfinite(table[["winding_temperature_c", "housing_temperature_c"]]).all().all()
+    for current in (20.0, 42.0):
+        rows = table[table["current_a"] == current]
+        assert rows["runaway"].all() and rows["time_s"].iloc[-1] < 60.0
+        assert rows["winding_temperature_c"].iloc[-1] == pytest.approx(155.0, abs=1e-6)
+        assert rows["winding_temperature_c"].iloc[:-1].max() < 155.0
+    assert table[table["current_a"] == 3.0]["time_s"].iloc[-1] == 7200.0  # not runaway: whole
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [
+        (["--current-a", "1e6"], "--current-a 1e+06 A: expected at most"),
+        (["--current-a", "50"], "starting current U_N/R = 48 V / 1.13 Ω = 42.5 A"),
+        (["--duration-s", "1e12"], "--duration-s 1e+12 s: expected at most 1e+06 s"),
+        (["--step-s", "1e-9"], "--step-s 1e-09 s: expected at least 0.01 s"),
+        (["--duration-s", "1e6", "--step-s", "1"], "1,000,000 samples per current"),
+    ],
+)
+def test_heating_input_beyond_its_bounds_is_a_clear_error(tmp_path, capsys, flags, named):
+    """Not an OverflowError in expm1 or a 3.6 TiB array: exit 2, one message."""
+    args = ["heating", "--motor", "re40-148877", "--out", str(tmp_path / "h"), "--no-plots"]
+    assert main([*args, *flags]) == 2
+    _assert_clean_error(capsys, named)
+    assert not (tmp_path / "h").exists()
+
+
 def test_presets_lists_the_bundled_presets(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["presets"]) == 0
     printed = capsys.readouterr().out

@@ -251,7 +251,10 @@ def test_heating_settles_on_the_steady_state(motor) -> None:  # type: ignore[no-
     above = table[table["current_a"] == currents[1]]
     assert above["runaway"].all()
     assert above["steady_winding_temperature_c"].isna().all()
-    assert above["winding_temperature_c"].iloc[-1] > 1000.0  # no steady state: it keeps rising
+    # no steady state: it rises without bound, and the curve ends where it reaches T_max
+    assert above["winding_temperature_c"].iloc[-1] == pytest.approx(motor.max_winding_temperature_c)
+    assert above["time_s"].iloc[-1] < 30_000.0
+    assert np.all(np.diff(above["winding_temperature_c"].to_numpy()) > 0.0)
 
 
 def test_bad_curve_arguments_are_refused(motor) -> None:  # type: ignore[no-untyped-def]

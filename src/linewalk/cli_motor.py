@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ from linewalk.cli_common import (
     _motor,
 )
 from linewalk.params import presets
+from linewalk.params.records import MotorParams
 
 
 def _weather(args: argparse.Namespace, motor: Any) -> Any:
@@ -86,16 +88,60 @@ def _cmd_derating(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: the longest heating curve [s]: 11.6 days, hundreds of times a motor's housing time
+#: constant (some 1,000-2,000 s for these motors): every curve is at its steady state long before
+HEATING_MAX_DURATION_S = 1.0e6
+#: the shortest output step [s], as a mission's (:data:`linewalk.mission.MIN_STEP_S`); each
+#: step is exact, so a shorter one only adds rows
+HEATING_MIN_STEP_S = 0.01
+#: the most rows a heating curve may have (duration / step), per current: 100,000 rows already
+#: draw every curve finer than a plot can show, and 1e12 s / 2 s once asked for 3.6 TiB
+HEATING_MAX_SAMPLES = 100_000
+
+
+def _check_heating_input(
+    args: argparse.Namespace, motor: MotorParams, currents: Sequence[float]
+) -> None:
+    """The heating command's duration, step, their samples and currents, within bounds."""
+    if args.duration_s > HEATING_MAX_DURATION_S:
+        raise _BadInput(
+            f"--duration-s {args.duration_s:g} s: expected at most {HEATING_MAX_DURATION_S:g} s "
+            "(every curve reaches its steady state, or its runaway, within hours)"
+        )
+    if args.step_s < HEATING_MIN_STEP_S:
+        raise _BadInput(
+            f"--step-s {args.step_s:g} s: expected at least {HEATING_MIN_STEP_S:g} s (each step "
+            "is exact; a shorter one only adds rows)"
+        )
+    if args.step_s > args.duration_s:
+        raise _BadInput(
+            f"--step-s {args.step_s:g} s is longer than --duration-s {args.duration_s:g} s"
+        )
+    samples = math.ceil(args.duration_s / args.step_s - 1e-9)
+    if samples > HEATING_MAX_SAMPLES:
+        raise _BadInput(
+            f"--duration-s {args.duration_s:g} s / --step-s {args.step_s:g} s = {samples:,} "
+            f"samples per current: expected at most {HEATING_MAX_SAMPLES:,} (a longer step)"
+        )
+    # the most a motor draws: at standstill, at its nominal voltage, with the winding at its
+    # reference temperature (the datasheet's starting current)
+    starting_a = motor.nominal_voltage_v / motor.terminal_resistance_ohm
+    for current in currents:
+        if current > starting_a:
+            raise _BadInput(
+                f"--current-a {current:g} A: expected at most {motor.name}'s starting current "
+                f"U_N/R = {motor.nominal_voltage_v:g} V / {motor.terminal_resistance_ohm:g} Ω "
+                f"= {starting_a:.3g} A (what it draws at standstill at its nominal voltage)"
+            )
+
+
 def _cmd_heating(args: argparse.Namespace) -> int:
     from linewalk.io.export import heating_table, write_table_csv
     from linewalk.io.plots import plot_heating
 
     motor = _motor(args.motor)
     currents = args.current_a or [m * motor.nominal_current_a for m in HEATING_CURRENT_MULTIPLES]
-    if args.step_s > args.duration_s:
-        raise _BadInput(
-            f"--step-s {args.step_s:g} s is longer than --duration-s {args.duration_s:g} s"
-        )
+    _check_heating_input(args, motor, currents)
     table = heating_table(
         motor,
         currents,

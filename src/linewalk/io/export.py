@@ -331,9 +331,11 @@ def heating_table(
     Exact steps of the two-node network (:func:`linewalk.models.thermal.step`) from the ambient
     (or ``initial_temperature_c``), with the no-load loss P_0 at ``motor_speed_rad_per_s``
     (nominal speed if None; 0 for a locked rotor). ``runaway`` marks currents above the runaway
-    current, which have no steady state; ``steady_winding_temperature_c`` is the steady state
-    (:func:`linewalk.models.thermal.steady_state`; empty for runaway). Long format: one row
-    per (current, time).
+    current, which have no steady state: their curve ends at the time the winding reaches its
+    ``max_winding_temperature_c`` (found within the step; with ``weather``, every current above
+    the still air's runaway current ends there); ``steady_winding_temperature_c`` is the steady
+    state (:func:`linewalk.models.thermal.steady_state`; empty for runaway). Long format: one
+    row per (current, time).
     """
     if not (duration_s > 0.0 and step_s > 0.0):
         raise ValueError(f"duration_s = {duration_s} s and step_s = {step_s} s must be positive")
@@ -349,25 +351,58 @@ def heating_table(
 
         air = MotorAir.constant(weather[0], ambient_c, weather[1], weather[2])
     frames = []
+    t_max = motor.max_winding_temperature_c
     for current in currents_a:
-        tw = np.empty(n + 1)
-        ts = np.empty(n + 1)
-        tw[0] = ts[0] = start
-        for k in range(n):
+        steady = thermal.steady_state(net, current, ambient_c, p0) if air is None else None
+        runaway = steady is None and air is None
+        # above the runaway current the winding grows without bound (R rises with T): the
+        # curve stops where it reaches the winding's limit, at the exact time it does; every
+        # curve stops where the network has no finite answer any more
+        stop_c = t_max if runaway or (air is not None and current > runaway_a) else math.inf
+        tw, ts, tt = [start], [start], [0.0]
+
+        def advance(
+            k: int, dt: float, current: float = current, tw: list[float] = tw, ts: list[float] = ts
+        ) -> tuple[float, float] | None:
+            """The state ``dt`` after sample ``k``; None where it overflows or is not finite."""
             step_net, air_c = (
                 (net, ambient_c) if air is None else air.network(0.0, net, ts[k], 0.0, 0.0)
             )
-            s = thermal.step(step_net, tw[k], ts[k], current, air_c, times[k + 1] - times[k], p0)
-            tw[k + 1], ts[k + 1] = s.winding_temperature_c, s.housing_temperature_c
-        steady = thermal.steady_state(net, current, ambient_c, p0) if air is None else None
-        runaway = steady is None and air is None
+            try:
+                s = thermal.step(step_net, tw[k], ts[k], current, air_c, dt, p0)
+            except OverflowError:
+                return None
+            out = (s.winding_temperature_c, s.housing_temperature_c)
+            return out if all(map(math.isfinite, out)) else None
+
+        for k in range(n):
+            dt = float(times[k + 1] - times[k])
+            nxt = advance(k, dt)
+            if nxt is not None and nxt[0] < stop_c:
+                tw.append(nxt[0])
+                ts.append(nxt[1])
+                tt.append(float(times[k + 1]))
+                continue
+            if math.isinf(stop_c):
+                break  # no finite answer (not met below the runaway current)
+            lo, hi = 0.0, dt  # the winding reaches stop_c between lo and hi
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                got = advance(k, mid)
+                lo, hi = (mid, hi) if got is not None and got[0] < stop_c else (lo, mid)
+            last = advance(k, hi)
+            if last is not None:
+                tw.append(last[0])
+                ts.append(last[1])
+                tt.append(float(times[k]) + hi)
+            break
         frames.append(
             pd.DataFrame(
                 {
                     "current_a": float(current),
-                    "time_s": times,
-                    "winding_temperature_c": tw,
-                    "housing_temperature_c": ts,
+                    "time_s": np.array(tt),
+                    "winding_temperature_c": np.array(tw),
+                    "housing_temperature_c": np.array(ts),
                     "ambient_temperature_c": float(ambient_c),
                     "no_load_loss_w": p0,
                     "runaway_current_a": runaway_a,
