@@ -182,6 +182,60 @@ def test_times_must_increase(short):
         segment(LogTable("x", cols, 25.0), mission.drivetrain())
 
 
+@pytest.mark.parametrize(
+    ("value", "named"),
+    [
+        (math.inf, "measured_flange_temperature_front_c = inf: expected a temperature"),
+        (1e300, "measured_flange_temperature_front_c = 1e+300: expected a temperature within"),
+        (-80.0, "= -80.0: expected a temperature within -60…300 °C or an empty cell"),
+    ],
+)
+def test_a_non_finite_or_implausible_reading_is_refused(short, value, named):
+    """inf was fitted silently, 1e300 ended in a traceback from the least-squares fit."""
+    mission, result = short
+    cols = dict(result.signals)
+    cols["measured_flange_temperature_front_c"] = cols["measured_flange_temperature_front_c"].copy()
+    cols["measured_flange_temperature_front_c"][7:] = value
+    with pytest.raises(LogError) as error:
+        segment(LogTable("log.csv", cols, None), mission.drivetrain(), 25.0)
+    assert "log.csv: row 7: " in str(error.value) and named in str(error.value)
+
+
+def test_an_infinite_current_is_refused(short):
+    mission, result = short
+    cols = dict(result.signals)
+    cols["current_rms_rear_a"] = np.full_like(cols["current_rms_rear_a"], math.inf)
+    with pytest.raises(LogError, match=r"row 0: current_rms_rear_a = inf: expected a finite"):
+        segment(LogTable("log.csv", cols, None), mission.drivetrain(), 25.0)
+
+
+def test_a_column_of_text_is_refused_not_read_as_no_readings(short, tmp_path, capsys):
+    """A flange column all text once became all-empty: exit 0 and a robot file fitted to the
+    other motor's readings. Now: exit 2 naming the column, the row and the text; no file."""
+    pd = pytest.importorskip("pandas")
+    _, result = short
+    frame = pd.DataFrame({k: v for k, v in result.signals.items() if k != "binding"})
+    frame["measured_flange_temperature_front_c"] = "hot"
+    log = tmp_path / "text.csv"
+    frame.to_csv(log, index=False)
+    out = tmp_path / "fitted.toml"
+    args = ["calibrate", str(log), "--robot", "default", "--out", str(out), "--ambient-c", "25"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "row 0: measured_flange_temperature_front_c = 'hot': expected a number" in err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_too_few_flange_readings_are_an_error_not_a_robot_file(short):
+    _, result = short
+    cols = {k: v[:8] for k, v in result.signals.items()}
+    with pytest.raises(LogError) as error:
+        calibrate([LogTable("log.csv", cols, 25.0)], "default")
+    text = str(error.value)
+    assert "usable measured_flange_temperature_front_c reading(s)" in text
+    assert "expected at least 10 to fit the front motor; no robot file written" in text
+
+
 # ----------------------------------------------------------------------------- end to end
 @pytest.fixture(scope="module")
 def true_run(tmp_path_factory):

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from linewalk.calibrate.fit import DEFAULT_THERMOMETER_STD_K, fit_motor
 from linewalk.calibrate.model import PARAMETERS, slow_time_constant_s, unit_for
-from linewalk.calibrate.report import MotorReport, motor_report, render_text
-from linewalk.calibrate.signals import MOTORS, LogTable, segment
+from linewalk.calibrate.report import MIN_FLANGE_READINGS, MotorReport, motor_report, render_text
+from linewalk.calibrate.signals import MOTORS, LogError, LogTable, segment
 from linewalk.drivetrain import Drivetrain
 from linewalk.models.thermometer import reading_std_k
 from linewalk.params import presets
@@ -74,6 +74,15 @@ def calibrate(
         thermometer_std_k = _thermometer_std_k(params, motors["front"])
     drivetrain = Drivetrain.build(params, motors["front"], motors["rear"], gear)
     segments = [segment(table, drivetrain, ambient_c) for table in tables]
+    for motor in MOTORS:
+        count = sum(seg.motors[motor].flange_count for seg in segments)
+        if count < MIN_FLANGE_READINGS:
+            raise LogError(
+                f"{', '.join(t.source for t in tables)}: {count} usable "
+                f"measured_flange_temperature_{motor}_c reading(s) (finite, one per sensor "
+                f"sample period): expected at least {MIN_FLANGE_READINGS} to fit the {motor} "
+                "motor; no robot file written"
+            )
     factor = params.housing_ambient_thermal_resistance_factor
     fitted, reports = {}, {}
     for motor in MOTORS:

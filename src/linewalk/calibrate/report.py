@@ -25,6 +25,9 @@ WEAK_RELATIVE_STD = 0.1
 DATA_DECIDES_RATIO = 0.2
 Z95 = 1.959964
 MIN_FLANGE_RANGE_K = 2.0  # below this a log is "flat"
+#: fewer usable flange readings of a motor than this: nothing can be fitted (an error, not a
+#: warning: :func:`linewalk.calibrate.output.calibrate` writes no robot file then)
+MIN_FLANGE_READINGS = 10
 MIN_DURATION_TIME_CONSTANTS = 1.0  # a log shorter than one housing time constant is "short"
 
 IDENTIFIED, WEAK, NOT_PINNED = "identified", "weakly identified", "not pinned by the log"
@@ -122,7 +125,7 @@ def _status(std: float) -> str:
 
 def _warnings(fit: MotorFit, housing_time_constant_s: float) -> list[str]:
     out = []
-    if fit.flange_count < 10:
+    if fit.flange_count < MIN_FLANGE_READINGS:
         out.append(f"only {fit.flange_count} flange readings: nothing can be fitted")
     if fit.flange_range_k < MIN_FLANGE_RANGE_K:
         out.append(

@@ -29,6 +29,10 @@ from linewalk.drivetrain import Drivetrain
 from linewalk.models.channels import chopper_waveform, rear_rms_from_mean_a
 
 MOTORS = ("front", "rear")
+#: the temperatures a log may hold [°C] (flange and winding readings, the ambient): beyond
+#: the coldest air a line is worked in and far beyond any winding's class limit (155-180 °C);
+#: a reading outside is a broken sensor or a unit mix-up, and a fit on it is garbage
+TEMPERATURE_RANGE_C = (-60.0, 300.0)
 BRAKE_MODE_CODE = 0  # linewalk.sim.record's mode_code: 0 brake, 1 servo, 2 hold
 
 
@@ -45,6 +49,8 @@ class LogTable:
     source: str
     columns: dict[str, np.ndarray] = field(repr=False)
     ambient_c: float | None = None
+    non_numeric: dict[str, tuple[int, int, str]] = field(default_factory=dict, repr=False)
+    """numeric columns with cells that are not numbers: (how many, the first's row, its text)"""
 
     @property
     def rows(self) -> int:
@@ -174,6 +180,45 @@ def missing_signals(cols: dict[str, np.ndarray], ambient_known: bool) -> list[st
     return missing
 
 
+def _used_columns(cols: dict[str, np.ndarray]) -> list[str]:
+    names = ["time_s", "position_m", "speed_m_per_s", "rear_duty", "ambient_temperature_c"]
+    for motor in MOTORS:
+        names += [
+            f"measured_flange_temperature_{motor}_c",
+            f"measured_winding_temperature_{motor}_c",
+            f"current_rms_{motor}_a",
+            f"current_{motor}_a",
+            f"armature_current_{motor}_a",
+        ]
+    return [name for name in names if name in cols]
+
+
+def _check_numbers(table: LogTable) -> None:
+    """Refuse the columns calibration uses where a cell is not a number, not finite, or (a
+    temperature) outside :data:`TEMPERATURE_RANGE_C`: a LogError naming the column, the row and
+    the value. An empty cell is no reading and stays so."""
+    lo, hi = TEMPERATURE_RANGE_C
+    for name in _used_columns(table.columns):
+        if name in table.non_numeric:
+            count, row, text = table.non_numeric[name]
+            raise LogError(
+                f"{table.source}: row {row}: {name} = {text!r}: expected a number "
+                f"({count} cell(s) of the column are not numbers)"
+            )
+        values = np.asarray(table.columns[name], dtype=float)
+        bad = np.isinf(values)
+        kind = "a finite number"
+        if name.endswith("_c"):
+            bad |= np.isfinite(values) & ((values < lo) | (values > hi))
+            kind = f"a temperature within {lo:g}…{hi:g} °C"
+        if bad.any():
+            rows = np.flatnonzero(bad)
+            raise LogError(
+                f"{table.source}: row {rows[0]}: {name} = {float(values[rows[0]])!r}: expected {kind} "
+                f"or an empty cell ({rows.size} row(s) are not)"
+            )
+
+
 def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = None) -> Segment:
     """The calibration inputs of one log table; :class:`LogError` naming every missing signal,
     or a row whose time does not increase."""
@@ -193,6 +238,7 @@ def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = N
             f"{table.source}: row {row}: time_s = {time[row]} s after {time[row - 1]} s "
             "(expected increasing times)"
         )
+    _check_numbers(table)
     if "ambient_temperature_c" in cols and ambient_c is None:
         ambient = np.asarray(cols["ambient_temperature_c"], dtype=float)
         if not np.isfinite(ambient).all():

@@ -44,6 +44,23 @@ def _columns(frame: pd.DataFrame) -> dict[str, np.ndarray]:
     return out
 
 
+def _non_numeric(frame: pd.DataFrame) -> dict[str, tuple[int, int, str]]:
+    """Per numeric column with cells that are there but are not numbers: (how many, the
+    first one's row, its text); :func:`linewalk.calibrate.signals.segment` refuses them in
+    the columns it uses (an empty cell is no reading; "hot" is not one)."""
+    out = {}
+    for name in frame.columns:
+        if name in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(frame[name]):
+            continue
+        raw = frame[name]
+        text = raw.astype(str).str.strip()
+        bad = raw.notna() & (text != "") & pd.to_numeric(raw, errors="coerce").isna()
+        if bad.any():
+            first = int(np.flatnonzero(bad.to_numpy())[0])
+            out[str(name)] = (int(bad.sum()), first, str(raw.iloc[first]))
+    return out
+
+
 def _summary_ambient_c(path: Path) -> float | None:
     summary = path.parent / "summary.json"
     if not summary.is_file():
@@ -72,7 +89,9 @@ def _per_boot(frame: pd.DataFrame, source: str, robot_id: str | None) -> list[Lo
     tables = []
     for (robot, boot), part in frame.groupby(["robot_id", "boot_id"], sort=False):
         part = part.sort_values(["sequence"] if "sequence" in part else ["time_s"])
-        tables.append(LogTable(f"{source} [{robot} boot {str(boot)[:8]}]", _columns(part)))
+        name = f"{source} [{robot} boot {str(boot)[:8]}]"
+        part = part.reset_index(drop=True)
+        tables.append(LogTable(name, _columns(part), non_numeric=_non_numeric(part)))
     return tables
 
 
@@ -125,4 +144,4 @@ def read_log(path: str | Path, robot_id: str | None = None) -> list[LogTable]:
         raise LogError(f"{path}: no column 'time_s' [s]; is it a trace or a telemetry export?")
     if "boot_id" in frame and "robot_id" in frame:
         return _per_boot(frame, str(path), robot_id)
-    return [LogTable(str(path), _columns(frame), _summary_ambient_c(path))]
+    return [LogTable(str(path), _columns(frame), _summary_ambient_c(path), _non_numeric(frame))]
