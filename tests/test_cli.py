@@ -263,6 +263,21 @@ def test_heating_input_beyond_its_bounds_is_a_clear_error(tmp_path, capsys, flag
     assert not (tmp_path / "h").exists()
 
 
+@pytest.mark.parametrize(
+    ("flag", "named"),
+    [
+        ("--irradiance-w-per-m2", "'1e9' W/m²: expected at most 1500 W/m²"),
+        ("--wind-m-per-s", "'1e9' m/s: expected at most 60 m/s"),
+    ],
+)
+@pytest.mark.parametrize("command", ["derating", "heating"])
+def test_weather_flags_beyond_the_plausible_are_refused(tmp_path, capsys, command, flag, named):
+    """--irradiance-w-per-m2 1e9 once gave exit 0 and every rating 0.00 A."""
+    args = [command, "--motor", "re40-148877", "--out", str(tmp_path / "o"), "--no-plots"]
+    assert main([*args, flag, "1e9"]) == 2
+    _assert_clean_error(capsys, named)
+
+
 def test_presets_lists_the_bundled_presets(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["presets"]) == 0
     printed = capsys.readouterr().out

@@ -334,7 +334,7 @@ BAD_FILES = {
     "empty cell": (
         row_file("0,20,1,90,0", "600,21,,90,0"),
         (
-            "line 3, column 'wind_speed_m_per_s' = '' [m/s]: expected a number ≥ 0 m/s, "
+            "line 3, column 'wind_speed_m_per_s' = '' [m/s]: expected a number from 0 to 60 m/s, "
             "found an empty cell (a gap"
         ),
     ),
@@ -383,11 +383,13 @@ BAD_FILES = {
     # signs and ranges
     "negative wind": (
         row_file("0,20,1,90,0", "600,21,-0.5,90,0"),
-        ("line 3, column 'wind_speed_m_per_s' = '-0.5' [m/s]: expected a number ≥ 0 m/s"),
+        ("line 3, column 'wind_speed_m_per_s' = '-0.5' [m/s]: expected a number from 0 to 60 m/s"),
     ),
     "negative irradiance": (
         row_file("0,20,1,90,0", "600,21,1,90,-3"),
-        ("line 3, column 'irradiance_w_per_m2' = '-3' [W/m²]: expected a number ≥ 0 W/m²"),
+        (
+            "line 3, column 'irradiance_w_per_m2' = '-3' [W/m²]: expected a number from 0 to 1500 W/m²"
+        ),
     ),
     "direction beyond 360": (
         row_file("0,20,1,90,0", "600,21,1,400,0"),
@@ -406,7 +408,9 @@ BAD_FILES = {
     ),
     "inf": (
         row_file("0,20,1,90,0", "600,21,inf,90,0"),
-        ("line 3, column 'wind_speed_m_per_s' = 'inf' [m/s]: expected a number ≥ 0 m/s, not inf"),
+        (
+            "line 3, column 'wind_speed_m_per_s' = 'inf' [m/s]: expected a number from 0 to 60 m/s, not inf"
+        ),
     ),
     "text": (
         row_file("0,20,1,90,0", "600,21,1,NNE,0"),
@@ -460,6 +464,15 @@ BAD_FILES = {
         "line 1 (header): missing column(s) 'wind_direction_deg'",
     ),
     "only a header": (row_file(), "found 0 data row(s); a time series needs at least 2"),
+    # a forecast's wind of 1e6 m/s or sun of 1e9 W/m² was accepted
+    "hurricane beyond": (
+        row_file("0,20,1e6,90,0", "600,20,1,90,0"),
+        "line 2, column 'wind_speed_m_per_s' = '1e6' [m/s]: expected a number from 0 to 60 m/s",
+    ),
+    "sun beyond": (
+        row_file("0,20,1,90,0", "600,20,1,90,1e9"),
+        "line 3, column 'irradiance_w_per_m2' = '1e9' [W/m²]: expected a number from 0 to 1500",
+    ),
     "empty": ("# nothing here\n\n", "no header line found"),
 }
 

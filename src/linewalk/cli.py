@@ -26,6 +26,7 @@ from linewalk.cli_common import (
     EXIT_PLAN_INFEASIBLE,
     HEATING_CURRENT_MULTIPLES,
     DefaultsHelpFormatter,
+    _at_most,
     _BadInput,
     _finite,
     _motor,
@@ -53,7 +54,7 @@ from linewalk.params import presets
 from linewalk.params.base import ParameterError
 from linewalk.params.records import MotorParams
 from linewalk.sim.result import SimulationResult
-from linewalk.weather.series import WeatherError
+from linewalk.weather.series import MAX_IRRADIANCE_W_PER_M2, MAX_WIND_SPEED_M_PER_S, WeatherError
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
@@ -189,14 +190,14 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--wind-m-per-s",
-            type=_non_negative,
+            type=_at_most(MAX_WIND_SPEED_M_PER_S, "m/s", "beyond any line's design wind"),
             default=0.0,
             metavar="X",
             help="wind across the motor axis [m/s] (CIGRE TB 601 on the housing; 0: still air)",
         )
         p.add_argument(
             "--irradiance-w-per-m2",
-            type=_non_negative,
+            type=_at_most(MAX_IRRADIANCE_W_PER_M2, "W/m²", "above the solar constant, 1361 W/m²"),
             default=0.0,
             metavar="X",
             help="sunshine on the housing [W/m²] (TB 601's I_T)",

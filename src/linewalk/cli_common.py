@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from linewalk.mission import Mission
@@ -64,6 +65,20 @@ def _non_negative(text: str) -> float:
     if value < 0.0:
         raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
     return value
+
+
+def _at_most(high: float, unit: str, why: str) -> Callable[[str], float]:
+    """An argparse type: a non-negative number at most ``high`` [unit] (``why`` says why)."""
+
+    def parse(text: str) -> float:
+        value = _non_negative(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} {unit}: expected at most {high:g} {unit} ({why})"
+            )
+        return value
+
+    return parse
 
 
 def _progress_wanted(args: argparse.Namespace) -> bool:

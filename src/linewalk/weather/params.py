@@ -8,7 +8,11 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from linewalk.params.base import Record, check
-from linewalk.weather.series import MISSION_AMBIENT_RANGE_C
+from linewalk.weather.series import (
+    MAX_IRRADIANCE_W_PER_M2,
+    MAX_WIND_SPEED_M_PER_S,
+    MISSION_AMBIENT_RANGE_C,
+)
 
 
 def parse_iso_time(text: str) -> datetime | None:
@@ -69,9 +73,13 @@ class WeatherParams(Record):
         le=MISSION_AMBIENT_RANGE_C[1],
         allow_inf_nan=False,
     )
-    wind_speed_m_per_s: float | None = Field(default=None, ge=0.0, le=60.0, allow_inf_nan=False)
+    wind_speed_m_per_s: float | None = Field(
+        default=None, ge=0.0, le=MAX_WIND_SPEED_M_PER_S, allow_inf_nan=False
+    )
     wind_direction_deg: float | None = Field(default=None, ge=0.0, le=360.0, allow_inf_nan=False)
-    irradiance_w_per_m2: float | None = Field(default=None, ge=0.0, le=1500.0, allow_inf_nan=False)
+    irradiance_w_per_m2: float | None = Field(
+        default=None, ge=0.0, le=MAX_IRRADIANCE_W_PER_M2, allow_inf_nan=False
+    )
     csv: str | None = Field(
         default=None, min_length=1, description="weather time series, relative to the mission file"
     )

@@ -15,6 +15,8 @@ import numpy as np
 from linewalk.weather.params import parse_iso_time
 from linewalk.weather.series import (
     _VALUE_COLUMNS,
+    MAX_IRRADIANCE_W_PER_M2,
+    MAX_WIND_SPEED_M_PER_S,
     MISSION_AMBIENT_RANGE_C,
     WEATHER_COLUMNS,
     WeatherError,
@@ -136,9 +138,9 @@ def _decode(raw: bytes, source: str) -> str:
 #: value column -> (lowest, highest) accepted, in its unit (None: unbounded)
 _LIMITS: dict[str, tuple[float | None, float | None]] = {
     "ambient_temperature_c": MISSION_AMBIENT_RANGE_C,
-    "wind_speed_m_per_s": (0.0, None),
+    "wind_speed_m_per_s": (0.0, MAX_WIND_SPEED_M_PER_S),
     "wind_direction_deg": (0.0, 360.0),
-    "irradiance_w_per_m2": (0.0, None),
+    "irradiance_w_per_m2": (0.0, MAX_IRRADIANCE_W_PER_M2),
 }
 
 
