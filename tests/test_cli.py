@@ -289,6 +289,49 @@ def test_presets_lists_the_bundled_presets(capsys: pytest.CaptureFixture[str]) -
 # ---------------------------------------------------------------- bad input
 
 
+def test_python_dash_m_linewalk_runs_the_command_line() -> None:
+    import subprocess
+    import sys
+
+    import linewalk
+
+    src = Path(linewalk.__file__).resolve().parents[1]  # the package under test
+    done = subprocess.run(
+        [sys.executable, "-m", "linewalk", "presets"],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(src), "PATH": ""},
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "robot:" in done.stdout
+
+
+def test_a_path_that_is_a_directory_or_an_output_in_the_way_is_one_clear_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Not "file not found" for a directory, nor a raw [Errno …]."""
+    folder = tmp_path / "m.toml"
+    folder.mkdir()
+    assert main(["check", str(folder), "--out", str(tmp_path / "o")]) == 2
+    err = _assert_clean_error(capsys, f"{folder}: is a directory (expected a file)")
+    assert "Errno" not in err
+    path = _mission_copy(tmp_path, 'ledger = "reference-114-119-towers.csv"', 'ledger = "."')
+    assert main(["check", str(path), "--out", str(tmp_path / "o")]) == 2
+    _assert_clean_error(capsys, "ledger = '.': is a directory: ")
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    args = ["heating", "--motor", "re40-148877", "--no-plots", "--out"]
+    assert main([*args, str(blocker)]) == 2
+    err = _assert_clean_error(
+        capsys, f"--out {blocker}: cannot write the output there: {blocker}: a file is in the way"
+    )
+    assert "Errno" not in err
+    assert main([*args, str(blocker / "sub")]) == 2
+    _assert_clean_error(capsys, "a part of the path is a file, not a directory")
+
+
 def test_misspelt_mission_key_exits_2_with_suggestion(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -62,7 +62,9 @@ brake_resistance_ohm = [0.5, 0.8]
         ),
         (
             'name = "x"\n[lines]\nmissions = ["m.toml"]\n[designs.a]\nmass_kgg = 3.0\n',
-            "designs.a = 'mass_kgg'",
+            # said once: "designs.a = 'mass_kgg': expected designs.a = 'mass_kgg': unknown" before
+            "designs.a = 'mass_kgg': expected a parameter a sweep sets; did you mean 'mass_kg'?"
+            " (one of mass_kg, ",
         ),
         (
             'name = "x"\n[lines]\nmissions = ["m.toml"]\n[parameters]\ngear_ratio = {low = 10.0, high = 20.0}\n',

@@ -186,8 +186,9 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     if not ledger_path.is_absolute():
         ledger_path = base_dir / ledger_path
     if not ledger_path.is_file():
+        found = "is a directory" if ledger_path.is_dir() else "file not found"
         raise ParameterError(
-            f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: file not found:"
+            f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: {found}:"
             f" {ledger_path} (expected a tower ledger CSV, relative to the mission file)"
         )
     robot: RobotParams = presets.load("robot", config.robot, base_dir)

@@ -21,6 +21,7 @@ from linewalk.params.base import (
     Record,
     build,
     check,
+    suggestion,
     unknown_name,
     validate_field,
 )
@@ -54,8 +55,10 @@ SWEEP_STRATEGIES = ("servo", "baseline", "paper", "optimal")
 
 
 def _known(field: str, names: Any) -> None:
+    valid = list(PARAMETERS)
     for name in names:
-        check(name in PARAMETERS, field, name, unknown_name(field, name, list(PARAMETERS)))
+        expected = f"a parameter a sweep sets{suggestion(name, valid)} (one of {', '.join(valid)})"
+        check(name in PARAMETERS, field, name, expected)
 
 
 class Range(Record):
