@@ -289,7 +289,8 @@ def test_window_bad_input_is_one_message(
     bad.write_text(text)
     assert main(["window", str(toml), "--weather", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert "line 4, column 'wind_speed_m_per_s' = '-1.0' [m/s]" in err and "≥ 0" in err
+    assert "line 4, column 'wind_speed_m_per_s' = '-1.0' [m/s]" in err
+    assert "expected a number from 0 to 60 m/s" in err
 
 
 def test_a_mission_ambient_that_contradicts_its_weather_is_refused(tmp_path: Path) -> None:
