@@ -291,6 +291,17 @@ def test_window_bad_input_is_one_message(
     err = capsys.readouterr().err
     assert "line 4, column 'wind_speed_m_per_s' = '-1.0' [m/s]" in err
     assert "expected a number from 0 to 60 m/s" in err
+    # a start every 1e-9 min asked numpy for 8.6e13 starts; a step of 1e-300 s ran forever:
+    # both refused before any run starts
+    window = ["window", str(toml), "--weather", str(forecast), "--out", str(tmp_path / "o")]
+    assert main([*window, "--every-min", "1e-9"]) == 2
+    assert "--every-min 1e-09: expected at least 1 minute(s) between starts" in (
+        capsys.readouterr().err
+    )
+    assert main([*window, "--step-s", "1e-300"]) == 2
+    assert "step_s = 1e-300 s: Input should be greater than or equal to 0.01" in (
+        capsys.readouterr().err
+    )
 
 
 def test_a_mission_ambient_that_contradicts_its_weather_is_refused(tmp_path: Path) -> None:

@@ -226,6 +226,13 @@ def _cmd_window(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise _BadInput(f"--jobs {args.jobs}: expected at least 1 process")
+    from linewalk.planning.start_window import MIN_START_EVERY_S
+
+    if args.every_min * 60.0 < MIN_START_EVERY_S:
+        raise _BadInput(
+            f"--every-min {args.every_min:g}: expected at least {MIN_START_EVERY_S / 60.0:g} "
+            "minute(s) between starts (each start is a whole mission run)"
+        )
     mission = load_mission(args.mission)
     day = None
     if args.date is not None:

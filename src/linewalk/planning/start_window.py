@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from linewalk.mission import Mission
+from linewalk.mission import Mission, run_step_s
 from linewalk.params.base import ParameterError
 from linewalk.units import joules_to_wh
 from linewalk.vocabulary import EventKind
@@ -201,6 +201,11 @@ def _run_from(
     )
 
 
+#: the shortest time between two starts tried [s]: a forecast's rows are some minutes to an
+#: hour apart and each start is a whole mission run (a day at 1 min is 1,440 runs already)
+MIN_START_EVERY_S = 60.0
+
+
 def start_window(
     mission: Mission,
     forecast: str | Path,
@@ -214,6 +219,12 @@ def start_window(
     ``jobs`` runs at a time (processes)."""
     from linewalk.weather.air import MotorAir, expected_duration_s
 
+    run_step_s(mission.config, step_s, "start_window(step_s=...)")  # before any run starts
+    if not every_s >= MIN_START_EVERY_S:
+        raise ParameterError(
+            f"every_s = {every_s:g} s: expected at least {MIN_START_EVERY_S:g} s between starts "
+            "(a forecast's rows are some minutes to an hour apart; each start is a whole run)"
+        )
     began = time.perf_counter()
     weather, origin, stop_s = forecast_weather(mission, forecast, day)
     base = mission.motor_air()
