@@ -591,3 +591,22 @@ def test_check_an_ambient_at_the_encoder_limit_is_not_feasible(tmp_path, capsys)
     assert "encoder_limit" in out and "verdict: not feasible" in out
     assert "ambient 56 °C is at or above the robot's encoder limit" in out
     assert "encoder_max_temperature_c = 55 °C" in out
+
+
+def test_check_calls_a_twin_run_past_the_encoder_limit_not_feasible(tmp_path):
+    """Whatever lets the flanges pass the encoder (here a robot record changed after the
+    mission was built, as a programmatic override may), the check does not pass it: the twin
+    run's encoder_limit_exceeded is an "encoder_limit" stretch and the verdict is 4."""
+    import dataclasses
+
+    from conftest import make_mission
+
+    from linewalk.planning.check import EXIT_NOT_FEASIBLE, check_mission
+
+    mission = make_mission(tmp_path, [("A", 500.0, 300.0), ("B", 500.0, 250.0), ("C", None, 300.0)])
+    robot = mission.robot.model_copy(update={"encoder_max_temperature_c": 30.0})
+    result = check_mission(dataclasses.replace(mission, robot=robot))
+    (stretch,) = result.of_kind("encoder_limit")
+    assert "reaches the robot's encoder limit (encoder_max_temperature_c = 30 °C)" in stretch.reason
+    assert stretch.reason.startswith(("front flange", "rear flange"))
+    assert result.exit_code == EXIT_NOT_FEASIBLE and not result.feasible
