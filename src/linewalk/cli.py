@@ -36,6 +36,7 @@ from linewalk.cli_common import (
     _print_summary,
     _progress_wanted,
     _run_outputs,
+    os_error_message,
 )
 from linewalk.cli_mission import (
     _cmd_check,
@@ -384,32 +385,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as error:
         print(f"linewalk {args.command}: error: {os_error_message(error, args)}", file=sys.stderr)
     return EXIT_BAD_INPUT
-
-
-#: what an operating-system error means for a path the command was given
-_OS_ERRORS: tuple[tuple[type[OSError], str], ...] = (
-    (FileNotFoundError, "not found (no such file or directory)"),
-    (IsADirectoryError, "is a directory (expected a file)"),
-    (NotADirectoryError, "a part of the path is a file, not a directory"),
-    (FileExistsError, "a file is in the way (expected a directory, or a path to create one)"),
-    (PermissionError, "permission denied"),
-)
-
-
-def os_error_message(error: OSError, args: argparse.Namespace) -> str:
-    """One line for an OSError on a path: the path, what went wrong in words (not an
-    ``[Errno …]``), and, for the output directory, the flag that named it."""
-    path = error.filename if error.filename is not None else ""
-    what = next(
-        (text for kind, text in _OS_ERRORS if isinstance(error, kind)),
-        (error.strerror or str(error)).lower(),
-    )
-    out = getattr(args, "out", None)
-    if out is not None and path and str(path).startswith(str(out)):
-        return f"--out {out}: cannot write the output there: {path}: {what}"
-    if isinstance(error, FileNotFoundError):
-        return f"file not found: {path or error}"
-    return f"{path}: {what}" if path else what
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from linewalk.drivetrain import motor_unit
+from linewalk.io.heating_curve import heating_curve
 from linewalk.models import thermal
 from linewalk.models.derating import (
     DatasheetResidual,
@@ -359,50 +360,14 @@ def heating_table(
         # curve stops where it reaches the winding's limit, at the exact time it does; every
         # curve stops where the network has no finite answer any more
         stop_c = t_max if runaway or (air is not None and current > runaway_a) else math.inf
-        tw, ts, tt = [start], [start], [0.0]
-
-        def advance(
-            k: int, dt: float, current: float = current, tw: list[float] = tw, ts: list[float] = ts
-        ) -> tuple[float, float] | None:
-            """The state ``dt`` after sample ``k``; None where it overflows or is not finite."""
-            step_net, air_c = (
-                (net, ambient_c) if air is None else air.network(0.0, net, ts[k], 0.0, 0.0)
-            )
-            try:
-                s = thermal.step(step_net, tw[k], ts[k], current, air_c, dt, p0)
-            except OverflowError:
-                return None
-            out = (s.winding_temperature_c, s.housing_temperature_c)
-            return out if all(map(math.isfinite, out)) else None
-
-        for k in range(n):
-            dt = float(times[k + 1] - times[k])
-            nxt = advance(k, dt)
-            if nxt is not None and nxt[0] < stop_c:
-                tw.append(nxt[0])
-                ts.append(nxt[1])
-                tt.append(float(times[k + 1]))
-                continue
-            if math.isinf(stop_c):
-                break  # no finite answer (not met below the runaway current)
-            lo, hi = 0.0, dt  # the winding reaches stop_c between lo and hi
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                got = advance(k, mid)
-                lo, hi = (mid, hi) if got is not None and got[0] < stop_c else (lo, mid)
-            last = advance(k, hi)
-            if last is not None:
-                tw.append(last[0])
-                ts.append(last[1])
-                tt.append(float(times[k]) + hi)
-            break
+        tt, tw, ts = heating_curve(net, current, start, ambient_c, times, p0, air, stop_c)
         frames.append(
             pd.DataFrame(
                 {
                     "current_a": float(current),
-                    "time_s": np.array(tt),
-                    "winding_temperature_c": np.array(tw),
-                    "housing_temperature_c": np.array(ts),
+                    "time_s": tt,
+                    "winding_temperature_c": tw,
+                    "housing_temperature_c": ts,
                     "ambient_temperature_c": float(ambient_c),
                     "no_load_loss_w": p0,
                     "runaway_current_a": runaway_a,
