@@ -225,6 +225,59 @@ def test_heating_csv_approaches_steady_state(tmp_path: Path) -> None:
     assert runaway["runaway"].all()
 
 
+def test_heating_above_the_runaway_current_stops_where_the_winding_reaches_its_limit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """20 A and 42 A (beyond the 5.9 A runaway current) once printed NaN or a 190-digit
+    temperature: the curve now ends at the time the winding reaches T_max, every value finite."""
+    out = tmp_path / "heat"
+    args = ["heating", "--motor", "re40-148877", "--out", str(out), "--no-plots"]
+    assert main([*args, "--current-a", "20", "42", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "nan" not in printed and "runaway (no steady state), T_max 155 °C after" in printed
+    table = pd.read_csv(out / "heating.csv")
+    assert np.isfinite(table[["winding_temperature_c", "housing_temperature_c"]]).all().all()
+    for current in (20.0, 42.0):
+        rows = table[table["current_a"] == current]
+        assert rows["runaway"].all() and rows["time_s"].iloc[-1] < 60.0
+        assert rows["winding_temperature_c"].iloc[-1] == pytest.approx(155.0, abs=1e-6)
+        assert rows["winding_temperature_c"].iloc[:-1].max() < 155.0
+    assert table[table["current_a"] == 3.0]["time_s"].iloc[-1] == 7200.0  # not runaway: whole
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [
+        (["--current-a", "1e6"], "--current-a 1e+06 A: expected at most"),
+        (["--current-a", "50"], "starting current U_N/R = 48 V / 1.13 Ω = 42.5 A"),
+        (["--duration-s", "1e12"], "--duration-s 1e+12 s: expected at most 1e+06 s"),
+        (["--step-s", "1e-9"], "--step-s 1e-09 s: expected at least 0.01 s"),
+        (["--duration-s", "1e6", "--step-s", "1"], "1,000,000 samples per current"),
+    ],
+)
+def test_heating_input_beyond_its_bounds_is_a_clear_error(tmp_path, capsys, flags, named):
+    """Not an OverflowError in expm1 or a 3.6 TiB array: exit 2, one message."""
+    args = ["heating", "--motor", "re40-148877", "--out", str(tmp_path / "h"), "--no-plots"]
+    assert main([*args, *flags]) == 2
+    _assert_clean_error(capsys, named)
+    assert not (tmp_path / "h").exists()
+
+
+@pytest.mark.parametrize(
+    ("flag", "named"),
+    [
+        ("--irradiance-w-per-m2", "'1e9' W/m²: expected at most 1500 W/m²"),
+        ("--wind-m-per-s", "'1e9' m/s: expected at most 60 m/s"),
+    ],
+)
+@pytest.mark.parametrize("command", ["derating", "heating"])
+def test_weather_flags_beyond_the_plausible_are_refused(tmp_path, capsys, command, flag, named):
+    """--irradiance-w-per-m2 1e9 once gave exit 0 and every rating 0.00 A."""
+    args = [command, "--motor", "re40-148877", "--out", str(tmp_path / "o"), "--no-plots"]
+    assert main([*args, flag, "1e9"]) == 2
+    _assert_clean_error(capsys, named)
+
+
 def test_presets_lists_the_bundled_presets(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["presets"]) == 0
     printed = capsys.readouterr().out
@@ -234,6 +287,49 @@ def test_presets_lists_the_bundled_presets(capsys: pytest.CaptureFixture[str]) -
 
 
 # ---------------------------------------------------------------- bad input
+
+
+def test_python_dash_m_linewalk_runs_the_command_line() -> None:
+    import subprocess
+    import sys
+
+    import linewalk
+
+    src = Path(linewalk.__file__).resolve().parents[1]  # the package under test
+    done = subprocess.run(
+        [sys.executable, "-m", "linewalk", "presets"],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(src), "PATH": ""},
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "robot:" in done.stdout
+
+
+def test_a_path_that_is_a_directory_or_an_output_in_the_way_is_one_clear_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Not "file not found" for a directory, nor a raw [Errno …]."""
+    folder = tmp_path / "m.toml"
+    folder.mkdir()
+    assert main(["check", str(folder), "--out", str(tmp_path / "o")]) == 2
+    err = _assert_clean_error(capsys, f"{folder}: is a directory (expected a file)")
+    assert "Errno" not in err
+    path = _mission_copy(tmp_path, 'ledger = "reference-114-119-towers.csv"', 'ledger = "."')
+    assert main(["check", str(path), "--out", str(tmp_path / "o")]) == 2
+    _assert_clean_error(capsys, "ledger = '.': is a directory: ")
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    args = ["heating", "--motor", "re40-148877", "--no-plots", "--out"]
+    assert main([*args, str(blocker)]) == 2
+    err = _assert_clean_error(
+        capsys, f"--out {blocker}: cannot write the output there: {blocker}: a file is in the way"
+    )
+    assert "Errno" not in err
+    assert main([*args, str(blocker / "sub")]) == 2
+    _assert_clean_error(capsys, "a part of the path is a file, not a directory")
 
 
 def test_misspelt_mission_key_exits_2_with_suggestion(
@@ -471,3 +567,46 @@ def test_check_late_s_sets_how_late_the_forecast_allows(tmp_path, capsys):
         assert runs[None][key] >= runs["0"][key]
     assert main(["check", hot, "--late-s", "-5"]) == 2
     assert "argument --late-s: '-5' must not be negative" in capsys.readouterr().err
+
+
+def test_check_an_ambient_at_the_encoder_limit_is_not_feasible(tmp_path, capsys):
+    """Air at or above the robot's encoder limit: the flanges cannot be kept below it, whatever
+    the supervisor does; `check` says so (exit 4), naming the ambient and the limit."""
+    from conftest import write_ledger
+
+    write_ledger(tmp_path, [("A", 300.0, 100.0), ("B", None, 110.0)])
+    base = (Path(presets.__file__).parent / "presets" / "robot-default.toml").read_text()
+    old = "encoder_max_temperature_c = 85.0"
+    assert old in base
+    (tmp_path / "robot.toml").write_text(base.replace(old, "encoder_max_temperature_c = 55.0"))
+    mission = tmp_path / "hot.toml"
+    mission.write_text(
+        'name = "hot"\nledger = "towers.csv"\nrobot = "robot.toml"\nambient_temperature_c = 56.0\n'
+        'line_model = "unloaded"\n[simulation]\nmax_time_s = 600.0\n'
+        "[safety]\nflange_stop_c = 50.0\nflange_resume_c = 45.0\n",
+        encoding="utf-8",
+    )
+    assert main(["check", str(mission), "--out", str(tmp_path / "o")]) == 4
+    out = capsys.readouterr().out
+    assert "encoder_limit" in out and "verdict: not feasible" in out
+    assert "ambient 56 °C is at or above the robot's encoder limit" in out
+    assert "encoder_max_temperature_c = 55 °C" in out
+
+
+def test_check_calls_a_twin_run_past_the_encoder_limit_not_feasible(tmp_path):
+    """Whatever lets the flanges pass the encoder (here a robot record changed after the
+    mission was built, as a programmatic override may), the check does not pass it: the twin
+    run's encoder_limit_exceeded is an "encoder_limit" stretch and the verdict is 4."""
+    import dataclasses
+
+    from conftest import make_mission
+
+    from linewalk.planning.check import EXIT_NOT_FEASIBLE, check_mission
+
+    mission = make_mission(tmp_path, [("A", 500.0, 300.0), ("B", 500.0, 250.0), ("C", None, 300.0)])
+    robot = mission.robot.model_copy(update={"encoder_max_temperature_c": 30.0})
+    result = check_mission(dataclasses.replace(mission, robot=robot))
+    (stretch,) = result.of_kind("encoder_limit")
+    assert "reaches the robot's encoder limit (encoder_max_temperature_c = 30 °C)" in stretch.reason
+    assert stretch.reason.startswith(("front flange", "rear flange"))
+    assert result.exit_code == EXIT_NOT_FEASIBLE and not result.feasible

@@ -428,10 +428,105 @@ def test_an_ambient_given_to_a_run_is_checked_as_the_mission_files_is(entry, amb
 
 @pytest.mark.parametrize("entry", ["simulate", "run_batch"])
 @pytest.mark.parametrize(
-    ("step_s", "named"), [(100.0, "step_s = 100.0 s"), (0.0, "step_s = 0.0 s")]
+    ("step_s", "named"),
+    [
+        (100.0, "step_s = 100.0 s"),
+        (0.0, "step_s = 0.0 s"),
+        (1e-300, "step_s = 1e-300 s: Input should be greater than or equal to 0.01"),
+    ],
 )
 def test_a_step_given_to_a_run_is_checked_as_the_mission_files_is(entry, step_s, named):
     mission = load_mission(EXAMPLES / "reference-114-119.toml")
     with pytest.raises(ParameterError) as error:
         _overridden_runs()[entry](mission, step_s=step_s)
     assert named in str(error.value)
+
+
+# ------------------------------------------------------------- the robot's encoder limit
+
+
+def _robot_with_encoder(folder: Path, encoder_c: float) -> str:
+    """A copy of the default robot, its encoder limit ``encoder_c``, as a file in ``folder``."""
+    import re
+
+    text = (resources.files("linewalk.params") / "presets" / "robot-default.toml").read_text()
+    text, n = re.subn(
+        r"(?m)^encoder_max_temperature_c = .*$", f"encoder_max_temperature_c = {encoder_c}", text
+    )
+    assert n == 1
+    path = folder / "robot.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize(("encoder_c", "stop_c"), [(75.0, 80.0), (80.0, 80.0), (84.0, 80.0)])
+def test_a_flange_stop_not_below_the_encoder_limit_is_refused(tmp_path, encoder_c, stop_c):
+    """The supervisor stops on flange_stop_c alone: a stop level at or above the robot's
+    encoder limit (or inside the margin for the sensor's lag) is refused, naming both."""
+    data = reference_mission_data()
+    data["robot"] = _robot_with_encoder(tmp_path, encoder_c)
+    data["safety"]["flange_stop_c"] = stop_c
+    msg = mission_error(data)
+    assert f"safety.flange_stop_c = {stop_c!r} °C" in msg
+    assert f"encoder_max_temperature_c = {encoder_c!r} °C" in msg
+    assert f"at most {encoder_c - 5:g} °C, 5 K below" in msg
+
+
+def test_a_flange_stop_within_the_encoder_margin_loads(tmp_path):
+    data = reference_mission_data()
+    data["robot"] = _robot_with_encoder(tmp_path, 85.0)  # the paper's 80 against 85 °C
+    data["safety"]["flange_stop_c"] = 80.0
+    mission = mission_from_dict(data, EXAMPLES, "test mission")
+    assert mission.robot.encoder_max_temperature_c == 85.0
+
+
+def test_a_mission_files_step_below_the_models_resolution_is_refused() -> None:
+    """1e-300 s once hung `check` in the thermal step's expm: a step below 10 ms (the models
+    average the PWM and the electrical transients) is refused, naming the field."""
+    data = reference_mission_data()
+    data.setdefault("simulation", {})["step_s"] = 1e-300
+    msg = mission_error(data)
+    assert "simulation.step_s = 1e-300 s: Input should be greater than or equal to 0.01" in msg
+    data["simulation"]["step_s"] = 0.01
+    assert mission_from_dict(data, EXAMPLES, "m").config.simulation.step_s == 0.01
+
+
+def _robot_with_speeds(folder: Path, **speeds: float) -> str:
+    """A copy of the default robot with these speed lines changed, as a file in ``folder``."""
+    import re
+
+    text = (resources.files("linewalk.params") / "presets" / "robot-default.toml").read_text()
+    for key, value in speeds.items():
+        text, n = re.subn(rf"(?m)^{key} = \S+", f"{key} = {value}", text)
+        assert n == 1
+    path = folder / "robot.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize("max_speed", [0.31, 0.35, 0.367])
+def test_a_max_speed_inside_the_working_speeds_tolerance_band_is_refused(tmp_path, max_speed):
+    """The supervisor brakes powered above 0.95 × max speed, and a working speed may run
+    (1 + speed_tolerance) × itself + 0.02 m/s before braking counts as short: a max speed of
+    0.31 against 0.30 m/s switched powered braking on and off every 5 s (453 events)."""
+    data = reference_mission_data()
+    data["robot"] = _robot_with_speeds(
+        tmp_path,
+        descent_speed_m_per_s=0.3,
+        servo_speed_m_per_s=0.3,
+        max_speed_m_per_s=max_speed,
+    )
+    msg = mission_error(data)
+    assert f"max_speed_m_per_s = {max_speed!r} m/s" in msg
+    assert "expected at least 0.368 m/s for descent_speed_m_per_s = 0.3 m/s" in msg
+    assert "0.95 × the maximum speed" in msg and "supervisor.speed_tolerance = 0.1" in msg
+
+
+def test_the_speed_band_follows_the_tolerance_and_the_look_aheads_descent(tmp_path):
+    data = reference_mission_data()
+    data["robot"] = _robot_with_speeds(tmp_path, max_speed_m_per_s=0.6)  # servo 0.5 m/s
+    assert "servo_speed_m_per_s = 0.5 m/s" in mission_error(data)
+    data["supervisor"] = {"speed_tolerance": 0.05}  # 0.545 / 0.95 = 0.574 m/s
+    assert mission_from_dict(data, EXAMPLES, "m").robot.max_speed_m_per_s == 0.6
+    data["optimal"] = {"max_descent_speed_m_per_s": 0.55}
+    assert "optimal.max_descent_speed_m_per_s = 0.55 m/s" in mission_error(data)

@@ -162,6 +162,20 @@ def test_site_weather_covers_its_duration_on_a_grid() -> None:
     assert weather.altitude_m == 450.0
 
 
+def test_a_site_step_below_a_second_is_refused() -> None:
+    """The sun's spacing over up to a week: 1e-9 s would ask for 6e14 samples."""
+    data = {
+        "line_azimuth_deg": 0.0,
+        "ambient_temperature_c": 25.0,
+        "wind_speed_m_per_s": 2.0,
+        "wind_direction_deg": 180.0,
+        "site": {**ZURICH, "start": "2024-12-21T20:00:00+01:00", "step_s": 1e-9},
+    }
+    with pytest.raises(ParameterError) as error:
+        build(WeatherParams, data)
+    assert "site.step_s = 1e-09 s: Input should be greater than or equal to 1" in str(error.value)
+
+
 # --- the clear sky ------------------------------------------------------------------------------
 
 
@@ -320,7 +334,7 @@ BAD_FILES = {
     "empty cell": (
         row_file("0,20,1,90,0", "600,21,,90,0"),
         (
-            "line 3, column 'wind_speed_m_per_s' = '' [m/s]: expected a number ≥ 0 m/s, "
+            "line 3, column 'wind_speed_m_per_s' = '' [m/s]: expected a number from 0 to 60 m/s, "
             "found an empty cell (a gap"
         ),
     ),
@@ -369,11 +383,13 @@ BAD_FILES = {
     # signs and ranges
     "negative wind": (
         row_file("0,20,1,90,0", "600,21,-0.5,90,0"),
-        ("line 3, column 'wind_speed_m_per_s' = '-0.5' [m/s]: expected a number ≥ 0 m/s"),
+        ("line 3, column 'wind_speed_m_per_s' = '-0.5' [m/s]: expected a number from 0 to 60 m/s"),
     ),
     "negative irradiance": (
         row_file("0,20,1,90,0", "600,21,1,90,-3"),
-        ("line 3, column 'irradiance_w_per_m2' = '-3' [W/m²]: expected a number ≥ 0 W/m²"),
+        (
+            "line 3, column 'irradiance_w_per_m2' = '-3' [W/m²]: expected a number from 0 to 1500 W/m²"
+        ),
     ),
     "direction beyond 360": (
         row_file("0,20,1,90,0", "600,21,1,400,0"),
@@ -392,7 +408,9 @@ BAD_FILES = {
     ),
     "inf": (
         row_file("0,20,1,90,0", "600,21,inf,90,0"),
-        ("line 3, column 'wind_speed_m_per_s' = 'inf' [m/s]: expected a number ≥ 0 m/s, not inf"),
+        (
+            "line 3, column 'wind_speed_m_per_s' = 'inf' [m/s]: expected a number from 0 to 60 m/s, not inf"
+        ),
     ),
     "text": (
         row_file("0,20,1,90,0", "600,21,1,NNE,0"),
@@ -446,6 +464,15 @@ BAD_FILES = {
         "line 1 (header): missing column(s) 'wind_direction_deg'",
     ),
     "only a header": (row_file(), "found 0 data row(s); a time series needs at least 2"),
+    # a forecast's wind of 1e6 m/s or sun of 1e9 W/m² was accepted
+    "hurricane beyond": (
+        row_file("0,20,1e6,90,0", "600,20,1,90,0"),
+        "line 2, column 'wind_speed_m_per_s' = '1e6' [m/s]: expected a number from 0 to 60 m/s",
+    ),
+    "sun beyond": (
+        row_file("0,20,1,90,0", "600,20,1,90,1e9"),
+        "line 3, column 'irradiance_w_per_m2' = '1e9' [W/m²]: expected a number from 0 to 1500",
+    ),
     "empty": ("# nothing here\n\n", "no header line found"),
 }
 

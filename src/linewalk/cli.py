@@ -26,6 +26,7 @@ from linewalk.cli_common import (
     EXIT_PLAN_INFEASIBLE,
     HEATING_CURRENT_MULTIPLES,
     DefaultsHelpFormatter,
+    _at_most,
     _BadInput,
     _finite,
     _motor,
@@ -35,6 +36,7 @@ from linewalk.cli_common import (
     _print_summary,
     _progress_wanted,
     _run_outputs,
+    os_error_message,
 )
 from linewalk.cli_mission import (
     _cmd_check,
@@ -53,7 +55,7 @@ from linewalk.params import presets
 from linewalk.params.base import ParameterError
 from linewalk.params.records import MotorParams
 from linewalk.sim.result import SimulationResult
-from linewalk.weather.series import WeatherError
+from linewalk.weather.series import MAX_IRRADIANCE_W_PER_M2, MAX_WIND_SPEED_M_PER_S, WeatherError
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
@@ -189,14 +191,14 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--wind-m-per-s",
-            type=_non_negative,
+            type=_at_most(MAX_WIND_SPEED_M_PER_S, "m/s", "beyond any line's design wind"),
             default=0.0,
             metavar="X",
             help="wind across the motor axis [m/s] (CIGRE TB 601 on the housing; 0: still air)",
         )
         p.add_argument(
             "--irradiance-w-per-m2",
-            type=_non_negative,
+            type=_at_most(MAX_IRRADIANCE_W_PER_M2, "W/m²", "above the solar constant, 1361 W/m²"),
             default=0.0,
             metavar="X",
             help="sunshine on the housing [W/m²] (TB 601's I_T)",
@@ -380,13 +382,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except (ParameterError, LedgerError, _BadInput, WeatherError) as error:
         print(f"linewalk {args.command}: error: {error}", file=sys.stderr)
-    except FileNotFoundError as error:
-        print(
-            f"linewalk {args.command}: error: file not found: {error.filename or error}",
-            file=sys.stderr,
-        )
     except OSError as error:
-        print(f"linewalk {args.command}: error: {error}", file=sys.stderr)
+        print(f"linewalk {args.command}: error: {os_error_message(error, args)}", file=sys.stderr)
     return EXIT_BAD_INPUT
 
 

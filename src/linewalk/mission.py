@@ -60,10 +60,20 @@ def estimator_name(strategy: str, estimator: str) -> str:
     return STRATEGY_ESTIMATORS.get(strategy, "paper-mapping") if estimator == "auto" else estimator
 
 
+#: the shortest integration step [s]: the plant averages the chopper's PWM (kHz) and the
+#: motors' electrical transients (L/R well under 1 ms) over a step and integrates the thermal
+#: nodes exactly, so no step below 10 ms adds accuracy (the convergence test's 0.25 s already
+#: agrees with 0.5 s); a shorter one only multiplies the steps (1e-300 s never ends)
+MIN_STEP_S = 0.01
+#: the longest integration step [s] (the supervisor's and the controllers' sample period)
+MAX_STEP_S = 5.0
+
+
 class SimulationSettings(Record):
     """Integration settings. The default step is the one the convergence test shows accurate."""
 
-    step_s: float = Field(default=0.5, gt=0.0, le=5.0, allow_inf_nan=False)
+    step_s: float = Field(default=0.5, ge=MIN_STEP_S, le=MAX_STEP_S, allow_inf_nan=False)
+    """integration and control step [s], :data:`MIN_STEP_S` to :data:`MAX_STEP_S`"""
     max_time_s: float = Field(default=86_400.0, gt=0.0, allow_inf_nan=False)
     seed: int = 0
     final_hold_s: float = Field(default=0.0, ge=0.0, le=86_400.0, allow_inf_nan=False)
@@ -176,8 +186,9 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     if not ledger_path.is_absolute():
         ledger_path = base_dir / ledger_path
     if not ledger_path.is_file():
+        found = "is a directory" if ledger_path.is_dir() else "file not found"
         raise ParameterError(
-            f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: file not found:"
+            f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: {found}:"
             f" {ledger_path} (expected a tower ledger CSV, relative to the mission file)"
         )
     robot: RobotParams = presets.load("robot", config.robot, base_dir)
@@ -187,8 +198,78 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     rear = presets.load("motor", robot.rear_motor, robot_dir)
     gear = presets.load("gearhead", robot.gearhead, robot_dir)
     housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
+    check_robot_in_mission(config, robot, source)
     line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
     return Mission(config, line, robot, front, rear, gear, source, weather, housing)
+
+
+#: how far below the robot's ``encoder_max_temperature_c`` a mission's ``[safety]
+#: flange_stop_c must be [K]. The supervisor stops on the flange sensor's reading, which lags
+#: the housing (a first-order lag, ``flange_sensor.time_constant_s``, 10 s on the default
+#: robot), and the housing keeps warming after the stop while the winding's heat flows into it:
+#: the twin's flanges pass the stop level by 1.2 K on the reference line at 57 °C and by up to
+#: 4.2 K on the steep spur (45-55 °C, a stop at 80 °C). 5 K covers that, and is the paper's own
+#: margin (its robot stopped at 80 °C, the encoder's limit 85 °C); ``check`` still reports a
+#: twin run that passes the encoder limit (``encoder_limit``).
+ENCODER_MARGIN_K = 5.0
+
+
+def check_encoder_limit(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a mission whose flange stop level would let the flanges pass the robot's
+    encoder limit: the supervisor stops on ``flange_stop_c`` only, so that level (and with it
+    ``flange_resume_c``, always below it) must sit :data:`ENCODER_MARGIN_K` under
+    ``encoder_max_temperature_c``."""
+    stop = config.safety.flange_stop_c
+    encoder = robot.encoder_max_temperature_c
+    if stop > encoder - ENCODER_MARGIN_K:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - safety.flange_stop_c = {stop!r} °C: "
+            f"expected at most {encoder - ENCODER_MARGIN_K:g} °C, {ENCODER_MARGIN_K:g} K below "
+            f"the robot's encoder_max_temperature_c = {encoder!r} °C (robot {config.robot!r}; "
+            f"the flange sensor lags and the housing warms on after a stop, so a stop at the "
+            f"encoder's limit lets the flanges pass it)"
+        )
+
+
+def check_speed_thresholds(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a robot whose maximum speed is too close to its working speeds for the
+    supervisor's thresholds: it brakes powered, unplanned, above
+    :data:`~linewalk.control.supervisor_records.NEAR_MAX_SPEED_FRACTION` × the maximum speed,
+    and a working speed (descent, servo, the look-ahead's ``optimal.max_descent_speed_m_per_s``)
+    may run ``(1 + supervisor.speed_tolerance)`` times over, plus
+    :data:`~linewalk.control.supervisor_records.SPEED_SLACK_M_PER_S`, before its braking counts
+    as short. A maximum inside that band switches powered braking on at the working speed
+    itself, off after ``unplanned_hold_s``, and on again (a run of 0.31 against 0.30 m/s
+    alternated every 5 s, 453 times)."""
+    from linewalk.control.supervisor_records import NEAR_MAX_SPEED_FRACTION, SPEED_SLACK_M_PER_S
+
+    speeds = {
+        "descent_speed_m_per_s": robot.descent_speed_m_per_s,
+        "servo_speed_m_per_s": robot.servo_speed_m_per_s,
+    }
+    if config.optimal.max_descent_speed_m_per_s is not None:
+        speeds["optimal.max_descent_speed_m_per_s"] = config.optimal.max_descent_speed_m_per_s
+    name, fastest = max(speeds.items(), key=lambda item: item[1])
+    tolerance = config.supervisor.speed_tolerance
+    band = fastest * (1.0 + tolerance) + SPEED_SLACK_M_PER_S
+    least = band / NEAR_MAX_SPEED_FRACTION
+    if robot.max_speed_m_per_s < least:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - max_speed_m_per_s = "
+            f"{robot.max_speed_m_per_s!r} m/s (robot {config.robot!r}): expected at least "
+            f"{least:.3g} m/s for {name} = {fastest!r} m/s: the supervisor brakes powered above "
+            f"{NEAR_MAX_SPEED_FRACTION:g} × the maximum speed, and the working speed may run "
+            f"to {band:.3g} m/s (1 + supervisor.speed_tolerance = {tolerance!r}, plus "
+            f"{SPEED_SLACK_M_PER_S:g} m/s) before its braking counts as short; closer, powered "
+            "braking switches on and off at the working speed"
+        )
+
+
+def check_robot_in_mission(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """The checks where a robot and a mission's settings meet (ParameterError):
+    :func:`check_encoder_limit` and :func:`check_speed_thresholds`."""
+    check_encoder_limit(config, robot, source)
+    check_speed_thresholds(config, robot, source)
 
 
 def run_ambient_c(
@@ -204,7 +285,7 @@ def run_ambient_c(
 
 def run_step_s(config: MissionConfig, step_s: float | None, source: str = "step_s") -> float:
     """The run's step [s]: the mission's ``[simulation] step_s``, or ``step_s`` checked as that
-    field is (0 < step ≤ 5 s; ParameterError)."""
+    field is (0.01 s ≤ step ≤ 5 s; ParameterError)."""
     if step_s is None:
         return config.simulation.step_s
     return float(validate_field(SimulationSettings, "step_s", step_s, source))

@@ -71,6 +71,7 @@ from linewalk.control.supervisor_records import (
     braking_short,
     halt_binding,
 )
+from linewalk.control.supervisor_records import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
 from linewalk.control.supervisor_records import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
 from linewalk.interface import Command, EventKind, Measurement, Mode, WindingEstimate
 from linewalk.line.section import LineSection
@@ -319,7 +320,7 @@ class Supervisor:
         too_fast = braking_short(
             v, self._speed_prev, reference, p.speed_tolerance, self._braking_steps
         )
-        if too_fast or v > 0.95 * self.max_speed_m_per_s:
+        if too_fast or v > NEAR_MAX_SPEED_FRACTION * self.max_speed_m_per_s:
             self._unplanned_until_s = t_s + p.unplanned_hold_s
             return True
         return False

@@ -14,12 +14,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Discriminator, Field, Tag, model_validator
 
+from linewalk.mission import MAX_STEP_S, MIN_STEP_S
 from linewalk.params import presets
 from linewalk.params.base import (
     ParameterError,
     Record,
     build,
     check,
+    suggestion,
     unknown_name,
     validate_field,
 )
@@ -53,8 +55,10 @@ SWEEP_STRATEGIES = ("servo", "baseline", "paper", "optimal")
 
 
 def _known(field: str, names: Any) -> None:
+    valid = list(PARAMETERS)
     for name in names:
-        check(name in PARAMETERS, field, name, unknown_name(field, name, list(PARAMETERS)))
+        expected = f"a parameter a sweep sets{suggestion(name, valid)} (one of {', '.join(valid)})"
+        check(name in PARAMETERS, field, name, expected)
 
 
 class Range(Record):
@@ -140,8 +144,10 @@ class SweepConfig(Record):
     chunk_size: int = Field(default=24, ge=1, le=10_000)
     """scenarios per Dask task for the batch engine (a task's scenarios share the supervisor's
     envelope per line, design and ambient; resume and progress count in chunks)"""
-    step_s: float | None = Field(default=None, gt=0.0, le=5.0, allow_inf_nan=False)
-    """integration step [s] (default: each mission's own)"""
+    step_s: float | None = Field(default=None, ge=MIN_STEP_S, le=MAX_STEP_S, allow_inf_nan=False)
+    """integration step [s] (default: each mission's own), within a mission file's
+    ``[simulation] step_s`` bounds (:data:`linewalk.mission.MIN_STEP_S`: below it the models
+    gain nothing and the run never ends)"""
     max_time_s: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     """a scenario's time limit [s] (default: each mission's own)"""
     traces: bool = False

@@ -8,7 +8,11 @@ from typing import Annotated
 from pydantic import Field, model_validator
 
 from linewalk.params.base import Record, check
-from linewalk.weather.series import MISSION_AMBIENT_RANGE_C
+from linewalk.weather.series import (
+    MAX_IRRADIANCE_W_PER_M2,
+    MAX_WIND_SPEED_M_PER_S,
+    MISSION_AMBIENT_RANGE_C,
+)
 
 
 def parse_iso_time(text: str) -> datetime | None:
@@ -30,8 +34,10 @@ class SiteParams(Record):
     """ground albedo F of TB 601 eq. 9 (its table: 0.2 for soil, grass and crops)"""
     duration_s: Annotated[float, Field(gt=0.0, le=7 * 86_400.0, allow_inf_nan=False)] = 86_400.0
     """how long after the start the sun is computed"""
-    step_s: Annotated[float, Field(gt=0.0, le=3600.0, allow_inf_nan=False)] = 60.0
-    """spacing of the computed irradiance (interpolated linearly between)"""
+    step_s: Annotated[float, Field(ge=1.0, le=3600.0, allow_inf_nan=False)] = 60.0
+    """spacing of the computed irradiance (interpolated linearly between), at least 1 s: the
+    sun moves 0.004° a second and clear-sky irradiance changes over minutes, and a shorter
+    spacing over a week's ``duration_s`` only fills memory"""
 
     @model_validator(mode="after")
     def _start_has_offset(self) -> SiteParams:
@@ -67,9 +73,13 @@ class WeatherParams(Record):
         le=MISSION_AMBIENT_RANGE_C[1],
         allow_inf_nan=False,
     )
-    wind_speed_m_per_s: float | None = Field(default=None, ge=0.0, le=60.0, allow_inf_nan=False)
+    wind_speed_m_per_s: float | None = Field(
+        default=None, ge=0.0, le=MAX_WIND_SPEED_M_PER_S, allow_inf_nan=False
+    )
     wind_direction_deg: float | None = Field(default=None, ge=0.0, le=360.0, allow_inf_nan=False)
-    irradiance_w_per_m2: float | None = Field(default=None, ge=0.0, le=1500.0, allow_inf_nan=False)
+    irradiance_w_per_m2: float | None = Field(
+        default=None, ge=0.0, le=MAX_IRRADIANCE_W_PER_M2, allow_inf_nan=False
+    )
     csv: str | None = Field(
         default=None, min_length=1, description="weather time series, relative to the mission file"
     )
