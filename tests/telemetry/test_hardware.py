@@ -9,14 +9,9 @@ import pytest
 
 from linewalk.interface import Command, Mode
 from linewalk.mission import load_mission
-from linewalk.runtime.hardware import (
-    LinuxBoardConfig,
-    LinuxHardware,
-    SimHardware,
-    SysfsInput,
-    read_ds18b20_c,
-)
+from linewalk.runtime.hardware import LinuxBoardConfig, LinuxHardware, SimHardware
 from linewalk.runtime.loop import RobotRuntime
+from linewalk.runtime.sysfs import SysfsInput, read_ds18b20_c
 from linewalk.telemetry.outbox import Outbox
 
 from .conftest import REFERENCE

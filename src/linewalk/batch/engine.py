@@ -18,7 +18,7 @@ from linewalk.batch.pack import EVENT_CAPACITY, Packed, pack
 from linewalk.batch.run import run_reference
 from linewalk.batch.scenario import BatchResult, Scenario
 from linewalk.batch.substitutes import repeated_eigenvalue_step
-from linewalk.control.supervisor import escalation_detail, preview_worst
+from linewalk.control.supervisor_records import escalation_detail, preview_worst
 from linewalk.drivetrain import MotorUnit
 from linewalk.models.thermal import ThermalNetwork
 from linewalk.plant.records import EnergyFlows

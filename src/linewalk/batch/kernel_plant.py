@@ -12,21 +12,16 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
+from linewalk.batch.kernel_books import battery, battery_ocv, heat, sensors
 from linewalk.batch.kernel_braking import (
     force_per_shaft,
-    front_network,
     front_unit,
     r_front,
     r_rear,
-    rear_network,
     rear_unit,
 )
 from linewalk.batch.layout import (
     E_AMPLIFIER_LOSS,
-    E_AUXILIARY,
-    E_BATTERY_DISCHARGED,
-    E_BATTERY_INTERNAL,
-    E_BATTERY_STORED,
     E_BRAKE_RESISTOR,
     E_CLAMP_J,
     E_CONVERTER_LOSS,
@@ -48,15 +43,10 @@ from linewalk.batch.layout import (
     P_A_IMAX,
     P_A_REGEN,
     P_A_TAU,
-    P_AMBIENT,
     P_AUX_W,
-    P_B_CAP,
-    P_B_CELLS,
     P_B_ICHG,
     P_B_RS,
     P_B_SOCMAX,
-    P_B_VE,
-    P_B_VF,
     P_C_EFF,
     P_C_IMAX,
     P_C_RC,
@@ -75,9 +65,6 @@ from linewalk.batch.layout import (
     P_R_L,
     P_R_TF,
     P_ROLLING,
-    P_S_PERIOD,
-    P_S_RES,
-    P_S_TAU,
     P_TOTAL_M,
     P_W_PER_V,
     P_WHEEL_R,
@@ -90,26 +77,15 @@ from linewalk.batch.layout import (
     X_GEO_ELEV,
     X_GEO_SLOPE,
     X_GEO_SPAN,
-    X_LAGF,
-    X_LAGR,
     X_LAST_IF,
     X_LAST_IR,
     X_LAST_MODE,
     X_LAST_RMSF,
     X_LAST_RMSR,
     X_LAST_SPAN,
-    X_LAST_VOLT,
-    X_NEXT_SAMPLE,
-    X_NOISE_I,
     X_PENDING_J,
     X_POS,
-    X_SAMPF,
-    X_SAMPR,
-    X_SAMPTF,
-    X_SAMPTR,
     X_SOC,
-    X_TSF,
-    X_TSR,
     X_TWF,
     X_TWR,
     X_V,
@@ -118,19 +94,14 @@ from linewalk.batch.layout import (
 from linewalk.batch.line_kernel import geometry_kept, wheel_slopes, wire_energy
 from linewalk.models.battery import (
     charge_acceptance_power_w,
-    open_circuit_voltage_v,
-    state_of_charge_after,
 )
 from linewalk.models.channels import (
-    battery_current_for_power_a,
     charge_limited_current_a,
     chopper_waveform,
     front_current_limit_a,
 )
 from linewalk.models.gearhead import braking_force_n
 from linewalk.models.robot import normal_loads_n
-from linewalk.models.sensors import lag_update, quantise
-from linewalk.models.thermal import step
 from linewalk.plant.motion import exp_motion, servo_current
 from linewalk.units import GRAVITY_M_PER_S2
 
@@ -141,10 +112,6 @@ class Gear(NamedTuple):
     ratio: float
     efficiency: float
     back_driving_efficiency: float
-
-
-def battery_ocv(p, soc):
-    return open_circuit_voltage_v(soc, p[P_B_CELLS], p[P_B_VE], p[P_B_VF])
 
 
 def charge_limited(p, soc, emf, r_f):
@@ -290,54 +257,6 @@ def servo(p, x, fl, vset_cmd, v0, slope, wheel_f, wheel_r, r_f, r_r, h):
     fl[E_AMPLIFIER_LOSS] += bus_j - electrical_j
     x[X_PENDING_J] = -bus_j
     return distance, v1, recovered, abs(i_f), abs(i_r)
-
-
-def battery(p, x, fl, h):
-    """PlantBooks._battery."""
-    aux_j = p[P_AUX_W] * h
-    fl[E_AUXILIARY] += aux_j
-    terminal_j = x[X_PENDING_J] - aux_j
-    x[X_PENDING_J] = 0.0
-    ocv = battery_ocv(p, x[X_SOC])
-    current = battery_current_for_power_a(terminal_j / h, ocv, p[P_B_RS])
-    chemical_j = ocv * current * h
-    fl[E_BATTERY_INTERNAL] += p[P_B_RS] * current * current * h
-    if chemical_j >= 0.0:
-        fl[E_BATTERY_STORED] += chemical_j
-    else:
-        fl[E_BATTERY_DISCHARGED] -= chemical_j
-    x[X_LAST_VOLT] = ocv + p[P_B_RS] * current
-    x[X_SOC] = state_of_charge_after(x[X_SOC], current, h, p[P_B_CAP])
-
-
-def heat(p, x, fl, h, distance, rms_f, rms_r):
-    """PlantBooks._thermal: both networks' exact step (thermal.step)."""
-    w = p[P_W_PER_V] * distance / h
-    res = step(front_network(p), x[X_TWF], x[X_TSF], rms_f, p[P_AMBIENT], h, p[P_F_TF] * w)
-    x[X_TWF] = res.winding_temperature_c
-    x[X_TSF] = res.housing_temperature_c
-    fl[E_COPPER_FRONT] = res.copper_loss_j
-    res = step(rear_network(p), x[X_TWR], x[X_TSR], rms_r, p[P_AMBIENT], h, p[P_R_TF] * w)
-    x[X_TWR] = res.winding_temperature_c
-    x[X_TSR] = res.housing_temperature_c
-    fl[E_COPPER_REAR] = res.copper_loss_j
-
-
-def sensors(p, x, noise, t_s, h):
-    """PlantBooks._sensors; False when the noise stream ran out (the run leaves the kernel)."""
-    x[X_LAGF] = lag_update(x[X_LAGF], x[X_TSF], h, p[P_S_TAU])
-    x[X_LAGR] = lag_update(x[X_LAGR], x[X_TSR], h, p[P_S_TAU])
-    if t_s + 1e-9 >= x[X_NEXT_SAMPLE]:
-        k = int(x[X_NOISE_I])
-        if k + 2 > noise.shape[0]:
-            return False
-        x[X_SAMPF] = quantise(x[X_LAGF] + noise[k], p[P_S_RES])
-        x[X_SAMPR] = quantise(x[X_LAGR] + noise[k + 1], p[P_S_RES])
-        x[X_NOISE_I] = k + 2
-        x[X_SAMPTF] = t_s
-        x[X_SAMPTR] = t_s
-        x[X_NEXT_SAMPLE] = max(x[X_NEXT_SAMPLE] + p[P_S_PERIOD], t_s)
-    return True
 
 
 def plant_step(p, x, line, nspan, noise, fl, t, h, mode, front_a, duty, vset):

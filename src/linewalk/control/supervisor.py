@@ -51,10 +51,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import replace
 from typing import Any
 
-from linewalk import event_details
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import previewed
 from linewalk.control.envelope import MEANS_NAMES, EnvelopeMap, Means
@@ -69,7 +67,10 @@ from linewalk.control.supervisor_records import (
     SupervisorParams,
     _Watch,
     braking_short,
+    escalation_detail,
     halt_binding,
+    preview_worst,
+    stretch_reason,
 )
 from linewalk.control.supervisor_records import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
 from linewalk.control.supervisor_records import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
@@ -361,81 +362,3 @@ class Supervisor:
             est.winding_rear_c,
         )
         return alloc.command(Binding.ABOVE_RATING)
-
-
-def preview_worst(
-    envelope: EnvelopeMap, k: int, position_m: float, speed_m_per_s: float, preview_s: float
-) -> tuple[Means, int]:
-    """The worst means of the envelope over the guard's preview from ``position_m`` (in its
-    segment ``k``) at ``speed_m_per_s`` (≥ 0), and the segment where it is."""
-    ahead = position_m + max(speed_m_per_s, envelope.reference_at(k)[0]) * preview_s
-    return envelope.worst(position_m, ahead)
-
-
-def stretch_reason(envelope: EnvelopeMap, k: int) -> str:
-    """The envelope's stretch that holds segment ``k``, in words ("" if none)."""
-    for stretch in envelope.stretches(Means(int(envelope.means[k]))):
-        if stretch.start_m <= float(envelope.start_m[k]) < stretch.end_m:
-            return event_details.stretch(stretch.start_m, stretch.end_m, stretch.reason)
-    return ""
-
-
-def escalation_detail(envelope: EnvelopeMap, unplanned: bool, speed_m_per_s: float, k: int) -> str:
-    """The detail of an escalation's event: unplanned (the speed against segment ``k``'s
-    reference), or the stretch it was planned for (the segment ``k`` of the worst means)."""
-    if unplanned:
-        return event_details.unplanned_braking(speed_m_per_s, float(envelope.speed_m_per_s[k]))
-    return stretch_reason(envelope, k)
-
-
-class Supervised:
-    """A strategy's controller with the :class:`Supervisor` above it: the object the closed
-    loops step. Everything else (``safety``, ``policy``, a strategy's own attributes) is the
-    strategy controller's."""
-
-    def __init__(self, inner: Any, supervisor: Supervisor) -> None:
-        self.inner = inner
-        self.supervisor = supervisor
-        self._thermal_prev = SafetyState.RUN
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-    @property
-    def name(self) -> str:
-        return str(self.inner.name)
-
-    @property
-    def period_s(self) -> float:
-        return float(self.inner.period_s)
-
-    @period_s.setter
-    def period_s(self, value: float) -> None:
-        self.inner.period_s = value
-        self.supervisor.period_s = value
-
-    @property
-    def safety_state(self) -> SafetyState:
-        return self.inner.safety_state
-
-    def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
-        sup = self.supervisor
-        if sup.halt is not None:
-            return sup.guard(t_s, m, est, Command(Mode.HOLD), self.inner.safety_state)
-        command = self.inner.step(t_s, m, est)
-        thermal = self.inner.safety_state
-        if thermal is SafetyState.RUN and self._thermal_prev is not SafetyState.RUN:
-            sup.note_resume(self.inner.safety.resume_reason == event_details.COOLED)
-        self._thermal_prev = thermal
-        out = sup.guard(t_s, m, est, command, thermal)
-        split = getattr(self.inner, "powered_braking_split", None)
-        if out.binding == Binding.POWERED_BRAKING and split is not None:
-            # the strategy may split the servo amplifiers' braking force between the motors
-            # (within adhesion and their current, as on its climbs)
-            share, _ = split(m, out.speed_setpoint_m_per_s)
-            out = replace(out, servo_front_share=share)
-        if out is not command:
-            applied = getattr(self.inner, "applied", None)
-            if applied is not None:
-                applied(out)
-        return out

@@ -1,5 +1,6 @@
-"""The supervisor's settings, events and constants, and the braking-shortfall test it shares with
-the simulator (:mod:`linewalk.control.supervisor`, whose docstring describes what it does)."""
+"""The supervisor's settings, events and constants, the braking-shortfall test it shares with
+the simulator and the words of its envelope's stretches and escalations (which the batch engine
+shares) (:mod:`linewalk.control.supervisor`, whose docstring describes what it does)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from typing import Any
 
 from pydantic import Field
 
+from linewalk import event_details
+from linewalk.control.envelope import EnvelopeMap, Means
 from linewalk.control.safety import SafetyState
 from linewalk.interface import EventKind
 from linewalk.params.base import Record
@@ -114,3 +117,28 @@ class _Watch:
     last_stop_m: float = math.nan  # where the previous thermal stop began
     last_resume_full: bool = False  # did that stop end by the full hysteresis?
     thermal: SafetyState = SafetyState.RUN
+
+
+def preview_worst(
+    envelope: EnvelopeMap, k: int, position_m: float, speed_m_per_s: float, preview_s: float
+) -> tuple[Means, int]:
+    """The worst means of the envelope over the guard's preview from ``position_m`` (in its
+    segment ``k``) at ``speed_m_per_s`` (≥ 0), and the segment where it is."""
+    ahead = position_m + max(speed_m_per_s, envelope.reference_at(k)[0]) * preview_s
+    return envelope.worst(position_m, ahead)
+
+
+def stretch_reason(envelope: EnvelopeMap, k: int) -> str:
+    """The envelope's stretch that holds segment ``k``, in words ("" if none)."""
+    for stretch in envelope.stretches(Means(int(envelope.means[k]))):
+        if stretch.start_m <= float(envelope.start_m[k]) < stretch.end_m:
+            return event_details.stretch(stretch.start_m, stretch.end_m, stretch.reason)
+    return ""
+
+
+def escalation_detail(envelope: EnvelopeMap, unplanned: bool, speed_m_per_s: float, k: int) -> str:
+    """The detail of an escalation's event: unplanned (the speed against segment ``k``'s
+    reference), or the stretch it was planned for (the segment ``k`` of the worst means)."""
+    if unplanned:
+        return event_details.unplanned_braking(speed_m_per_s, float(envelope.speed_m_per_s[k]))
+    return stretch_reason(envelope, k)

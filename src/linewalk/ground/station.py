@@ -32,19 +32,26 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import paho.mqtt.client as mqtt
 from paho.mqtt.reasoncodes import ReasonCode
 
 from linewalk.ground.config import CommandLimits
+from linewalk.ground.station_records import (
+    LOCAL_SENDER,
+    StationStats,
+    _Message,
+    _robot_of,
+    checked_command,
+)
+from linewalk.ground.station_records import CommandRefused as CommandRefused
+from linewalk.ground.station_records import LogLimiter as LogLimiter
+from linewalk.ground.station_records import Sender as Sender
 from linewalk.ground.store import BatchResult, GroundStore
 from linewalk.telemetry.commands import sign_command
-from linewalk.telemetry.fields import finite_float
 from linewalk.telemetry.link import BrokerAddress, connect_properties, make_client
 from linewalk.telemetry.schema import (
-    COMMANDS,
     TOPIC_ROOT,
     SchemaError,
     decode_profile,
@@ -59,93 +66,6 @@ log = logging.getLogger("linewalk.ground")
 
 #: sequences per ack message at most (keeps an ack well under MAX_ACK_MESSAGE_BYTES)
 ACK_CHUNK = 2000
-
-
-@dataclass(slots=True)
-class _Message:
-    """One message of a batch, checked: what it adds to the store."""
-
-    topic: str
-    robot_id: str  # "?" if the topic names none
-    records: list[tuple[str, str, dict[str, Any]]] = field(default_factory=list)
-    refused: list[tuple[str, str, int, str, str]] = field(default_factory=list)
-    rejections: list[tuple[str, str]] = field(default_factory=list)
-    status: dict[str, Any] | None = None
-    profile: dict[str, Any] | None = None
-
-
-def _robot_of(name: str) -> str:
-    try:
-        return parse_topic(name)[0]
-    except SchemaError:
-        return "?"
-
-
-class LogLimiter:
-    """At most ``per_window`` log lines per key (a robot) in ``window_s``; the number held back
-    is logged when the key's next window opens. Bounded: at most ``max_keys`` keys."""
-
-    def __init__(
-        self,
-        per_window: int = 10,
-        window_s: float = 60.0,
-        clock: Callable[[], float] = time.monotonic,
-        max_keys: int = 1000,
-    ) -> None:
-        self.per_window = per_window
-        self.window_s = window_s
-        self.clock = clock
-        self.max_keys = max_keys
-        self._windows: dict[str, list[float]] = {}  # key -> [start, logged, held back]
-        self.suppressed = 0
-
-    def allow(self, key: str) -> bool:
-        now = self.clock()
-        window = self._windows.get(key)
-        if window is None or now - window[0] >= self.window_s:
-            if window is not None and window[2]:
-                log.warning(
-                    "ground: %d more warnings about %s in %g s were not logged one by one "
-                    "(see the rejections on the admin page)",
-                    int(window[2]),
-                    key,
-                    self.window_s,
-                )
-            if window is None and len(self._windows) >= self.max_keys:
-                self._windows.clear()
-            window = self._windows[key] = [now, 0, 0]
-        if window[1] < self.per_window:
-            window[1] += 1
-            return True
-        window[2] += 1
-        self.suppressed += 1
-        return False
-
-
-class CommandRefused(ValueError):
-    """A command the ground station did not send; the message says why (shown to the user)."""
-
-
-@dataclass(frozen=True, slots=True)
-class Sender:
-    """Who sends a command, for the audit log."""
-
-    user: str
-    role: str
-    source: str  # "dashboard" or "cli"
-    address: str
-
-
-@dataclass(slots=True)
-class StationStats:
-    messages: int = 0
-    stored: int = 0
-    duplicates: int = 0
-    rejected: int = 0
-    acks: int = 0
-    commands_sent: int = 0
-    broker_connects: int = 0
-    broker_disconnects: int = 0
 
 
 class GroundStation:
@@ -404,35 +324,14 @@ class GroundStation:
     # ------------------------------------------------------------ commands
     def check_command(self, robot_id: str, command: str, value: Any) -> float | None:
         """The ΔT_max to send (None for stop/resume); CommandRefused with the reason."""
-        if command not in COMMANDS:
-            raise CommandRefused(
-                f"command {str(command)[:40]!r}: expected one of {', '.join(COMMANDS)}"
-            )
-        if robot_id not in self.keys:
-            raise CommandRefused(
-                f"no command key for robot {str(robot_id)[:40]!r} (known: "
-                f"{', '.join(sorted(self.keys)) or 'none'})"
-            )
-        if command != "set_temperature_difference_limit":
-            if value is not None:
-                raise CommandRefused(f"{command} takes no temperature_difference_limit_k")
-            return None
-        lo = self.limits.temperature_difference_limit_min_k
-        hi = self.limits.temperature_difference_limit_max_k
-        number = finite_float(value)
-        if number is None or not lo <= number <= hi:
-            raise CommandRefused(
-                f"temperature_difference_limit_k = {str(value)[:40]} K: expected "
-                f"a number from {lo:g} to {hi:g} K"
-            )
-        return number
+        return checked_command(robot_id, command, value, self.keys, self.limits)
 
     def send_command(
         self,
         robot_id: str,
         command: str,
         temperature_difference_limit_k: Any = None,
-        sender: Sender = Sender("station", "admin", "api", "local"),
+        sender: Sender = LOCAL_SENDER,
     ) -> int:
         """Check, audit, sign and publish a command; its counter. CommandRefused (audited as
         refused) if it is not sent."""

@@ -30,7 +30,7 @@ from pydantic import ValidationError
 
 from linewalk.closed_loop import ClosedLoop, frozen_heap
 from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
-from linewalk.control.supervisor import Supervised
+from linewalk.control.supervised import Supervised
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission, estimator_name
 from linewalk.runtime.hardware import Hardware

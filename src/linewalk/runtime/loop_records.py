@@ -12,7 +12,7 @@ import numpy as np
 
 from linewalk.control.safety import SafetyState
 from linewalk.control.strategies import PaperPolicy
-from linewalk.control.supervisor import Supervised
+from linewalk.control.supervised import Supervised
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission
 from linewalk.telemetry.schema import SCHEMA_VERSION

@@ -10,7 +10,8 @@ from linewalk.control.controller import BrakingPolicy, MissionController, Superv
 from linewalk.control.envelope import EnvelopeMap, supervisor_envelope
 from linewalk.control.estimators import PaperMappingEstimator
 from linewalk.control.strategies import NaturalSplitPolicy, PaperPolicy
-from linewalk.control.supervisor import Supervised, Supervisor
+from linewalk.control.supervised import Supervised
+from linewalk.control.supervisor import Supervisor
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Estimator
 from linewalk.mission import ESTIMATORS, STRATEGIES, Mission

@@ -22,7 +22,7 @@ from linewalk import event_details as details
 from linewalk.closed_loop import ClosedLoop
 from linewalk.control.controller import SupervisedController
 from linewalk.control.safety import SafetyState
-from linewalk.control.supervisor import Supervised
+from linewalk.control.supervised import Supervised
 from linewalk.interface import Command, Estimator, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission, estimator_name, run_ambient_c, run_step_s
 from linewalk.plant.simulated import EnergyFlows, SimulatedPlant

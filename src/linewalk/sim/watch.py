@@ -12,7 +12,8 @@ from typing import Any
 from linewalk import event_details as details
 from linewalk.control.envelope import EnvelopeMap, Means
 from linewalk.control.safety import SafetyState
-from linewalk.control.supervisor import Supervised, braking_short
+from linewalk.control.supervised import Supervised
+from linewalk.control.supervisor_records import braking_short
 from linewalk.drivetrain import Drivetrain
 from linewalk.interface import Measurement, Mode
 from linewalk.plant.simulated import EnergyFlows, SimulatedPlant
