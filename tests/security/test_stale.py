@@ -7,16 +7,20 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from telemetry.conftest import REFERENCE, browser, browser_login, needs_browser, start_robot
+from telemetry.conftest import (
+    REFERENCE,
+    browser,
+    browser_login,
+    needs_browser,
+    start_robot,
+    started_dashboard,
+)
 
-from linewalk.ground.auth import UserDirectory, UsersFile
-from linewalk.ground.config import HttpSettings, LoginPolicy
-from linewalk.ground.service import DashboardServer
 from linewalk.ground.station import GroundStation
 from linewalk.mission import load_mission
 from linewalk.runtime.loop import line_profile
 
-from .conftest import Broker, add_test_users, probe, wait_for
+from .conftest import Broker, probe, wait_for
 
 PERIOD_S = 0.5  # the runtime at real time: one record per 0.5 s control period
 #: the page marks the data at the moment it is three periods old; this test polls every 0.05 s
@@ -48,16 +52,7 @@ def test_stale_and_offline_are_shown(broker: Broker, ground: GroundStation, tmp_
         profile=line_profile(mission, "r1"),
         telemetry_period_s=PERIOD_S,
     )
-    add_test_users(broker)
-    web = DashboardServer(
-        ground,
-        UserDirectory(UsersFile(broker.layout.users)),
-        HttpSettings(port=0),
-        LoginPolicy(),
-        broker.layout.tls / "https.crt",
-        broker.layout.tls / "https.key",
-    )
-    web.start()
+    web = started_dashboard(broker, ground)
     driver = browser(broker, tmp_path)
     try:
         browser_login(driver, f"https://127.0.0.1:{web.port}")

@@ -329,6 +329,25 @@ def add_test_users(broker: Broker) -> None:
         users.add(name, Role(role), PASSWORD)
 
 
+def started_dashboard(broker: Broker, ground):  # type: ignore[no-untyped-def]
+    """The HTTPS dashboard on ``ground`` with the test users (started; the caller stops it)."""
+    from linewalk.ground.auth import UserDirectory, UsersFile
+    from linewalk.ground.config import HttpSettings, LoginPolicy
+    from linewalk.ground.service import DashboardServer
+
+    add_test_users(broker)
+    server = DashboardServer(
+        ground,
+        UserDirectory(UsersFile(broker.layout.users)),
+        HttpSettings(port=0),
+        LoginPolicy(),
+        broker.layout.tls / "https.crt",
+        broker.layout.tls / "https.key",
+    )
+    server.start()
+    return server
+
+
 def browser(broker: Broker, tmp_path: Path):  # type: ignore[no-untyped-def]
     """Headless Chromium trusting the station's HTTPS certificate (skips without selenium)."""
     pytest.importorskip("selenium.webdriver", reason="selenium not installed")

@@ -30,6 +30,7 @@ from .conftest import (
     csp_violations,
     needs_browser,
     start_robot,
+    started_dashboard,
     wait_for,
 )
 
@@ -41,16 +42,7 @@ def live(broker: Broker, ground: GroundStation, tmp_path: Path) -> Iterator[Dash
     link, rt, worker = start_robot(
         broker, tmp_path / "robot.db", profile=line_profile(mission, "r1"), telemetry_period_s=0.025
     )
-    add_test_users(broker)
-    web = DashboardServer(
-        ground,
-        UserDirectory(UsersFile(broker.layout.users)),
-        HttpSettings(port=0),
-        LoginPolicy(),
-        broker.layout.tls / "https.crt",
-        broker.layout.tls / "https.key",
-    )
-    web.start()
+    web = started_dashboard(broker, ground)
     wait_for(lambda: ground.store.count() > 5, 20, "telemetry at the ground station")
     web.runtime = rt  # type: ignore[attr-defined]
     yield web

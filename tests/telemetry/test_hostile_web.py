@@ -13,15 +13,13 @@ from typing import Any
 
 import pytest
 
-from linewalk.ground.auth import UserDirectory, UsersFile
-from linewalk.ground.config import HttpSettings, LoginPolicy
 from linewalk.ground.service import DashboardServer
 from linewalk.ground.station import CommandRefused, GroundStation
 from linewalk.ground.store import GroundStore
 from linewalk.ground.web_live import SafeJSONResponse, snapshot, web_json
 
 from . import test_hostile_robots as hostile
-from .conftest import Broker, Https, add_test_users
+from .conftest import Broker, Https, started_dashboard
 
 offline = hostile.offline  # the fixture: a station not started, with a fake MQTT client
 record = hostile.record
@@ -62,16 +60,7 @@ def test_the_web_layer_writes_any_non_finite_float_as_null(offline: GroundStatio
 @pytest.fixture
 def web(broker: Broker, ground: GroundStation) -> Iterator[tuple[DashboardServer, Https]]:
     """The HTTPS dashboard on the in-process station, and a client logged in as an operator."""
-    add_test_users(broker)
-    server = DashboardServer(
-        ground,
-        UserDirectory(UsersFile(broker.layout.users)),
-        HttpSettings(port=0),
-        LoginPolicy(),
-        broker.layout.tls / "https.crt",
-        broker.layout.tls / "https.key",
-    )
-    server.start()
+    server = started_dashboard(broker, ground)
     client = Https(server.port, broker.ca_file)
     assert client.login("op") == 303
     yield server, client
