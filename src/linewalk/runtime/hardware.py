@@ -42,6 +42,7 @@ from linewalk.line.section import LineSection
 from linewalk.mission import Mission, run_ambient_c
 from linewalk.params.base import ParameterError, Record, check
 from linewalk.plant.simulated import SimulatedPlant
+from linewalk.runtime.fault_log import FaultLog, FaultSink
 from linewalk.runtime.sysfs import PwmChannel, SysfsInput, read_ds18b20_c, read_input
 from linewalk.runtime.winding_probe import WindingProbe, WindingProbeConfig
 
@@ -143,7 +144,7 @@ class LinuxBoardConfig(Record):
 
 
 def _probe(
-    config: LinuxBoardConfig, drivetrain: Drivetrain | None, faults: list[str]
+    config: LinuxBoardConfig, drivetrain: Drivetrain | None, faults: FaultSink
 ) -> WindingProbe | None:
     """The board's winding probe with the robot's thermometer figures, or None."""
     if config.winding_probe is None:
@@ -174,7 +175,8 @@ class LinuxHardware:
     ) -> None:
         self.config = config
         self.line = line
-        self.faults: list[str] = []
+        #: what went wrong (bounded; each source's first fault is alarmed to the ground)
+        self.faults = FaultLog()
         self.probe = _probe(config, drivetrain, self.faults)
         self._winding = [math.nan, math.nan]
         self._winding_time_s = -math.inf

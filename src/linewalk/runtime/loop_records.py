@@ -15,6 +15,7 @@ from linewalk.control.strategies import PaperPolicy
 from linewalk.control.supervised import Supervised
 from linewalk.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.mission import Mission
+from linewalk.runtime.fault_log import FaultLog
 from linewalk.telemetry.schema import SCHEMA_VERSION
 from linewalk.vocabulary import ALARM_KINDS, Binding, EventKind
 
@@ -159,6 +160,11 @@ class RuntimeRecords:
             alarm(EventKind.OVERSPEED, f"{m.speed_m_per_s:.2f} m/s > {robot.max_speed_m_per_s} m/s")
         for ev in self.controller.supervisor.pop_events():  # escalations and halts
             out.append(alarm_item(ev.kind, ev.detail, ev.position_m, self.t_s))
+        board = getattr(getattr(self, "hardware", None), "faults", None)
+        for text in board.pop_new() if isinstance(board, FaultLog) else ():
+            # the board's own faults (a flange sensor's CRC, a winding probe's reading): the
+            # controller handles the missing values; the ground is told once per source
+            alarm(EventKind.HARDWARE_FAULT, text)
         own = getattr(self.controller.inner, "pop_events", None)
         for ev in own() if own is not None else ():
             # a strategy's own events (planner_fallback) are not alarms of the v1 schema: logged

@@ -41,6 +41,7 @@ from linewalk.drivetrain import MotorUnit
 from linewalk.models.thermometer import temperature_from_resistance_c, two_current_resistance_ohm
 from linewalk.params.base import Record, check
 from linewalk.params.records import WindingThermometerParams
+from linewalk.runtime.fault_log import FaultSink
 from linewalk.runtime.sysfs import SysfsInput, read_input
 
 
@@ -90,14 +91,14 @@ class WindingProbe:
         config: WindingProbeConfig,
         thermometer: WindingThermometerParams,
         motors: tuple[MotorUnit, MotorUnit],
-        faults: list[str] | None = None,
+        faults: FaultSink | None = None,
     ) -> None:
         self.config = config
         self.thermometer = thermometer
         self.motors = motors
         self._lock = threading.Lock()
         self._armed = False
-        self.faults = [] if faults is None else faults
+        self.faults: FaultSink = [] if faults is None else faults
         """what went wrong, appended to (the hardware's own list when it passes one)"""
         for channel in (config.front, config.rear):
             self._write(channel, 0.0)
