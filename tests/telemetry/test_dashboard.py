@@ -13,8 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from linewalk.ground.auth import UserDirectory, UsersFile
-from linewalk.ground.config import HttpSettings, LoginPolicy
+from linewalk.ground.auth import UsersFile
 from linewalk.ground.service import DashboardServer
 from linewalk.ground.station import GroundStation
 from linewalk.mission import load_mission
@@ -24,7 +23,6 @@ from .conftest import (
     REFERENCE,
     Broker,
     Https,
-    add_test_users,
     browser,
     browser_login,
     csp_violations,
@@ -249,16 +247,7 @@ def test_the_new_alarm_kinds_reach_the_dashboard(
     link.start()
     wait_for(lambda: len(box) == 0, 20, "the alarms acknowledged")
     link.stop()
-    add_test_users(broker)
-    web = DashboardServer(
-        ground,
-        UserDirectory(UsersFile(broker.layout.users)),
-        HttpSettings(port=0),
-        LoginPolicy(),
-        broker.layout.tls / "https.crt",
-        broker.layout.tls / "https.key",
-    )
-    web.start()
+    web = started_dashboard(broker, ground)
     try:
         client = Https(web.port, broker.ca_file)
         assert client.login("viewer") == 303
