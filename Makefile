@@ -35,7 +35,7 @@ test: $(STAMP)
 ## failing cases are written to build/fuzz-failures as missions `linewalk simulate` runs again
 fuzz: $(STAMP)
 	mkdir -p build/fuzz-failures
-	HYPOTHESIS_PROFILE=fuzz LINEWALK_FUZZ_KEEP=build/fuzz-failures $(PY) -m pytest -q tests/test_safety_properties.py
+	HYPOTHESIS_PROFILE=fuzz LINEWALK_FUZZ_KEEP=build/fuzz-failures $(PY) -m pytest -q tests/running/test_safety_properties.py
 	$(PY) benchmarks/safety_fuzz.py --cases 500 --keep build/fuzz-failures
 
 bench: $(STAMP)

@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.batch import Scenario
-from linewalk.batch import layout as lay
-from linewalk.batch.engine import kernel, run_packed
-from linewalk.batch.pack import pack
-from linewalk.mission import load_mission
-from linewalk.units import joules_to_wh
+from linewalk.core.mission import load_mission
+from linewalk.core.units import joules_to_wh
+from linewalk.running.batch import Scenario
+from linewalk.running.batch import layout as lay
+from linewalk.running.batch.engine import kernel, run_packed
+from linewalk.running.batch.pack import pack
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPERATURE_TOL_K = 0.05
@@ -132,8 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def scaling(mission) -> None:
     """Item 5: wall time against scenario count and mission length; memory per scenario."""
-    from linewalk.line.generate import generated_mission, random_spans
-    from linewalk.params import presets
+    from linewalk.core.line.generate import generated_mission, random_spans
+    from linewalk.core.params import presets
 
     print("cost against the number of scenarios (paper, reference mission, 0.5 s):")
     for n in (125, 250, 500, 1000):

@@ -10,15 +10,15 @@ seed's noise), fitted by ``linewalk calibrate`` twice:
 
 - ``flange``: the log as it is (flange readings, currents, speed);
 - ``thermometer``: the same robot with the winding thermometer
-  (:class:`~linewalk.params.records.WindingThermometerParams` defaults: 1 A test current, 1 mV
+  (:class:`~linewalk.core.params.records.WindingThermometerParams` defaults: 1 A test current, 1 mV
   resolution, 0.5 mV noise) and a 20 min clamped hold at the last tower after the mission
   (``[simulation] final_hold_s``), the thermometer reading every 10 s during it.
 
 Then with each model (the datasheet's, the two fitted ones and, as the floor, the true one):
 the observer on the reference line at 25 °C with the baseline strategy (other currents and
-temperatures than the log's) and on a generated line (``linewalk.line.generate`` seed
+temperatures than the log's) and on a generated line (``linewalk.core.line.generate`` seed
 100 + seed, 25 °C, the paper's strategy), all models watching the same measurements
-(:class:`~linewalk.plant.sensor_faults.SensorHarness`); and ``optimal`` at 2 K on the
+(:class:`~linewalk.running.plant.sensor_faults.SensorHarness`); and ``optimal`` at 2 K on the
 reference mission's true plant with the model as its controller's and its observer's.
 
 Targets: every parameter the report calls identified within 5 % of the truth; the observer
@@ -39,16 +39,16 @@ from typing import Any
 
 import numpy as np
 
-from linewalk.calibrate import IDENTIFIED, Calibration, LogTable, ThermalValues, calibrate
-from linewalk.calibrate.model import NAMES
-from linewalk.control.allocator import build_optimal_controller
-from linewalk.control.observer import WindingObserver
-from linewalk.drivetrain import Drivetrain
-from linewalk.line import generate as gen
-from linewalk.mission import Mission, load_mission
-from linewalk.params.records import MotorParams, WindingThermometerParams
-from linewalk.plant.sensor_faults import SensorHarness
-from linewalk.sim.simulator import simulate
+from linewalk.control.estimation.observer import WindingObserver
+from linewalk.control.optimal import build_optimal_controller
+from linewalk.core.drivetrain import Drivetrain
+from linewalk.core.line import generate as gen
+from linewalk.core.mission import Mission, load_mission
+from linewalk.core.params.records import MotorParams, WindingThermometerParams
+from linewalk.running.calibrate import IDENTIFIED, Calibration, LogTable, ThermalValues, calibrate
+from linewalk.running.calibrate.model import NAMES
+from linewalk.running.plant.sensor_faults import SensorHarness
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 SPREAD = 0.3

@@ -19,7 +19,7 @@ shortfalls (the drives cannot hold the speed) and ``bound_infeasible`` signals a
 separately: they are physics, reported, not violations.
 
 A mission × robot that no strategy can do (the check before departure,
-``linewalk.planning.check``, lists a ``cannot_proceed`` stretch: a descent no braking means
+``linewalk.running.planning.check``, lists a ``cannot_proceed`` stretch: a descent no braking means
 holds, or a climb beyond the servo amplifiers; the supervisor halts the robot before it) is
 listed with its stretches and left out of the target check; its rows stay in the table and
 the JSON (``beyond_robot``). Braking-mode currents above the derated rating count as a
@@ -43,17 +43,17 @@ from typing import Any
 
 import numpy as np
 
-from linewalk.control.allocator import AllocatorParams, build_optimal_controller
 from linewalk.control.braking import BrakingModel
-from linewalk.mission import Mission, mission_from_dict
-from linewalk.models.gearhead import braking_force_n
-from linewalk.models.robot import normal_loads_n
-from linewalk.params import presets
-from linewalk.planning.check import check_mission
-from linewalk.planning.offline import build_offline_controller, offline_optimum
-from linewalk.sim.result import SimulationResult
-from linewalk.sim.simulator import simulate
-from linewalk.units import GRAVITY_M_PER_S2
+from linewalk.control.optimal import AllocatorParams, build_optimal_controller
+from linewalk.core.mission import Mission, mission_from_dict
+from linewalk.core.models.gearhead import braking_force_n
+from linewalk.core.models.robot import normal_loads_n
+from linewalk.core.params import presets
+from linewalk.core.units import GRAVITY_M_PER_S2
+from linewalk.running.planning.check import check_mission
+from linewalk.running.planning.offline import build_offline_controller, offline_optimum
+from linewalk.running.sim.result import SimulationResult
+from linewalk.running.sim.simulator import simulate
 
 HERE = Path(__file__).resolve().parent
 MISSIONS = HERE / "missions"

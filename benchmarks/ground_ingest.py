@@ -31,11 +31,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from linewalk.ground import provision  # noqa: E402 - after the path to src
-from linewalk.ground.auth import Role, UsersFile  # noqa: E402 - after the path to src
-from linewalk.telemetry.link import BrokerAddress, RobotLink  # noqa: E402 - after the path to src
-from linewalk.telemetry.loopback import free_port, headless_chromium, wait_port  # noqa: E402 - after the path to src
-from linewalk.telemetry.outbox import Outbox  # noqa: E402 - after the path to src
+from linewalk.edge.ground import provision  # noqa: E402 - after the path to src
+from linewalk.edge.ground.auth import Role, UsersFile  # noqa: E402 - after the path to src
+from linewalk.edge.telemetry.link import BrokerAddress, RobotLink  # noqa: E402 - after the path to src
+from linewalk.edge.telemetry.loopback import free_port, headless_chromium, wait_port  # noqa: E402 - after the path to src
+from linewalk.edge.telemetry.outbox import Outbox  # noqa: E402 - after the path to src
 
 FIELDS = {
     "position_m": 12.5,
@@ -186,7 +186,7 @@ def main() -> int:
             [
                 sys.executable,
                 "-m",
-                "linewalk.runtime.cli",
+                "linewalk.edge.cli.runtime",
                 "ground",
                 "serve",
                 "--config",

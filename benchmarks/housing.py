@@ -20,9 +20,9 @@ from __future__ import annotations
 import time
 from datetime import UTC, datetime
 
-from linewalk.models import housing as h
-from linewalk.params import presets
-from linewalk.weather import clear_sky_irradiance_on_housing_w_per_m2
+from linewalk.core.models import housing as h
+from linewalk.core.params import presets
+from linewalk.core.weather import clear_sky_irradiance_on_housing_w_per_m2
 
 AMBIENT_C = 25.0
 

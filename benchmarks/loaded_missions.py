@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.mission import STRATEGIES, Mission, mission_from_dict
-from linewalk.models.robot import required_wheel_force_n
-from linewalk.params import presets
-from linewalk.sim.simulator import simulate
+from linewalk.core.mission import STRATEGIES, Mission, mission_from_dict
+from linewalk.core.models.robot import required_wheel_force_n
+from linewalk.core.params import presets
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = {

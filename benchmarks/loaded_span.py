@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.line import LineSection, load_ledger
-from linewalk.line.loaded import LoadedLine
-from linewalk.line.loaded.chain import chain_for_span
-from linewalk.params import presets
-from linewalk.params.records import RobotParams, WireParams
-from linewalk.units import GRAVITY_M_PER_S2 as G
+from linewalk.core.line import LineSection, load_ledger
+from linewalk.core.line.loaded import LoadedLine
+from linewalk.core.line.loaded.chain import chain_for_span
+from linewalk.core.params import presets
+from linewalk.core.params.records import RobotParams, WireParams
+from linewalk.core.units import GRAVITY_M_PER_S2 as G
 
 ROOT = Path(__file__).resolve().parents[1]
 LEDGER = ROOT / "examples" / "reference-114-119-towers.csv"

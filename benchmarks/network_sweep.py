@@ -44,7 +44,7 @@ LINE_MODEL_CASES = [
 def _sweep(
     args: argparse.Namespace, out: Path, scheduler: str | None, sweep: Path | None = None
 ) -> tuple[Any, float]:
-    from linewalk.sweep.cluster import run_sweep
+    from linewalk.running.sweep.cluster import run_sweep
 
     start = time.perf_counter()
     run = run_sweep(
@@ -60,7 +60,7 @@ def _sweep(
 
 
 def _report(label: str, run: Any, wall_s: float, out: Path, load_before: float) -> None:
-    from linewalk.io.sweep_store import SweepStore
+    from linewalk.edge.io.sweep_store import SweepStore
 
     rows = SweepStore(out).read("scenarios")
     ok = rows[rows["status"] == "ok"]
@@ -84,7 +84,7 @@ def compare(a: Path, b: Path) -> list[str]:
     row and column but those of RUN_COLUMNS, values equal (NaN equal to NaN)."""
     import pandas as pd
 
-    from linewalk.io.sweep_store import SweepStore
+    from linewalk.edge.io.sweep_store import SweepStore
 
     found = []
     for table in ("scenarios", "spans", "events"):
@@ -112,7 +112,7 @@ def _free_port() -> int:
 @contextmanager
 def loopback_cluster(folder: Path, workers: int = 2) -> Iterator[str]:
     """`dask scheduler` and ``workers`` `dask worker` processes (one thread each) on loopback,
-    as tests/test_sweep_cluster.py starts them; stopped on exit."""
+    as tests/running/test_sweep_cluster.py starts them; stopped on exit."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")])
     dask = str(Path(sys.executable).with_name("dask"))
@@ -149,9 +149,9 @@ def loopback_cluster(folder: Path, workers: int = 2) -> Iterator[str]:
 
 def line_models(sweep: str) -> None:
     """What pinning the unloaded wire changes, on the reference simulator (LINE_MODEL_CASES)."""
-    from linewalk.params.sweep import load_sweep
-    from linewalk.sweep.runner import run_scenario
-    from linewalk.sweep.scenarios import expand
+    from linewalk.core.params.sweep import load_sweep
+    from linewalk.running.sweep.runner import run_scenario
+    from linewalk.running.sweep.scenarios import expand
 
     specs = expand(load_sweep(sweep), Path(sweep).parent)
     keys = {(s.section, s.design, s.ambient_label, s.strategy): s for s in specs}
@@ -202,8 +202,8 @@ def loaded_month(args: argparse.Namespace, folder: Path) -> None:
     sections done, stops and energy to the battery per design and strategy."""
     import re
 
-    from linewalk.io.sweep_store import SweepStore
-    from linewalk.params.sweep import load_sweep
+    from linewalk.core.params.sweep import load_sweep
+    from linewalk.edge.io.sweep_store import SweepStore
 
     config = load_sweep(args.sweep)
     month = config.ambient_labels.index(args.loaded_month)

@@ -2,7 +2,7 @@
 
 For each strategy the reference mission runs once in the simulator's closed loop with the
 default robot's flange sensors (lag, sample period, noise, resolution). The controller is
-driven by the paper's mapping estimator; a :class:`~linewalk.plant.sensor_faults.SensorHarness`
+driven by the paper's mapping estimator; a :class:`~linewalk.running.plant.sensor_faults.SensorHarness`
 hands the very same measurements to every estimator under test:
 
 - the paper's steady-state mapping, and the observer, with the correct thermal parameters;
@@ -25,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.control.estimators import PaperMappingEstimator
-from linewalk.control.observer import WindingObserver
-from linewalk.interface import Command, Estimator, Measurement, WindingEstimate
-from linewalk.mission import Mission, load_mission
-from linewalk.plant.sensor_faults import SensorHarness
-from linewalk.sim.result import SimulationResult
-from linewalk.sim.simulator import simulate
+from linewalk.control.estimation.estimators import PaperMappingEstimator
+from linewalk.control.estimation.observer import WindingObserver
+from linewalk.core.interface import Command, Estimator, Measurement, WindingEstimate
+from linewalk.core.mission import Mission, load_mission
+from linewalk.running.plant.sensor_faults import SensorHarness
+from linewalk.running.sim.result import SimulationResult
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALES = (1.0, 0.8, 1.2)

@@ -4,7 +4,7 @@
 
 Simulates ``examples/paper-field-114-119.toml`` (whose estimated values are FITTED to the
 paper's numbers, not measured) in servo drive and with the paper's strategy, and prints each
-published number beside the model's, read as :mod:`linewalk.calibrate.paper_field` defines
+published number beside the model's, read as :mod:`linewalk.running.calibrate.paper_field` defines
 (the paper's wording is there too). Then the sensitivity of each reading to each fitted value
 at the example's point (central differences on 2 % of each plausible range) and its singular
 values: whether the four numbers pin the fitted values or leave a valley.
@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.calibrate.paper_field import PUBLISHED, deviations_c, field_readings, run_pair
-from linewalk.calibrate.paper_field_fit import (
+from linewalk.core.mission import load_mission
+from linewalk.running.calibrate.paper_field import PUBLISHED, deviations_c, field_readings, run_pair
+from linewalk.running.calibrate.paper_field_fit import (
     FIELD_PARAMETERS,
     FIT_START,
     FITTED_NAMES,
@@ -34,7 +35,6 @@ from linewalk.calibrate.paper_field_fit import (
     field_values,
     fit_field,
 )
-from linewalk.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper-field-114-119.toml"
@@ -42,7 +42,7 @@ REFERENCE = ROOT / "examples" / "reference-114-119.toml"
 
 
 def _ledger_text(mission_path: Path) -> str:
-    from linewalk.params import presets
+    from linewalk.core.params import presets
 
     data = presets.read_toml(mission_path)
     return (mission_path.parent / data["ledger"]).read_text(encoding="utf-8")
@@ -125,7 +125,7 @@ def _write_example(values: dict[str, float]) -> None:
     """Write the fitted values into the example's files, on their lines marked FITTED."""
     import re
 
-    from linewalk.calibrate.paper_field_fit import set_elevation
+    from linewalk.running.calibrate.paper_field_fit import set_elevation
 
     folder = EXAMPLE.parent
     for name, (file, key) in _EXAMPLE_LINES.items():

@@ -5,7 +5,7 @@ speed, no descent-speed choice, and a controller whose thermal model is off by Â
         [--max-slope-deg 12] [--out planner_suite.json] [--no-model-error]
         [--planner interval|qp|nlp]
 
-Generated lines (``linewalk.line.generate``, line ``i`` from seed ``seed + i``): 3-8 spans of
+Generated lines (``linewalk.core.line.generate``, line ``i`` from seed ``seed + i``): 3-8 spans of
 100-1,200 m with tower slopes up to ``--max-slope-deg`` (on the ledger's catenary,
 ``line_model = "unloaded"``), the default robot at its 0.3 m/s
 inspection speed, ambient 0, 25 or 40 Â°C by ``i mod 3``. Per line: the paper's strategy (8 K),
@@ -45,15 +45,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from control_suite import limit_checks, load
 
-from linewalk.closed_loop import frozen_heap  # as the robot runtime runs a mission
-from linewalk.control.allocator import build_optimal_controller
-from linewalk.line import generate as gen
-from linewalk.mission import Mission
-from linewalk.params import presets
-from linewalk.planning.check import check_mission
-from linewalk.planning.offline import build_offline_controller, offline_optimum
-from linewalk.sim.build import build_estimator
-from linewalk.sim.simulator import simulate
+from linewalk.control.closed_loop import frozen_heap  # as the robot runtime runs a mission
+from linewalk.control.optimal import build_optimal_controller
+from linewalk.core.line import generate as gen
+from linewalk.core.mission import Mission
+from linewalk.core.params import presets
+from linewalk.running.planning.check import check_mission
+from linewalk.running.planning.offline import build_offline_controller, offline_optimum
+from linewalk.running.sim.build import build_estimator
+from linewalk.running.sim.simulator import simulate
 
 OFFLINE_GRID_M = 20.0
 AMBIENTS_C = (0.0, 25.0, 40.0)

@@ -1,15 +1,15 @@
 """Safety on lines nobody designed: generated (line, robot, ambient, strategy) cases, every
-invariant of :mod:`linewalk.sim.verify` checked on each.
+invariant of :mod:`linewalk.running.sim.verify` checked on each.
 
     python benchmarks/safety_fuzz.py [--cases 500] [--workers 2] [--max-spans 30] [--seed 0]
                                      [--strategies servo,baseline,paper,optimal,offline-optimum]
                                      [--max-slope-deg 35] [--weather] [--keep DIR]
 
-Case i draws its line, robot and ambient from seed ``seed + i`` (linewalk.line.generate:
+Case i draws its line, robot and ambient from seed ``seed + i`` (linewalk.core.line.generate:
 2-30 spans of 100-1,200 m, c 800-3,000 m, height differences up to ±35 % of the span, tower
 slopes up to 35°, robots of 20-80 kg, ambient −20…50 °C) and runs the strategy ``i mod 5``;
 with ``--weather`` in a constant ``[weather]`` of its own (wind 0-10 m/s from any direction on
-a line of any azimuth, sun 0-1,100 W/m², :func:`linewalk.line.generate.random_weather`).
+a line of any azimuth, sun 0-1,100 W/m², :func:`linewalk.core.line.generate.random_weather`).
 Each case: the simulation, the check before departure on the same run, the invariants.
 Prints how the cases ended, one line per invariant with the number of cases that break it,
 the wall time, and last ``violations: K of N cases``. ``--keep DIR`` writes every failing case
@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.line import generate as gen
-from linewalk.mission import STRATEGIES
-from linewalk.planning.check import check_mission
-from linewalk.sim.simulator import simulate
-from linewalk.sim.verify import INVARIANTS, violations
+from linewalk.core.line import generate as gen
+from linewalk.core.mission import STRATEGIES
+from linewalk.running.planning.check import check_mission
+from linewalk.running.sim.simulator import simulate
+from linewalk.running.sim.verify import INVARIANTS, violations
 
 
 def case_weather(seed: int, ambient_c: float, weather: bool) -> dict[str, float] | None:

@@ -2,7 +2,7 @@
 
 Runs every strategy several times at the mission's default step (the one the convergence test
 shows accurate) on one core and prints the median ratio for each: the reference simulator
-(``simulate()``), then the batch engine (issue 12, :mod:`linewalk.batch`) with one scenario
+(``simulate()``), then the batch engine (issue 12, :mod:`linewalk.running.batch`) with one scenario
 for the paper's strategies (servo, baseline, paper), whose runs agree with the reference's
 bit for bit. The engine's figure is the compiled run itself; its setup (the supervisor's
 envelope, built once per design and ambient and shared by every strategy of a sweep) is
@@ -29,9 +29,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from linewalk.mission import STRATEGIES, Mission, load_mission, mission_from_dict
-from linewalk.params import presets
-from linewalk.sim.simulator import simulate
+from linewalk.core.mission import STRATEGIES, Mission, load_mission, mission_from_dict
+from linewalk.core.params import presets
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_STRATEGIES = ("servo", "baseline", "paper")
@@ -133,10 +133,10 @@ def main(argv: list[str] | None = None) -> int:
 def engine_ratios(mission: Any, repeats: int) -> dict[str, float]:
     """The batch engine with one scenario per strategy: median real-time ratio of its run."""
     try:
-        from linewalk.batch import Scenario
-        from linewalk.batch import layout as lay
-        from linewalk.batch.engine import kernel, run_packed
-        from linewalk.batch.pack import pack
+        from linewalk.running.batch import Scenario
+        from linewalk.running.batch import layout as lay
+        from linewalk.running.batch.engine import kernel, run_packed
+        from linewalk.running.batch.pack import pack
     except ImportError as error:  # numba not installed
         print(f"batch engine: not available ({error})")
         return {}

@@ -3,7 +3,7 @@
 Issue 12 asks for a mode with longer exact steps that agrees with the 0.5 s run within 0.05 K
 (peak winding temperatures, largest |ΔT|) and 0.1 % of energy. This benchmark measures how much
 those figures move when the step alone changes, shorter as well as longer, on the batch engine
-(which equals ``simulate()`` to the bit, ``tests/test_batch_agreement.py``): scenarios of the
+(which equals ``simulate()`` to the bit, ``tests/running/test_batch_agreement.py``): scenarios of the
 reference mission (ambient × mass), each run at steps from 2 s down to ``--finest`` s.
 
 For each strategy and step it prints the largest difference over the scenarios from the 0.5 s
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.batch import Scenario, run_batch
-from linewalk.mission import load_mission
+from linewalk.core.mission import load_mission
+from linewalk.running.batch import Scenario, run_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPERATURES = (

@@ -33,14 +33,14 @@ from datetime import date
 from pathlib import Path
 from typing import Any
 
-from linewalk.control.allocator import build_optimal_controller
-from linewalk.mission import Mission, load_mission, mission_from_dict
-from linewalk.params import presets
-from linewalk.planning.check import check_mission, forecast_lateness_s
-from linewalk.planning.start_window import start_window
-from linewalk.sim.result import SimulationResult
-from linewalk.sim.simulator import controller_ambient, plan_forecast, simulate
-from linewalk.units import joules_to_wh
+from linewalk.control.optimal import build_optimal_controller
+from linewalk.core.mission import Mission, load_mission, mission_from_dict
+from linewalk.core.params import presets
+from linewalk.core.units import joules_to_wh
+from linewalk.running.planning.check import check_mission, forecast_lateness_s
+from linewalk.running.planning.start_window import start_window
+from linewalk.running.sim.result import SimulationResult
+from linewalk.running.sim.simulator import controller_ambient, plan_forecast, simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 AMBIENT_C = 38.0

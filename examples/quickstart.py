@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from linewalk.mission import load_mission
-from linewalk.sim.simulator import simulate
+from linewalk.core.mission import load_mission
+from linewalk.running.sim.simulator import simulate
 
 HERE = Path(__file__).resolve().parent
 

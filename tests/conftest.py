@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, settings
 
-from linewalk.mission import Mission, load_mission, mission_from_dict
-from linewalk.sim.result import SimulationResult
-from linewalk.sim.simulator import simulate
+from linewalk.core.mission import Mission, load_mission, mission_from_dict
+from linewalk.running.sim.result import SimulationResult
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "examples" / "reference-114-119.toml"

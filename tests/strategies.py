@@ -1,6 +1,6 @@
 """Hypothesis strategies for generated lines, robots and ambients (tests only).
 
-They draw the plain data of :mod:`linewalk.line.generate` directly, so that a failing case
+They draw the plain data of :mod:`linewalk.core.line.generate` directly, so that a failing case
 shrinks to few, short, gentle spans and a robot close to the default."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 from hypothesis import assume
 from hypothesis import strategies as st
 
-from linewalk.line import generate as gen
+from linewalk.core.line import generate as gen
 
 
 @st.composite
@@ -35,7 +35,7 @@ def lines(
 
 @st.composite
 def robot_draws(draw: st.DrawFn) -> dict[str, float]:
-    """Keyword arguments of :func:`linewalk.line.generate.robot_variant`."""
+    """Keyword arguments of :func:`linewalk.core.line.generate.robot_variant`."""
     out = {}
     for name, (lo, hi) in gen.ROBOT_RANGES.items():
         value = draw(st.floats(lo, hi, allow_nan=False))

@@ -42,7 +42,7 @@ def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
     stops to cool on the climb and halts, clamped, before the climb beyond the drives."""
     import json
 
-    from linewalk.cli import main
+    from linewalk.edge.cli.main import main
 
     assert (
         main(["check", str(EXAMPLES / "steep-spur.toml"), "--out", str(tmp_path), "--no-plots"])
@@ -61,8 +61,8 @@ def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
 def test_reference_hot_day_runs_in_the_forecasts_weather(tmp_path):
     """The hot-day example: the run starts at 14:00 in the Seville forecast (38.8 °C) with the
     clear sky's sun; the sun heats the flanges above the reference run's at 38 °C."""
-    from linewalk.mission import load_mission
-    from linewalk.sim.simulator import simulate
+    from linewalk.core.mission import load_mission
+    from linewalk.running.sim.simulator import simulate
 
     mission = load_mission(EXAMPLES / "reference-hot-day.toml")
     assert mission.config.ambient_temperature_c == 38.8
@@ -74,10 +74,10 @@ def test_reference_hot_day_runs_in_the_forecasts_weather(tmp_path):
 
 def test_paper_field_example_runs_and_stops_at_the_papers_80_c(tmp_path):
     """The field example's comments promise: in servo drive the flange reaches the 80 °C stop
-    (the four numbers themselves: tests/test_paper_field.py, benchmarks/paper_field.py)."""
+    (the four numbers themselves: tests/running/test_paper_field.py, benchmarks/paper_field.py)."""
     import json
 
-    from linewalk.cli import main
+    from linewalk.edge.cli.main import main
 
     out = tmp_path / "servo"
     argv = ["simulate", str(EXAMPLES / "paper-field-114-119.toml"), "--strategy", "servo"]
@@ -91,10 +91,10 @@ def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
     designs × 2 strategies; CI runs its first two scenarios on two workers (the whole sweep's
     time is in the README) and draws the report of them."""
     pytest.importorskip("distributed")
-    from linewalk.io.sweep_store import SweepStore
-    from linewalk.line.ledger import parse_ledger
-    from linewalk.params.sweep import load_sweep
-    from linewalk.sweep.scenarios import expand
+    from linewalk.core.line.ledger import parse_ledger
+    from linewalk.core.params.sweep import load_sweep
+    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.scenarios import expand
 
     path = EXAMPLES / "network-sweep.toml"
     config = load_sweep(path)
@@ -106,7 +106,7 @@ def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
     sections = {s.section: parse_ledger(s.ledger_csv) for s in specs}
     assert sorted(sections) == list(range(10))
     assert sum(len(line.spans) for line in sections.values()) == 100
-    from linewalk.cli import main
+    from linewalk.edge.cli.main import main
 
     out = tmp_path / "network"
     argv = ["sweep", str(path), "--out", str(out), "--workers", "2", "--limit", "2"]

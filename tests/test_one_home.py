@@ -13,19 +13,19 @@ import pytest
 from conftest import make_mission
 
 from linewalk.control import braking as braking_mod
-from linewalk.control import estimators as estimators_mod
-from linewalk.control import observer as observer_mod
-from linewalk.control.allocator import build_optimal_controller
-from linewalk.control.allocator import plan_state as plan_state_mod
-from linewalk.control.allocator import predictor as predictor_mod
-from linewalk.control.allocator.propagator import Propagator
 from linewalk.control.braking import BrakingModel
-from linewalk.control.observer import MotorFilter, ObserverTuning
-from linewalk.interface import Command, Mode
-from linewalk.mission import load_mission
-from linewalk.models import channels, gearhead, motor, ops, thermal
-from linewalk.plant import simulated as plant_mod
-from linewalk.plant.simulated import SimulatedPlant, StepFlows
+from linewalk.control.estimation import estimators as estimators_mod
+from linewalk.control.estimation import observer as observer_mod
+from linewalk.control.estimation.observer import MotorFilter, ObserverTuning
+from linewalk.control.optimal import build_optimal_controller
+from linewalk.control.optimal import plan_state as plan_state_mod
+from linewalk.control.optimal import predictor as predictor_mod
+from linewalk.control.optimal.propagator import Propagator
+from linewalk.core.interface import Command, Mode
+from linewalk.core.mission import load_mission
+from linewalk.core.models import channels, gearhead, motor, ops, thermal
+from linewalk.running.plant import simulated as plant_mod
+from linewalk.running.plant.simulated import SimulatedPlant, StepFlows
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "linewalk"
@@ -148,7 +148,7 @@ def test_plant_calls_the_channel_and_gear_functions(mission, monkeypatch):
 
 
 def _p_max(plant):
-    from linewalk.models.battery import charge_acceptance_power_w
+    from linewalk.core.models.battery import charge_acceptance_power_w
 
     b = plant.dt.robot.battery
     return charge_acceptance_power_w(
@@ -216,7 +216,7 @@ def test_offline_nlp_is_written_with_the_models_functions(tmp_path, monkeypatch)
     """The NLP calls the models' functions on CasADi symbols, and its solved trajectory is the
     float held-loss step of those functions (to the solver's tolerance)."""
     pytest.importorskip("casadi")
-    from linewalk.planning.offline import offline_optimum
+    from linewalk.running.planning.offline import offline_optimum
 
     calls: dict[str, int] = {}
 
@@ -339,7 +339,7 @@ def test_each_formula_is_written_once(formula):
         for m in pattern.finditer(text)
     ]
     assert len(hits) == 1, f"{formula}: {hits}"
-    assert hits[0].startswith("models/"), hits
+    assert hits[0].startswith("core/models/"), hits
 
 
 def test_the_patterns_match_their_own_formula():

@@ -49,15 +49,15 @@ def test_no_import_of_another_packages_private_names() -> None:
 
 
 def test_the_private_import_check_sees_one(tmp_path: Path) -> None:
-    """The check is not vacuous: a module of linewalk.sim importing a private name of
+    """The check is not vacuous: a module of linewalk.running.sim importing a private name of
     linewalk.control is caught, one of linewalk.control importing its own package's is not."""
-    probe = SRC / "sim" / "_shape_probe.py"
+    probe = SRC / "running" / "sim" / "_shape_probe.py"
     own = SRC / "control" / "_shape_probe_own.py"
     try:
         probe.write_text("from linewalk.control.braking import _private\n", encoding="utf-8")
         own.write_text("from linewalk.control.braking import _private\n", encoding="utf-8")
         assert _private_imports(probe) == [
-            "linewalk.sim._shape_probe imports linewalk.control.braking._private"
+            "linewalk.running.sim._shape_probe imports linewalk.control.braking._private"
         ]
         assert _private_imports(own) == []
     finally:

@@ -1,7 +1,7 @@
 # Broker + ground station with Docker Compose (Linux hosts; host networking, so the ports and
 # listen addresses are those of ground.toml and mosquitto.conf). First, on the host:
 #   linewalk ground init /srv/linewalk --robot r1 --broker-bind 0.0.0.0 --host station.example
-#   echo 'a-long-password' | linewalk ground user add --config /srv/linewalk/ground.toml --user op --role admin
+#   echo 'a-long-password' | linewalk ground user add --config /srv/linewalk/edge/ground.toml --user op --role admin
 # then, from this folder:
 #   LINEWALK_STATION=/srv/linewalk UID=$(id -u) GID=$(id -g) docker compose up -d
 # The station folder is mounted at the same path inside both containers (mosquitto.conf and

@@ -2,6 +2,6 @@
 
 import sys
 
-from linewalk.cli import main
+from linewalk.edge.cli.main import main
 
 sys.exit(main())

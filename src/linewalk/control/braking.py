@@ -9,23 +9,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from linewalk.drivetrain import Drivetrain
-from linewalk.interface import Command, Mode
-from linewalk.models.channels import (
+from linewalk.core.drivetrain import Drivetrain
+from linewalk.core.interface import Command, Mode
+from linewalk.core.models.channels import (
     chopper_duty_for_mean,
     chopper_duty_for_rms_a,
     chopper_waveform,
     front_current_limit_a,
     front_max_power_current_a,
 )
-from linewalk.models.derating import rated_current_a
-from linewalk.models.gearhead import (
+from linewalk.core.models.derating import rated_current_a
+from linewalk.core.models.gearhead import (
     braking_current_a,
     braking_force_n,
     braking_force_per_shaft_torque_per_m,
 )
-from linewalk.models.robot import required_wheel_force_n
-from linewalk.vocabulary import Binding
+from linewalk.core.models.robot import required_wheel_force_n
+from linewalk.core.vocabulary import Binding
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +36,7 @@ class Allocation:
     rear_duty: float
     front_share: float  # λ achieved: front braking force / total
     rear_rms_a: float
-    binding: str  # a linewalk.vocabulary.Binding: none, front_limit, rear_duty_max, ...
+    binding: str  # a linewalk.core.vocabulary.Binding: none, front_limit, rear_duty_max, ...
 
     def command(self, binding: str) -> Command:
         """The braking command that applies this allocation, labelled with ``binding``."""
@@ -60,7 +60,7 @@ class BrakingModel:
         continuous_rating: bool = True,
     ):
         """``continuous_rating=False`` lifts the derated rated-current caps (the supervisor's
-        first escalation, :mod:`linewalk.control.envelope`): the channels' own limits remain."""
+        first escalation, :mod:`linewalk.control.safety.envelope`): the channels' own limits remain."""
         self.dt = drivetrain
         self.ambient_c = ambient_c
         robot = drivetrain.robot

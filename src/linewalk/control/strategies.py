@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pydantic import Field, model_validator
 
 from linewalk.control.braking import BrakingModel
-from linewalk.interface import Measurement, WindingEstimate
-from linewalk.params.base import Record, check
-from linewalk.vocabulary import Binding
+from linewalk.core.interface import Measurement, WindingEstimate
+from linewalk.core.params.base import Record, check
+from linewalk.core.vocabulary import Binding
 
 
 class PaperStrategyParams(Record):

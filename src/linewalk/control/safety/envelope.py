@@ -1,0 +1,324 @@
+"""The speed envelope: which means of braking or driving each stretch of the route needs.
+
+The robot must never run away and must hold its inspection speed. On every segment of the
+route (at most ``segment_m`` long, ending at every tower) the map compares the force the
+segment needs at its reference speed with what each means can give, and records the mildest
+means that holds it:
+
+0. ``NOMINAL``: the strategy's own unpowered braking (front regeneration, rear chopper) within
+   the motors' continuous (derated) ratings, or servo drive within the amplifiers' current;
+1. ``ABOVE_RATING``: unpowered braking beyond the continuous rating, up to the channels' own
+   limits (converter current, eq. 13, full chopper duty). The continuous rating is a
+   steady-state figure; the limits that matter are the winding and encoder temperatures, which
+   the stop-and-cool supervisor guards;
+2. ``POWERED_BRAKING``: the servo amplifiers brake in speed control (four-quadrant: they brake
+   at any speed, at low speed by driving current against the back-EMF, paid from the battery);
+3. ``BEYOND``: nothing the robot has holds this stretch — a descent steeper than the
+   amplifiers' current (or the wheels' adhesion) can hold, or a climb beyond them. The robot
+   must stop before it.
+
+Capacities are evaluated where they are smallest, so that the map holds whatever the robot's
+state: unpowered braking beyond the rating at the motors' maximum winding temperature (R(T)
+highest, the EMF-limited currents lowest) and at ``1 + speed_tolerance`` times the reference
+speed (the robot is declared short of braking only above that; this capacity grows with
+speed, so the robot settles below it); within the rating, where capacity is not monotone,
+the smallest margin over the speed band and winding temperatures from ambient to the
+maximum; the servo means with a margin ``servo_margin`` of their force kept in reserve for
+model error. The supervisor
+(:mod:`linewalk.control.safety.supervisor`) escalates by this map and the check before departure
+(:mod:`linewalk.running.planning.check`) lists it: one map, so the two agree by construction.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from linewalk.control.braking import BrakingModel
+from linewalk.control.safety.envelope_map import MEANS_NAMES as MEANS_NAMES
+from linewalk.control.safety.envelope_map import EnvelopeMap, Means
+from linewalk.control.safety.envelope_map import Stretch as Stretch
+from linewalk.core.drivetrain import Drivetrain, MotorUnit
+from linewalk.core.line.section import LineSection
+from linewalk.core.models.battery import open_circuit_voltage_v
+from linewalk.core.models.channels import servo_drive_current_limit_a
+from linewalk.core.models.gearhead import wheel_torque_n_m
+from linewalk.core.models.robot import adhesion_limit_n, normal_loads_n
+
+#: segment length of the supervisor's envelope [m] (the allocator's route uses the same by default)
+ENVELOPE_SEGMENT_M = 10.0
+#: the stop before a stretch the robot cannot pass plans with this share of the deceleration
+#: the model says servo braking gives there (the rest is margin for model error)
+STOP_DECELERATION_SHARE = 0.5
+
+
+def servo_force_n(unit: MotorUnit, dt: Drivetrain, current_a: float, braking: bool) -> float:
+    """Wheel force [N] of one servo drive at ``current_a``: braking (the motor's friction
+    helps, the gear loss adds, eq. 13/14 note) or driving (both subtract)."""
+    g = dt.gearhead
+    if braking:
+        shaft = -(unit.torque_constant_n_m_per_a * current_a + unit.friction_torque_n_m)
+    else:
+        shaft = max(unit.torque_constant_n_m_per_a * current_a - unit.friction_torque_n_m, 0.0)
+    return (
+        abs(wheel_torque_n_m(shaft, g.ratio, g.efficiency, g.back_driving_efficiency))
+        / dt.robot.wheel_radius_m
+    )
+
+
+def adhesion_limits_n(
+    dt: Drivetrain, slope: float, wheel_force_n: float, mu: float
+) -> tuple[float, float]:
+    """The most tangential force each wheel can pass to the wire, μ·N (front, rear) [N], with
+    the normal loads shifted by the total wheel force ``wheel_force_n`` (> 0 driving)."""
+    robot = dt.robot
+    nf, nr = normal_loads_n(
+        robot.mass_kg, slope, wheel_force_n, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
+    )
+    return adhesion_limit_n(mu, nf), adhesion_limit_n(mu, nr)
+
+
+def _servo_capacity_n(
+    dt: Drivetrain,
+    slope: float,
+    need_n: float,
+    braking: bool,
+    mu: float,
+    speed: float,
+    winding_c: float,
+    bus_v: float,
+) -> float:
+    """Both servo drives' force [N] with the amplifiers' default split (in proportion to the
+    normal loads) until the first reaches its current (and, driving, the bus voltage less the
+    back-EMF) or its wheel's adhesion."""
+    amp = dt.robot.servo_amplifier.max_current_a
+    robot = dt.robot
+    force = -need_n if braking else need_n
+    grips = adhesion_limits_n(dt, slope, force, mu)
+    nf, nr = normal_loads_n(
+        robot.mass_kg, slope, force, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
+    )
+    shares = (nf / (nf + nr), nr / (nf + nr))
+    total = math.inf
+    for unit, grip, share in zip((dt.front, dt.rear), grips, shares, strict=True):
+        current = amp
+        if not braking:
+            emf = unit.torque_constant_n_m_per_a * dt.motor_speed_per_speed_rad_per_m * speed
+            current = servo_drive_current_limit_a(bus_v, emf, unit.resistance_ohm(winding_c), amp)
+        # the amplifiers' own split follows the normal loads: the more loaded drive saturates
+        # first and the other does not take over (a strategy's commanded split may do better)
+        total = min(total, min(servo_force_n(unit, dt, current, braking), grip) / max(share, 1e-9))
+    return total
+
+
+def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
+    """(battery power [W], speed [m/s]) to run a segment of ``slope`` backwards: driven at the
+    servo speed where the reverse climbs, braked unpowered (the auxiliaries only) elsewhere."""
+    from linewalk.control.optimal import servo_currents_a
+
+    dt = model.dt
+    robot = dt.robot
+    back = -slope
+    speed = model.reference_speed_m_per_s(back)
+    power = robot.auxiliary_power_w
+    if model.required_force_n(back, speed) > 0.0:
+        omega = dt.motor_speed_per_speed_rad_per_m * speed
+        hot = max(dt.front.max_winding_temperature_c, dt.rear.max_winding_temperature_c)
+        for unit, current in zip(
+            (dt.front, dt.rear), servo_currents_a(dt, back, speed), strict=True
+        ):
+            current = max(current, 0.0)
+            electrical = (
+                unit.torque_constant_n_m_per_a * omega * current
+                + unit.resistance_ohm(hot) * current * current
+            )
+            power += electrical / robot.servo_amplifier.efficiency
+    return power, speed
+
+
+def build_envelope(
+    line: LineSection,
+    model: BrakingModel,
+    *,
+    speed_tolerance: float,
+    servo_margin: float,
+    adhesion_coefficient: float,
+    segment_m: float = 10.0,
+    descent_speed_m_per_s: np.ndarray | None = None,
+) -> EnvelopeMap:
+    """The map for ``line`` with the controller's model (its ambient's continuous ratings).
+
+    ``descent_speed_m_per_s``: the strategy's reference speed per segment of
+    :func:`segment_edges_m` on descents (the optimal strategy may descend faster than the
+    robot's descent speed); None: the robot's descent speed."""
+    from linewalk.control.controller import brake_threshold_n
+
+    dt = model.dt
+    unrated = BrakingModel(
+        dt, model.ambient_c, model.speed_time_constant_s, continuous_rating=False
+    )
+    robot = dt.robot
+    edges = segment_edges_m(line, segment_m)
+    n = len(edges) - 1
+    prof = line.profile(0.5 * (edges[:-1] + edges[1:]))
+    slopes = np.asarray(prof.slope_angle_rad, dtype=float)
+    # the slope changes along a segment (a span steepens toward its towers): a climb's need is
+    # taken where it is largest, at either end (inside the segment's span) or the middle; a
+    # descent's at the middle (the speed band covers the rest of the segment, and the
+    # supervisor's unplanned escalation what a model error leaves)
+    inset = 1e-6 * np.maximum(edges[1:] - edges[:-1], 1.0)
+    at_start = np.asarray(line.profile(edges[:-1] + inset).slope_angle_rad, dtype=float)
+    at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
+    steepest_down = np.minimum(np.minimum(at_start, at_end), slopes)
+    steepest_up = np.maximum(np.maximum(at_start, at_end), slopes)
+    # on a loaded line the slope also jumps inside a segment, where a wheel crosses a tower,
+    # and is steepest on one side of the jump: both sides count too
+    jumps = np.asarray(line.slope_jumps_m, dtype=float)
+    for side in (-1e-6, 1e-6):
+        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
+        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
+        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
+        np.minimum.at(steepest_down, inside, beside)
+        np.maximum.at(steepest_up, inside, beside)
+    hot = max(dt.front.max_winding_temperature_c, dt.rear.max_winding_temperature_c)
+    threshold = brake_threshold_n(model)
+    b = robot.battery
+    bus_low = open_circuit_voltage_v(
+        b.min_state_of_charge, b.cells_in_series, b.cell_voltage_empty_v, b.cell_voltage_full_v
+    )
+    out = {
+        name: np.zeros(n)
+        for name in ("speed", "need", "nominal", "unpowered", "servo", "decel", "back", "slope")
+    }
+    braking = np.zeros(n, dtype=bool)
+    means = np.zeros(n, dtype=int)
+    brake_servo_max = sum(
+        servo_force_n(u, dt, robot.servo_amplifier.max_current_a, True) for u in (dt.front, dt.rear)
+    )
+    mu = adhesion_coefficient
+    ambient = model.ambient_c
+    winding_grid = (ambient, 0.5 * (ambient + hot), hot)
+    for k, mid in enumerate(slopes.tolist()):
+        ref = model.reference_speed_m_per_s(mid)
+        if -model.required_force_n(mid, ref) > threshold:  # a descent the strategies brake on
+            slope = mid
+            braking[k] = True
+            if descent_speed_m_per_s is not None:
+                ref = max(float(descent_speed_m_per_s[k]), ref)
+            v = ref * (1.0 + speed_tolerance)
+            need = -model.required_force_n(slope, v)
+            grip = sum(adhesion_limits_n(dt, slope, -need, mu))
+            # within the rating the capacity is not monotone: where the rated RMS current caps
+            # the rear, a faster or cooler motor brakes less (a higher peak current leaves it a
+            # shorter duty); the strategy must hold at every speed of the band and every
+            # winding temperature, so the smallest margin over a grid of both counts
+            nominal = (
+                min(
+                    model.capacity_n(ref * (1.0 + f * speed_tolerance), t)
+                    + model.required_force_n(slope, ref * (1.0 + f * speed_tolerance))
+                    for f in (0.0, 0.5, 1.0)
+                    for t in winding_grid
+                )
+                + need
+            )
+            nominal = min(nominal, grip)
+            unpowered = min(unrated.capacity_n(v, hot), grip)
+            servo = _servo_capacity_n(dt, slope, need, True, mu, v, hot, bus_low)
+            held = -model.required_force_n(slope, ref)
+            out["decel"][k] = max(servo - held, 0.0) / dt.effective_mass_kg
+        else:  # servo drive: a climb, a flat, or a descent too gentle to brake on
+            slope = float(steepest_up[k]) if mid >= 0.0 else float(steepest_down[k])
+            need = model.required_force_n(slope, ref)
+            nominal = unpowered = servo = _servo_capacity_n(
+                dt, slope, abs(need), need < 0.0, mu, ref, hot, bus_low
+            )
+            # to stop, the drives brake and gravity and rolling help on a climb
+            out["decel"][k] = max(brake_servo_max + need, 0.0) / dt.effective_mass_kg
+            need = abs(need)
+        out["speed"][k], out["need"][k], out["slope"][k] = ref, need, slope
+        out["nominal"][k], out["unpowered"][k], out["servo"][k] = nominal, unpowered, servo
+        # the margin is for a descent, where too little braking runs away; a climb the drives
+        # only just make stalls at worst (the supervisor's watchdog)
+        if need > servo * (1.0 - servo_margin if braking[k] else 1.0):
+            means[k] = Means.BEYOND
+        elif braking[k] and need > unpowered:
+            means[k] = Means.POWERED_BRAKING
+        elif braking[k] and need > nominal:
+            means[k] = Means.ABOVE_RATING
+        power, v_back = _return_power_w(model, slope)
+        out["back"][k] = power * (edges[k + 1] - edges[k]) / v_back
+    spans = np.asarray(prof.span_index, dtype=int)
+    back = out["back"]
+    for k in range(1, n):  # cumulative from each span's first tower
+        if spans[k] == spans[k - 1]:
+            back[k] += back[k - 1]
+    # the stop before a BEYOND segment plans with half of the deceleration the model gives
+    decel = STOP_DECELERATION_SHARE * out["decel"]
+    nxt = np.full(n, n, dtype=int)
+    approach = np.full(n, np.inf)
+    for k in range(n - 2, -1, -1):  # from the end: the next BEYOND, the least deceleration to it
+        if means[k] == Means.BEYOND:
+            nxt[k] = k
+        elif means[k + 1] == Means.BEYOND:
+            nxt[k], approach[k] = k + 1, decel[k]
+        else:
+            nxt[k], approach[k] = nxt[k + 1], min(decel[k], approach[k + 1])
+    if means[n - 1] == Means.BEYOND:
+        nxt[n - 1] = n - 1
+    return EnvelopeMap(
+        start_m=edges[:-1],
+        end_m=edges[1:],
+        span_index=spans,
+        slope_angle_rad=out["slope"],
+        speed_m_per_s=out["speed"],
+        braking=braking,
+        need_n=out["need"],
+        nominal_n=out["nominal"],
+        unpowered_n=out["unpowered"],
+        servo_n=out["servo"],
+        means=means,
+        stop_deceleration_m_per_s2=decel,
+        return_energy_j=back,
+        next_beyond_index=nxt,
+        approach_deceleration_m_per_s2=approach,
+    )
+
+
+def supervisor_envelope(
+    line: LineSection,
+    model: BrakingModel,
+    params: Any,
+    adhesion_coefficient: float,
+    descent_speed_at: Callable[[float], float] | None = None,
+) -> EnvelopeMap:
+    """The envelope the supervisor uses (``params``: its SupervisorParams), on segments of
+    :data:`ENVELOPE_SEGMENT_M`; ``descent_speed_at(position_m)``: the strategy's descent speed
+    (None: the robot's)."""
+    speeds = None
+    if descent_speed_at is not None:
+        edges = segment_edges_m(line, ENVELOPE_SEGMENT_M)
+        speeds = np.array([descent_speed_at(x) for x in 0.5 * (edges[:-1] + edges[1:])])
+    return build_envelope(
+        line,
+        model,
+        speed_tolerance=params.speed_tolerance,
+        servo_margin=params.servo_margin,
+        adhesion_coefficient=adhesion_coefficient,
+        segment_m=ENVELOPE_SEGMENT_M,
+        descent_speed_m_per_s=speeds,
+    )
+
+
+def segment_edges_m(line: LineSection, segment_m: float) -> np.ndarray:
+    """Segment edges along ``line`` [m]: each span cut into equal segments of at most
+    ``segment_m``, so that a tower (where the wire's slope jumps) is always an edge."""
+    towers = list(line.tower_arc_positions_m)
+    pieces = [
+        np.linspace(a, b, max(math.ceil((b - a) / segment_m - 1e-9), 1) + 1)[:-1]
+        for a, b in itertools.pairwise(towers)
+    ]
+    return np.concatenate([*pieces, [line.total_arc_length_m]])

@@ -1,0 +1,97 @@
+"""Stop-and-cool supervisor: a separate module that consumes the temperature estimates.
+
+The field robot of the paper stopped when a wheel motor's measured temperature reached 80 °C
+(the encoder's limit is 85 °C) and resumed once it had cooled. A stop means braking to
+standstill in servo mode (electrical braking alone cannot hold at zero speed), engaging the
+clamp, and waiting with the motors off.
+
+The stop rule is fixed; the resume rule is the hysteresis above, or earlier when a strategy
+that knows the rest of the route says so (``early_resume``: the optimal strategy predicts the
+temperatures to the end of the section and releases the stop once they stay below its limits,
+:meth:`linewalk.control.optimal.OptimalController.may_resume`). A released stop that was
+wrong costs another stop, never a limit: the stop rule still applies.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pydantic import Field, model_validator
+
+from linewalk.core.event_details import COOLED, FLANGE_LIMIT, WINDING_LIMIT
+from linewalk.core.interface import Measurement, WindingEstimate
+from linewalk.core.params.base import Record, check
+
+
+class SafetyLimits(Record):
+    """Thermal limits [°C] at which the robot stops, and below which it resumes."""
+
+    flange_stop_c: float = Field(default=80.0, allow_inf_nan=False)
+    flange_resume_c: float = Field(default=65.0, allow_inf_nan=False)
+    winding_stop_c: float = Field(default=150.0, allow_inf_nan=False)
+    winding_resume_c: float = Field(default=110.0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SafetyLimits:
+        check(
+            self.flange_resume_c < self.flange_stop_c,
+            "flange_resume_c",
+            self.flange_resume_c,
+            f"below flange_stop_c = {self.flange_stop_c} °C",
+        )
+        check(
+            self.winding_resume_c < self.winding_stop_c,
+            "winding_resume_c",
+            self.winding_resume_c,
+            f"below winding_stop_c = {self.winding_stop_c} °C",
+        )
+        return self
+
+
+class SafetyState(enum.Enum):
+    RUN = "run"
+    STOPPING = "stopping"
+    HOLDING = "holding"
+
+
+@dataclass(slots=True)
+class SafetySupervisor:
+    limits: SafetyLimits
+    clamp_speed_m_per_s: float
+    state: SafetyState = SafetyState.RUN
+    reason: str = ""
+    #: optional early release of a stop: (measurement, estimate) → why it may resume now, or
+    #: "" to keep cooling; asked only while holding with every estimate finite and below the
+    #: stop levels
+    early_resume: Callable[[Measurement, WindingEstimate], str] | None = None
+    #: why the last stop ended ("cooled": the hysteresis; otherwise early_resume's answer)
+    resume_reason: str = ""
+
+    def update(self, m: Measurement, est: WindingEstimate) -> SafetyState:
+        flanges = (est.housing_front_c, est.housing_rear_c)
+        windings = (est.winding_front_c, est.winding_rear_c)
+        lim = self.limits
+        if self.state is SafetyState.RUN:
+            if max(flanges) >= lim.flange_stop_c:
+                self.state, self.reason = SafetyState.STOPPING, FLANGE_LIMIT
+            elif max(windings) >= lim.winding_stop_c or not all(map(math.isfinite, windings)):
+                self.state, self.reason = SafetyState.STOPPING, WINDING_LIMIT
+        elif self.state is SafetyState.STOPPING:
+            if m.clamped:
+                self.state = SafetyState.HOLDING
+        elif self.state is SafetyState.HOLDING:
+            if max(flanges) <= lim.flange_resume_c and max(windings) <= lim.winding_resume_c:
+                self.state, self.reason, self.resume_reason = SafetyState.RUN, "", COOLED
+            elif (
+                self.early_resume is not None
+                and all(map(math.isfinite, (*flanges, *windings)))
+                and max(flanges) < lim.flange_stop_c
+                and max(windings) < lim.winding_stop_c
+            ):
+                why = self.early_resume(m, est)
+                if why:
+                    self.state, self.reason, self.resume_reason = SafetyState.RUN, "", why
+        return self.state

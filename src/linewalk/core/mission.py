@@ -1,0 +1,332 @@
+"""A mission as declarative data: tower ledger, robot, ambient, strategy settings (TOML).
+
+Units are converted once, here; everything downstream receives validated records.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pydantic import Field
+
+from linewalk.control.safety.stop_and_cool import SafetyLimits
+from linewalk.control.safety.supervisor import SupervisorParams
+from linewalk.control.strategies import PaperStrategyParams
+from linewalk.core.drivetrain import Drivetrain
+from linewalk.core.line.ledger import load_ledger
+from linewalk.core.line.section import LineSection
+from linewalk.core.params import presets
+from linewalk.core.params.allocator import AllocatorParams
+from linewalk.core.params.base import ParameterError, Record, build, unknown_name, validate_field
+from linewalk.core.params.records import (
+    GearheadParams,
+    HousingParams,
+    MotorParams,
+    RobotParams,
+    WireParams,
+)
+from linewalk.core.weather.params import WeatherParams
+from linewalk.core.weather.series import Weather
+
+if TYPE_CHECKING:
+    from linewalk.core.weather.air import MotorAir
+
+STRATEGIES = ("servo", "baseline", "paper", "optimal", "offline-optimum")
+#: the wire the robot rides: bending under its weight (`line.loaded.LoadedSection`, issue 15) or
+#: the ledger's catenary under the wire's own weight only (`LineSection`, the paper's model)
+LINE_MODELS = ("loaded", "unloaded")
+#: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
+#: "auto" (each strategy's own, STRATEGY_ESTIMATORS)
+ESTIMATORS = ("auto", "paper-mapping", "observer")
+#: the estimator each strategy runs with under "auto": the paper's strategy (and the two simple
+#: ones it is compared with) with the paper's steady-state mapping, as published; the
+#: look-ahead strategies with the observer that belongs to them (issue 4: it follows the
+#: winding through transients, where the mapping jumps to the steady state at once, and leads
+#: the lagging flange sensor)
+STRATEGY_ESTIMATORS = {
+    "servo": "paper-mapping",
+    "baseline": "paper-mapping",
+    "paper": "paper-mapping",
+    "optimal": "observer",
+    "offline-optimum": "observer",
+}
+
+
+def estimator_name(strategy: str, estimator: str) -> str:
+    """The estimator a strategy runs with: ``estimator`` unless it is "auto"."""
+    return STRATEGY_ESTIMATORS.get(strategy, "paper-mapping") if estimator == "auto" else estimator
+
+
+#: the shortest integration step [s]: the plant averages the chopper's PWM (kHz) and the
+#: motors' electrical transients (L/R well under 1 ms) over a step and integrates the thermal
+#: nodes exactly, so no step below 10 ms adds accuracy (the convergence test's 0.25 s already
+#: agrees with 0.5 s); a shorter one only multiplies the steps (1e-300 s never ends)
+MIN_STEP_S = 0.01
+#: the longest integration step [s] (the supervisor's and the controllers' sample period)
+MAX_STEP_S = 5.0
+
+
+class SimulationSettings(Record):
+    """Integration settings. The default step is the one the convergence test shows accurate."""
+
+    step_s: float = Field(default=0.5, ge=MIN_STEP_S, le=MAX_STEP_S, allow_inf_nan=False)
+    """integration and control step [s], :data:`MIN_STEP_S` to :data:`MAX_STEP_S`"""
+    max_time_s: float = Field(default=86_400.0, gt=0.0, allow_inf_nan=False)
+    seed: int = 0
+    final_hold_s: float = Field(default=0.0, ge=0.0, le=86_400.0, allow_inf_nan=False)
+    """after the mission completes, stay clamped at the last tower this long [s] (a cool-down
+    hold: with a winding thermometer, the excitation that shows the winding's own node)"""
+
+
+class MissionConfig(Record):
+    name: str
+    ledger: str = Field(min_length=1, description="tower ledger CSV, relative to the mission file")
+    robot: str = "default"
+    ambient_temperature_c: float = Field(ge=-40.0, le=60.0, allow_inf_nan=False)
+    """the air's temperature; with a ``[weather]`` table its value at the start (may be left
+    out there)"""
+    initial_temperature_c: float | None = Field(default=None, ge=-40.0, le=150.0)
+    strategy: str = "paper"
+    estimator: str = "auto"
+    line_model: str = "loaded"
+    wire: str = Field(default="gs-7x3.15", min_length=1, description="wire preset or TOML path")
+    simulation: SimulationSettings = SimulationSettings()
+    safety: SafetyLimits = SafetyLimits()
+    supervisor: SupervisorParams = SupervisorParams()
+    paper: PaperStrategyParams = PaperStrategyParams()
+    optimal: AllocatorParams = AllocatorParams()
+    weather: WeatherParams | None = None
+    """air, wind and sun on the motors over time (:mod:`linewalk.core.weather`); without it one
+    constant ambient in still air"""
+    robot_speed_cooling: bool = True
+    """with ``[weather]``: the robot's own speed along the wire cools the housings like a head
+    wind (false: the wind alone; calm air is then the datasheet's still air)"""
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A loaded, validated mission: the config plus everything it names."""
+
+    config: MissionConfig
+    line: LineSection
+    """The line as the robot rides it (``config.line_model``): the one source of elevation and
+    slope for the plant, the supervisor, the check before departure and the planners."""
+    robot: RobotParams
+    front_motor: MotorParams
+    rear_motor: MotorParams
+    gearhead: GearheadParams
+    source: str
+    weather: Weather | None = None
+    housing: HousingParams | None = None
+
+    def motor_air(self, ambient_c: float | None = None) -> MotorAir | None:
+        """The weather on the motors (None without a ``[weather]`` table); ``ambient_c``
+        shifts the air temperature so that it starts there."""
+        if self.weather is None or self.housing is None:
+            return None
+        from linewalk.core.models.housing import HousingSurface
+        from linewalk.core.weather.air import MotorAir
+
+        weather = self.weather
+        if ambient_c is not None:
+            offset = ambient_c - weather.at(max(weather.start_s, 0.0)).ambient_temperature_c
+            if offset != 0.0:
+                weather = dataclasses.replace(
+                    weather, ambient_temperature_c=weather.ambient_temperature_c + offset
+                )
+        altitude = weather.altitude_m
+        surface = HousingSurface.calibrated(self.housing, self.front_motor, altitude)
+        return MotorAir(weather, surface, robot_speed_cooling=self.config.robot_speed_cooling)
+
+    def drivetrain(self, thermal_scale: float = 1.0) -> Drivetrain:
+        return Drivetrain.build(
+            self.robot, self.front_motor, self.rear_motor, self.gearhead, thermal_scale
+        )
+
+
+def load_mission_weather(
+    data: dict[str, Any], base_dir: Path, source: str
+) -> tuple[dict[str, Any], Weather | None]:
+    """The mission's weather, and ``data`` with the start's ambient where it left it out (a
+    given one must agree with the weather's)."""
+    if not isinstance(data.get("weather"), dict):
+        return data, None
+    from linewalk.core.weather import load_weather
+
+    params = build(WeatherParams, data["weather"], f"{source} [weather]")
+    weather = load_weather(params, base_dir, f"{source} [weather]")
+    start_c = weather.at(max(weather.start_s, 0.0)).ambient_temperature_c
+    given = data.get("ambient_temperature_c")
+    if given is None:
+        return {**data, "ambient_temperature_c": start_c}, weather
+    if isinstance(given, (int, float)) and abs(float(given) - start_c) > 1e-9:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - ambient_temperature_c = {given!r} °C: "
+            f"expected the [weather]'s ambient at the start, {start_c:g} °C (or leave it out)"
+        )
+    return data, weather
+
+
+def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<mission>") -> Mission:
+    data, weather = load_mission_weather(data, base_dir, source)
+    config = build(MissionConfig, data, source)
+    for field, value, valid in (
+        ("strategy", config.strategy, STRATEGIES),
+        ("estimator", config.estimator, ESTIMATORS),
+        ("line_model", config.line_model, LINE_MODELS),
+    ):
+        if value not in valid:
+            raise ParameterError(
+                f"invalid MissionConfig in {source}:\n  - " + unknown_name(field, value, valid)
+            )
+    ledger_path = Path(config.ledger)
+    if not ledger_path.is_absolute():
+        ledger_path = base_dir / ledger_path
+    if not ledger_path.is_file():
+        found = "is a directory" if ledger_path.is_dir() else "file not found"
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - ledger = {config.ledger!r}: {found}:"
+            f" {ledger_path} (expected a tower ledger CSV, relative to the mission file)"
+        )
+    robot: RobotParams = presets.load("robot", config.robot, base_dir)
+    # a robot file names its motors and gearhead relative to itself
+    robot_dir = (base_dir / config.robot).parent if config.robot.endswith(".toml") else base_dir
+    front = presets.load("motor", robot.front_motor, robot_dir)
+    rear = presets.load("motor", robot.rear_motor, robot_dir)
+    gear = presets.load("gearhead", robot.gearhead, robot_dir)
+    housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
+    check_robot_in_mission(config, robot, source)
+    line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
+    return Mission(config, line, robot, front, rear, gear, source, weather, housing)
+
+
+#: how far below the robot's ``encoder_max_temperature_c`` a mission's ``[safety]
+#: flange_stop_c must be [K]. The supervisor stops on the flange sensor's reading, which lags
+#: the housing (a first-order lag, ``flange_sensor.time_constant_s``, 10 s on the default
+#: robot), and the housing keeps warming after the stop while the winding's heat flows into it:
+#: the twin's flanges pass the stop level by 1.2 K on the reference line at 57 °C and by up to
+#: 4.2 K on the steep spur (45-55 °C, a stop at 80 °C). 5 K covers that, and is the paper's own
+#: margin (its robot stopped at 80 °C, the encoder's limit 85 °C); ``check`` still reports a
+#: twin run that passes the encoder limit (``encoder_limit``).
+ENCODER_MARGIN_K = 5.0
+
+
+def check_encoder_limit(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a mission whose flange stop level would let the flanges pass the robot's
+    encoder limit: the supervisor stops on ``flange_stop_c`` only, so that level (and with it
+    ``flange_resume_c``, always below it) must sit :data:`ENCODER_MARGIN_K` under
+    ``encoder_max_temperature_c``."""
+    stop = config.safety.flange_stop_c
+    encoder = robot.encoder_max_temperature_c
+    if stop > encoder - ENCODER_MARGIN_K:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - safety.flange_stop_c = {stop!r} °C: "
+            f"expected at most {encoder - ENCODER_MARGIN_K:g} °C, {ENCODER_MARGIN_K:g} K below "
+            f"the robot's encoder_max_temperature_c = {encoder!r} °C (robot {config.robot!r}; "
+            f"the flange sensor lags and the housing warms on after a stop, so a stop at the "
+            f"encoder's limit lets the flanges pass it)"
+        )
+
+
+def check_speed_thresholds(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """Refuse a robot whose maximum speed is too close to its working speeds for the
+    supervisor's thresholds: it brakes powered, unplanned, above
+    :data:`~linewalk.control.safety.supervisor_records.NEAR_MAX_SPEED_FRACTION` × the maximum speed,
+    and a working speed (descent, servo, the look-ahead's ``optimal.max_descent_speed_m_per_s``)
+    may run ``(1 + supervisor.speed_tolerance)`` times over, plus
+    :data:`~linewalk.control.safety.supervisor_records.SPEED_SLACK_M_PER_S`, before its braking counts
+    as short. A maximum inside that band switches powered braking on at the working speed
+    itself, off after ``unplanned_hold_s``, and on again (a run of 0.31 against 0.30 m/s
+    alternated every 5 s, 453 times)."""
+    from linewalk.control.safety.supervisor_records import (
+        NEAR_MAX_SPEED_FRACTION,
+        SPEED_SLACK_M_PER_S,
+    )
+
+    speeds = {
+        "descent_speed_m_per_s": robot.descent_speed_m_per_s,
+        "servo_speed_m_per_s": robot.servo_speed_m_per_s,
+    }
+    if config.optimal.max_descent_speed_m_per_s is not None:
+        speeds["optimal.max_descent_speed_m_per_s"] = config.optimal.max_descent_speed_m_per_s
+    name, fastest = max(speeds.items(), key=lambda item: item[1])
+    tolerance = config.supervisor.speed_tolerance
+    band = fastest * (1.0 + tolerance) + SPEED_SLACK_M_PER_S
+    least = band / NEAR_MAX_SPEED_FRACTION
+    if robot.max_speed_m_per_s < least:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - max_speed_m_per_s = "
+            f"{robot.max_speed_m_per_s!r} m/s (robot {config.robot!r}): expected at least "
+            f"{least:.3g} m/s for {name} = {fastest!r} m/s: the supervisor brakes powered above "
+            f"{NEAR_MAX_SPEED_FRACTION:g} × the maximum speed, and the working speed may run "
+            f"to {band:.3g} m/s (1 + supervisor.speed_tolerance = {tolerance!r}, plus "
+            f"{SPEED_SLACK_M_PER_S:g} m/s) before its braking counts as short; closer, powered "
+            "braking switches on and off at the working speed"
+        )
+
+
+def check_robot_in_mission(config: MissionConfig, robot: RobotParams, source: str) -> None:
+    """The checks where a robot and a mission's settings meet (ParameterError):
+    :func:`check_encoder_limit` and :func:`check_speed_thresholds`."""
+    check_encoder_limit(config, robot, source)
+    check_speed_thresholds(config, robot, source)
+
+
+def run_ambient_c(
+    config: MissionConfig, ambient_c: float | None, source: str = "ambient_c"
+) -> float:
+    """The air temperature [°C] a run starts in: the mission's ``ambient_temperature_c``, or
+    ``ambient_c`` checked as that field is in a mission file (finite, −40…60 °C): an override
+    from a command line, a keyword or a sweep is input like the file (ParameterError)."""
+    if ambient_c is None:
+        return config.ambient_temperature_c
+    return float(validate_field(MissionConfig, "ambient_temperature_c", ambient_c, source))
+
+
+def run_step_s(config: MissionConfig, step_s: float | None, source: str = "step_s") -> float:
+    """The run's step [s]: the mission's ``[simulation] step_s``, or ``step_s`` checked as that
+    field is (0.01 s ≤ step ≤ 5 s; ParameterError)."""
+    if step_s is None:
+        return config.simulation.step_s
+    return float(validate_field(SimulationSettings, "step_s", step_s, source))
+
+
+def ridden_line(
+    ledger: LineSection,
+    config: MissionConfig,
+    robot: RobotParams,
+    base_dir: Path | None = None,
+    source: str = "<mission>",
+    wire: WireParams | None = None,
+) -> LineSection:
+    """The line the robot rides for ``config.line_model``: ``ledger`` itself when "unloaded",
+    else the ledger's spans bending under the robot's weight on its two wheels, on the wire
+    ``wire`` if given (a record already loaded, as a sweep's worker has it), else
+    ``config.wire`` (a preset name, or a TOML path relative to ``base_dir``); the wire must be
+    the ledger's (its weight turns the ledger's catenary constants into tensions)."""
+    if config.line_model not in LINE_MODELS:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - "
+            + unknown_name("line_model", config.line_model, LINE_MODELS)
+        )
+    if config.line_model == "unloaded":
+        return ledger
+    from linewalk.core.line.loaded.section import LoadedSection
+
+    if wire is None:
+        wire = presets.load("wire", config.wire, base_dir)
+    try:
+        return LoadedSection.build(ledger, robot.mass_kg, robot.wheelbase_m, wire)
+    except ValueError as error:
+        raise ParameterError(
+            f"invalid MissionConfig in {source}:\n  - line_model = 'loaded': {error}"
+        ) from error
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Load a mission TOML file; relative paths inside it are relative to the file."""
+    path = Path(path)
+    return mission_from_dict(presets.read_toml(path), path.parent, str(path))

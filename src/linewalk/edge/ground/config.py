@@ -1,0 +1,212 @@
+"""The ground station's configuration file (TOML), a validated frozen record.
+
+``linewalk ground init DIR`` writes ``DIR/ground.toml``; every path in it is relative to the
+file's own folder. Unknown keys are refused with the closest valid one suggested, every value is
+checked, and an error names the key, its value with unit and what was expected (exit code 2 at
+the command line). Durations are in seconds (``_s``), as everywhere in linewalk.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from pathlib import Path
+
+from pydantic import Field, model_validator
+
+from linewalk.core.params.base import ParameterError, Record, build, check
+from linewalk.core.params.presets import read_toml
+
+DAY_S = 86_400.0
+
+
+class BrokerSettings(Record):
+    """Where the ground station finds Mosquitto (TLS; the server is verified against the CA)."""
+
+    host: str = Field(default="127.0.0.1", min_length=1, max_length=253)
+    port: int = Field(default=8883, ge=1, le=65535)
+    ca_file: str = Field(default="tls/ca.crt", min_length=1)
+    keepalive_s: int = Field(default=10, ge=2, le=600)
+
+
+class HttpSettings(Record):
+    """The dashboard's HTTPS server and its limits."""
+
+    host: str = Field(default="127.0.0.1", min_length=1, max_length=253)
+    port: int = Field(default=8443, ge=0, le=65535)
+    certificate_file: str = Field(default="tls/https.crt", min_length=1)
+    key_file: str = Field(default="tls/https.key", min_length=1)
+    #: a connection must complete its TLS handshake, then its request line and headers, within
+    #: this time (each)
+    header_timeout_s: float = Field(default=10.0, gt=0.0, le=300.0, allow_inf_nan=False)
+    #: and a request's body within this time once its headers are in
+    body_timeout_s: float = Field(default=10.0, gt=0.0, le=300.0, allow_inf_nan=False)
+    #: an idle keep-alive connection is closed after this time
+    idle_timeout_s: int = Field(default=5, ge=1, le=300)
+    #: connections at once (further requests are answered 503)
+    max_connections: int = Field(default=200, ge=4, le=10_000)
+    #: connections at once from one address (further ones are closed at once)
+    max_connections_per_address: int = Field(default=32, ge=1, le=10_000)
+    #: request bodies above this are refused (413) from the Content-Length, before reading
+    max_body_bytes: int = Field(default=8192, ge=1024, le=1_048_576)
+
+    @model_validator(mode="after")
+    def _per_address(self) -> HttpSettings:
+        check(
+            self.max_connections_per_address <= self.max_connections,
+            "max_connections_per_address",
+            self.max_connections_per_address,
+            f"at most max_connections = {self.max_connections}",
+        )
+        return self
+
+
+class LoginPolicy(Record):
+    """Rate limiting and lockout of dashboard logins (per user name and per client address)."""
+
+    #: wrong passwords for one user name within the window before it is locked
+    max_failures_per_user: int = Field(default=5, ge=1, le=1000)
+    #: wrong passwords from one address within the window before it is locked
+    max_failures_per_address: int = Field(default=20, ge=1, le=10_000)
+    failure_window_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    lockout_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    #: password checks (scrypt) running at once; further logins wait
+    concurrent_checks: int = Field(default=2, ge=1, le=64)
+    session_lifetime_s: float = Field(default=12 * 3600.0, gt=60.0, allow_inf_nan=False)
+
+
+class CommandLimits(Record):
+    """What the ground station lets an operator send (refused with a message otherwise)."""
+
+    temperature_difference_limit_min_k: float = Field(
+        default=2.0, gt=0.0, le=100.0, allow_inf_nan=False
+    )
+    temperature_difference_limit_max_k: float = Field(
+        default=20.0, gt=0.0, le=100.0, allow_inf_nan=False
+    )
+    lifetime_s: float = Field(default=30.0, gt=1.0, le=120.0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> CommandLimits:
+        check(
+            self.temperature_difference_limit_min_k < self.temperature_difference_limit_max_k,
+            "temperature_difference_limit_max_k",
+            self.temperature_difference_limit_max_k,
+            f"above temperature_difference_limit_min_k = "
+            f"{self.temperature_difference_limit_min_k} K",
+        )
+        return self
+
+
+class RetentionSettings(Record):
+    """How long the store keeps what it received (deleted once an hour; 0 keeps forever)."""
+
+    telemetry_s: float = Field(default=90 * DAY_S, ge=0.0, allow_inf_nan=False)
+    #: alarms, command results, rejected messages, logins and the command audit log
+    events_s: float = Field(default=730 * DAY_S, ge=0.0, allow_inf_nan=False)
+
+
+class BackupSettings(Record):
+    """Online backups of the store (SQLite's backup API) while the station runs."""
+
+    directory: str = Field(default="backups", min_length=1)
+    interval_s: float = Field(default=DAY_S, ge=0.0, allow_inf_nan=False)  # 0: none
+    keep: int = Field(default=7, ge=1, le=1000)
+
+
+class GroundConfig(Record):
+    """``ground.toml``: paths are relative to the file's folder."""
+
+    database: str = Field(default="ground.db", min_length=1)
+    users_file: str = Field(default="users", min_length=1)
+    #: ground.password, ground-cli.password and every robot's <robot>.key
+    secrets_dir: str = Field(default="secrets", min_length=1)
+    broker: BrokerSettings = BrokerSettings()
+    http: HttpSettings = HttpSettings()
+    login: LoginPolicy = LoginPolicy()
+    commands: CommandLimits = CommandLimits()
+    retention: RetentionSettings = RetentionSettings()
+    backup: BackupSettings = BackupSettings()
+
+
+class LoadedConfig:
+    """A config with its folder: :meth:`path` resolves its relative paths."""
+
+    def __init__(self, config: GroundConfig, base_dir: Path, source: Path | None = None) -> None:
+        self.config = config
+        self.base_dir = base_dir
+        self.source = source
+
+    def path(self, relative: str) -> Path:
+        p = Path(relative)
+        return p if p.is_absolute() else self.base_dir / p
+
+
+def load_config(path: str | Path) -> LoadedConfig:
+    """Read and validate ``ground.toml``; ParameterError naming the key otherwise."""
+    p = Path(path)
+    if p.is_dir():
+        raise ParameterError(f"--config {p}: is a folder; expected its ground.toml")
+    config = build(GroundConfig, read_toml(p), str(p))
+    return LoadedConfig(config, p.resolve().parent, p)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether a host name or address is this machine only."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def render_config(
+    broker_port: int, http_port: int, broker_host: str = "127.0.0.1", http_host: str = "127.0.0.1"
+) -> str:
+    """The ground.toml that ``ground init`` writes: every setting with its default, commented."""
+    d = GroundConfig()
+    return f"""# linewalk ground station (written by `linewalk ground init`). Paths are relative to this
+# file's folder; durations in seconds. Every key and its meaning: docs/ground-station.md.
+database = "{d.database}"
+users_file = "{d.users_file}"          # dashboard users: `linewalk ground user ...`
+secrets_dir = "{d.secrets_dir}"        # ground.password, ground-cli.password, <robot>.key
+
+[broker]                     # Mosquitto over TLS, verified against the station's CA
+host = "{broker_host}"
+port = {broker_port}
+ca_file = "{d.broker.ca_file}"
+
+[http]                       # the dashboard, HTTPS only
+host = "{http_host}"
+port = {http_port}
+certificate_file = "{d.http.certificate_file}"   # replace by your own in production
+key_file = "{d.http.key_file}"
+header_timeout_s = {d.http.header_timeout_s:g}
+body_timeout_s = {d.http.body_timeout_s:g}
+idle_timeout_s = {d.http.idle_timeout_s}
+max_connections = {d.http.max_connections}
+max_connections_per_address = {d.http.max_connections_per_address}
+max_body_bytes = {d.http.max_body_bytes}
+
+[login]
+max_failures_per_user = {d.login.max_failures_per_user}
+max_failures_per_address = {d.login.max_failures_per_address}
+failure_window_s = {d.login.failure_window_s:g}
+lockout_s = {d.login.lockout_s:g}
+concurrent_checks = {d.login.concurrent_checks}
+session_lifetime_s = {d.login.session_lifetime_s:g}
+
+[commands]                   # refused at the ground outside these
+temperature_difference_limit_min_k = {d.commands.temperature_difference_limit_min_k:g}
+temperature_difference_limit_max_k = {d.commands.temperature_difference_limit_max_k:g}
+lifetime_s = {d.commands.lifetime_s:g}
+
+[retention]                  # 0 keeps forever
+telemetry_s = {d.retention.telemetry_s:.0f}      # 90 days
+events_s = {d.retention.events_s:.0f}        # 730 days: alarms, command audit, logins
+
+[backup]                     # online backups (SQLite backup API); interval 0: none
+directory = "{d.backup.directory}"
+interval_s = {d.backup.interval_s:.0f}
+keep = {d.backup.keep}
+"""

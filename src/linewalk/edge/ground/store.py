@@ -1,0 +1,384 @@
+"""The ground station's store: SQLite in WAL mode, ``synchronous=FULL`` (each commit fsynced),
+created 0600.
+
+Records are keyed by (robot_id, boot_id, sequence); inserting one already held is a duplicate and
+changes nothing (``INSERT OR IGNORE``). The station acknowledges a record only after the
+transaction holding it has committed. A record the station permanently refuses (it does not
+match the schema) is kept as its key and reason in ``refused_records`` (once: a retransmission
+of it changes nothing) and a row in ``rejections``; it is acknowledged too, so that the robot's
+outbox drops it instead of resending it forever. Beside the records: the command audit log (who sent what
+when, and the robot's answer), dashboard logins, rejected messages, line profiles.
+
+One connection writes (the ingest thread, commands, logins) and another reads (the dashboard),
+each behind its own lock: in WAL mode a reader never waits for the writer's fsync.
+Retention (:meth:`GroundStore.prune`) deletes what is older than the configured ages; an online
+backup (:meth:`GroundStore.backup`) copies the database with SQLite's backup API while the
+station keeps writing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from linewalk.edge.ground.store_csv import CSV_CHUNK_ROWS, _csv_cell, csv_chunks
+from linewalk.edge.ground.store_queries import PAGE_ROWS, StoreQueries
+from linewalk.edge.ground.store_schema import (
+    _SCHEMA,
+    ACCEPTED,
+    ALARM_COLUMNS,
+    COMMAND_COLUMNS,
+    REFUSED,
+    REJECTED,
+    SENT,
+    TELEMETRY_COLUMNS,
+)
+from linewalk.edge.telemetry.fields import finite_float
+from linewalk.edge.telemetry.private import private_file
+
+# the names this module held before it was split, importable from here as before
+__all__ = [
+    "ACCEPTED",
+    "ALARM_COLUMNS",
+    "COMMAND_COLUMNS",
+    "CSV_CHUNK_ROWS",
+    "PAGE_ROWS",
+    "REFUSED",
+    "REJECTED",
+    "SENT",
+    "TELEMETRY_COLUMNS",
+    "_SCHEMA",
+    "GroundStore",
+    "_csv_cell",
+    "csv_chunks",
+]
+
+
+@dataclass(slots=True)
+class BatchResult:
+    """What one committed batch changed."""
+
+    #: (robot, boot) -> sequences now held (stored, duplicate or refused): the ones to ack
+    held: dict[tuple[str, str], list[int]] = field(default_factory=dict)
+    stored: int = 0
+    duplicates: int = 0
+    #: (robot, boot, sequence, reason) of the records refused for the first time
+    new_refusals: list[tuple[str, str, int, str]] = field(default_factory=list)
+
+
+class GroundStore(StoreQueries):
+    """Thread-safe: the writer connection and the reader connection each behind a lock."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = str(path)
+        private_file(self.path)
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.executescript(_SCHEMA)
+        self._rlock = threading.Lock()
+        self._rdb = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+
+    def close(self) -> None:
+        with self._lock, self._rlock:
+            self._rdb.close()
+            self._db.close()
+
+    # ------------------------------------------------------------ writing
+    def insert_batch(
+        self,
+        items: Iterable[tuple[str, str, dict[str, Any]]],
+        rejections: Iterable[tuple[str, str]] = (),
+    ) -> tuple[dict[tuple[str, str], list[int]], int, int]:
+        """Store (robot_id, boot_id, record) items in one committed transaction; a new
+        command_result record answers its command in the audit log in the same transaction.
+
+        Returns ({(robot, boot): sequences now held (new or duplicate)}, stored, duplicates)."""
+        result = self.commit_batch(items, rejections)
+        return result.held, result.stored, result.duplicates
+
+    def commit_batch(
+        self,
+        items: Iterable[tuple[str, str, dict[str, Any]]],
+        rejections: Iterable[tuple[str, str]] = (),
+        refused: Iterable[tuple[str, str, int, str, str]] = (),
+    ) -> BatchResult:
+        """:meth:`insert_batch`, and ``refused`` (robot_id, boot_id, sequence, topic, reason)
+        records: each one's key is kept (and a rejection row written the first time only) and
+        its sequence counts as held (acknowledged)."""
+        result = BatchResult()
+        held = result.held
+        now = time.time()
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                for robot_id, boot_id, rec in items:
+                    key = (robot_id, boot_id)
+                    if key not in held:
+                        held[key] = []
+                        self._db.execute(
+                            "INSERT OR IGNORE INTO boots (robot_id, boot_id, first_seen_unix_s) "
+                            "VALUES (?, ?, ?)",
+                            (robot_id, boot_id, now),
+                        )
+                    cur = self._db.execute(
+                        "INSERT OR IGNORE INTO records (robot_id, boot_id, sequence, kind, time_s,"
+                        " received_unix_s, body) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                        (
+                            robot_id,
+                            boot_id,
+                            rec["sequence"],
+                            rec["kind"],
+                            rec["time_s"],
+                            now,
+                            json.dumps(rec, separators=(",", ":"), allow_nan=False),
+                        ),
+                    )
+                    if cur.rowcount:
+                        result.stored += 1
+                        if rec["kind"] == "command_result":
+                            self._answer(robot_id, rec, now)
+                    else:
+                        result.duplicates += 1
+                    held[key].append(rec["sequence"])
+                for robot_id, boot_id, seq, topic, reason in refused:
+                    cur = self._db.execute(
+                        "INSERT OR IGNORE INTO refused_records (robot_id, boot_id, sequence, "
+                        "received_unix_s, reason) VALUES (?, ?, ?, ?, ?)",
+                        (robot_id, boot_id, seq, now, reason[:500]),
+                    )
+                    if cur.rowcount:
+                        result.new_refusals.append((robot_id, boot_id, seq, reason))
+                        self._db.execute(
+                            "INSERT INTO rejections (received_unix_s, topic, reason) "
+                            "VALUES (?, ?, ?)",
+                            (now, topic[:200], reason[:500]),
+                        )
+                    held.setdefault((robot_id, boot_id), []).append(seq)
+                for topic, reason in rejections:
+                    self._db.execute(
+                        "INSERT INTO rejections (received_unix_s, topic, reason) VALUES (?, ?, ?)",
+                        (now, topic[:200], reason[:500]),
+                    )
+                self._db.execute("COMMIT")  # durable before anything is acknowledged
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+        return result
+
+    def _answer(self, robot_id: str, rec: dict[str, Any], now: float) -> None:
+        self._db.execute(
+            "UPDATE commands SET outcome = ?, reason = ?, answered_unix_s = ? WHERE robot_id = ? "
+            "AND counter = ? AND outcome = ?",
+            (
+                ACCEPTED if rec["accepted"] else REJECTED,
+                rec["reason"],
+                now,
+                robot_id,
+                rec["counter"],
+                SENT,
+            ),
+        )
+
+    def advance_contiguous(self, robot_id: str, boot_id: str) -> int:
+        """Highest n such that sequences 0..n of the boot are all stored or refused (-1 if 0
+        is missing)."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT highest_contiguous FROM boots WHERE robot_id = ? AND boot_id = ?",
+                (robot_id, boot_id),
+            ).fetchone()
+            high = -1 if row is None else int(row[0])
+            while True:
+                seqs = [
+                    s
+                    for (s,) in self._db.execute(
+                        "SELECT sequence FROM records WHERE robot_id = ? AND boot_id = ? AND "
+                        "sequence > ? UNION SELECT sequence FROM refused_records WHERE "
+                        "robot_id = ? AND boot_id = ? AND sequence > ? ORDER BY sequence "
+                        "LIMIT 2000",
+                        (robot_id, boot_id, high, robot_id, boot_id, high),
+                    )
+                ]
+                moved = False
+                for s in seqs:
+                    if s != high + 1:
+                        break
+                    high = s
+                    moved = True
+                if not moved or len(seqs) < 2000:
+                    break
+            self._db.execute(
+                "UPDATE boots SET highest_contiguous = ? WHERE robot_id = ? AND boot_id = ?",
+                (high, robot_id, boot_id),
+            )
+        return high
+
+    def put_profile(self, robot_id: str, profile: dict[str, Any]) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO profiles (robot_id, body) VALUES (?, ?) ON CONFLICT"
+                "(robot_id) DO UPDATE SET body = excluded.body",
+                (robot_id, json.dumps(profile)),
+            )
+
+    def issue_command(
+        self,
+        robot_id: str,
+        command: str,
+        value: float | None,
+        *,
+        user: str,
+        role: str,
+        source: str,
+        address: str,
+        lifetime_s: float,
+    ) -> int:
+        """Reserve the next counter and write the audit row (outcome ``sent``) in one
+        transaction; the counter. The counter is above every one issued before, even if this
+        store was lost (it is at least the wall clock in milliseconds)."""
+        now = time.time()
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                row = self._db.execute(
+                    "SELECT counter FROM command_counters WHERE robot_id = ?", (robot_id,)
+                ).fetchone()
+                counter = max((row[0] + 1) if row else 0, int(now * 1000))
+                self._db.execute(
+                    "INSERT INTO command_counters (robot_id, counter) VALUES (?, ?) "
+                    "ON CONFLICT(robot_id) DO UPDATE SET counter = excluded.counter",
+                    (robot_id, counter),
+                )
+                self._db.execute(
+                    "INSERT INTO commands (robot_id, command, temperature_difference_limit_k, "
+                    "counter, user, role, source, address, sent_unix_s, expires_unix_s, outcome)"
+                    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        robot_id,
+                        command,
+                        value,
+                        counter,
+                        user,
+                        role,
+                        source,
+                        address,
+                        now,
+                        now + lifetime_s,
+                        SENT,
+                    ),
+                )
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+        return counter
+
+    def refuse_command(
+        self,
+        robot_id: str,
+        command: str,
+        value: Any,
+        *,
+        user: str,
+        role: str,
+        source: str,
+        address: str,
+        reason: str,
+    ) -> None:
+        """Audit a command the ground station refused to send (never reached the robot). The
+        value is stored only if it is a finite number (else null, and its text in the reason:
+        a stored inf/NaN would reach every page that shows the audit log)."""
+        shown = finite_float(value)
+        if value is not None and shown is None:
+            reason = f"{reason} [temperature_difference_limit_k given: {str(value)[:40]}]"
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO commands (robot_id, command, temperature_difference_limit_k, user, "
+                "role, source, address, sent_unix_s, outcome, reason) VALUES "
+                "(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    robot_id[:64],
+                    command[:64],
+                    shown,
+                    user,
+                    role,
+                    source,
+                    address,
+                    time.time(),
+                    REFUSED,
+                    reason[:500],
+                ),
+            )
+
+    def record_login(self, user: str, address: str, outcome: str) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO logins (time_unix_s, user, address, outcome) VALUES (?, ?, ?, ?)",
+                (time.time(), user[:64], address[:64], outcome),
+            )
+
+    # ------------------------------------------------------------ operations
+    def prune(
+        self, telemetry_older_than_s: float, events_older_than_s: float, now: float | None = None
+    ) -> dict[str, int]:
+        """Delete telemetry received more than ``telemetry_older_than_s`` ago and alarms,
+        command results, rejections, logins and audit rows older than ``events_older_than_s``
+        (0: keep). The number deleted per table."""
+        t = time.time() if now is None else now
+        out: dict[str, int] = {}
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                if telemetry_older_than_s > 0:
+                    out["telemetry"] = self._db.execute(
+                        "DELETE FROM records WHERE kind = 'telemetry' AND received_unix_s < ?",
+                        (t - telemetry_older_than_s,),
+                    ).rowcount
+                if events_older_than_s > 0:
+                    cut = t - events_older_than_s
+                    out["events"] = self._db.execute(
+                        "DELETE FROM records WHERE kind != 'telemetry' AND received_unix_s < ?",
+                        (cut,),
+                    ).rowcount
+                    for table, column in (
+                        ("rejections", "received_unix_s"),
+                        ("refused_records", "received_unix_s"),
+                        ("logins", "time_unix_s"),
+                        ("commands", "sent_unix_s"),
+                    ):
+                        out[table] = self._db.execute(
+                            f"DELETE FROM {table} WHERE {column} < ?", (cut,)
+                        ).rowcount
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+        return out
+
+    def backup(self, target: str | os.PathLike[str]) -> Path:
+        """An online copy of the whole database (SQLite backup API, a consistent snapshot
+        while the station keeps writing), written 0600 under a temporary name, then renamed."""
+        final = Path(target)
+        tmp = final.with_name(f".{final.name}.partial")
+        tmp.unlink(missing_ok=True)
+        private_file(tmp)
+        source = sqlite3.connect(self.path)
+        dest = sqlite3.connect(str(tmp))
+        try:
+            # one step: a single read transaction, so a writer meanwhile (WAL) neither blocks
+            # it nor makes it restart (a step-by-step backup restarts on every write)
+            source.backup(dest, pages=-1)
+        finally:
+            dest.close()
+            source.close()
+        os.replace(tmp, final)
+        return final

@@ -1,0 +1,116 @@
+"""Running a batch: each scenario on the compiled kernel where it can, on the reference
+simulator otherwise, in worker processes if asked; a scenario that fails is a result with its
+error."""
+
+from __future__ import annotations
+
+import importlib.util
+import traceback
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from linewalk.core.params.base import ParameterError
+from linewalk.running.batch.scenario import BatchResult, Scenario, scenario_mission
+from linewalk.running.batch.summary import span_rows, summary_of
+from linewalk.running.sim.simulator import simulate
+
+__all__ = ["ENGINES", "run_batch", "run_reference"]
+
+#: "auto": the kernel where it covers the scenario, else the reference simulator
+ENGINES = ("auto", "kernel", "reference")
+
+
+def run_reference(
+    index: int, scenario: Scenario, traces: bool = False, reason: str = ""
+) -> BatchResult:
+    """One scenario on :func:`linewalk.running.sim.simulator.simulate`."""
+    mission = scenario_mission(scenario)
+    h = scenario.time_step_s
+    result = simulate(
+        mission, scenario.strategy_name, ambient_c=scenario.ambient_temperature_c, step_s=h
+    )
+    return BatchResult(
+        index,
+        scenario.name,
+        "reference",
+        summary_of(result, h),
+        span_rows(result),
+        reference_reason=reason,
+        signals=dict(result.signals) if traces else None,
+    )
+
+
+def _failed(index: int, scenario: Scenario, error: BaseException) -> BatchResult:
+    if isinstance(error, ParameterError):
+        text = str(error)
+    else:
+        text = "".join(traceback.format_exception_only(type(error), error)).strip()
+    return BatchResult(index, scenario.name, "", {}, [], error=text)
+
+
+def _kernel_missing() -> str:
+    """Why the kernel cannot run here ("" if it can)."""
+    return "" if importlib.util.find_spec("numba") else "numba is not installed (linewalk[batch])"
+
+
+def _one(args: tuple[int, Scenario, str, bool]) -> BatchResult:
+    index, scenario, engine, traces = args
+    try:
+        if engine == "reference":
+            return run_reference(index, scenario, traces, "asked for")
+        missing = _kernel_missing()
+        if missing and engine == "auto":
+            return run_reference(index, scenario, traces, missing)
+        from linewalk.running.batch.engine import run_kernel
+
+        return run_kernel([(index, scenario)], traces, strict=engine == "kernel")[0]
+    except Exception as error:
+        return _failed(index, scenario, error)
+
+
+def run_batch(
+    scenarios: Sequence[Scenario],
+    *,
+    engine: str = "auto",
+    workers: int = 1,
+    traces: bool = False,
+    on_result: Callable[[BatchResult], None] | None = None,
+) -> list[BatchResult]:
+    """Run every scenario; results in the order of ``scenarios``.
+
+    ``engine``: one of :data:`ENGINES`. ``workers`` > 1 runs the scenarios in that many
+    processes (with the kernel, one process advances many scenarios on all cores already:
+    keep 1). ``traces``: keep each run's full signals. ``on_result`` is called as each result
+    arrives (a progress bar, a writer)."""
+    if engine not in ENGINES:
+        raise ParameterError(f"engine = {engine!r}: unknown (expected one of {', '.join(ENGINES)})")
+    if workers < 1:
+        raise ParameterError(f"workers = {workers}; expected at least 1")
+    jobs = [(i, s, engine, traces) for i, s in enumerate(scenarios)]
+    results: list[BatchResult] = []
+    if engine != "reference" and workers == 1 and not _kernel_missing():
+        from linewalk.running.batch.engine import run_kernel
+
+        try:
+            results = run_kernel(list(enumerate(scenarios)), traces, strict=engine == "kernel")
+        except Exception:
+            results = [_one(job) for job in jobs]
+        for r in results:
+            if on_result is not None:
+                on_result(r)
+        return results
+    if workers == 1:
+        mapped: Any = map(_one, jobs)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        mapped = pool.map(_one, jobs, chunksize=max(1, len(jobs) // (4 * workers)))
+    try:
+        for r in mapped:
+            results.append(r)
+            if on_result is not None:
+                on_result(r)
+    finally:
+        if workers > 1:
+            pool.shutdown()
+    return results

@@ -1,0 +1,352 @@
+"""The check before departure: what a mission needs that the robot's unpowered braking alone
+cannot give, and what it cannot do at all.
+
+Two sources, one answer:
+
+- the speed envelope (:mod:`linewalk.control.safety.envelope`), the same map the supervisor escalates
+  by: stretches above the continuous rating, stretches that need powered braking and stretches
+  no means holds (the robot halts before the first of them: ``cannot_proceed``). This part is
+  physics at the envelope's conservative corner (hottest windings, 1.1 × the reference speed)
+  and needs no simulation;
+- a run of the digital twin with the mission's strategy: where the robot must pause to cool
+  (``thermal_stop``, with the predicted peaks), whether the battery lasts (``battery_reserve``
+  where it would not), and the energy figures.
+
+With a ``[weather]`` forecast the envelope keeps the design point (the worst of the forecast
+over the mission's expected time, whenever the robot gets to a stretch within it), and the twin
+runs in the forecast as a robot up to ``late_s`` late would meet it at the worst
+(:func:`linewalk.core.weather.forecast.worst_within`; by default the expected time's allowance for
+stops, :func:`forecast_lateness_s`): a robot slower than the twin reaches the afternoon's
+sections later and hotter, and the check must not promise it a cool passage. docs/models.md
+has the reasoning.
+
+``linewalk check`` prints it and writes ``check.json``; the robot runtime runs it before it
+moves, ``linewalk plan`` and ``linewalk simulate`` report it, and the benchmarks use it to
+leave out what no strategy can do. Exit codes: :data:`EXIT_FEASIBLE` (0),
+:data:`EXIT_NEEDS_HELP` (3: feasible only with powered braking or thermal stops) and
+:data:`EXIT_NOT_FEASIBLE` (4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from linewalk.control.safety.envelope import MEANS_NAMES, Means
+from linewalk.core.interface import EventKind
+from linewalk.core.mission import Mission, run_ambient_c
+from linewalk.core.units import joules_to_wh
+from linewalk.running.sim.result import SimulationResult
+
+EXIT_FEASIBLE = 0
+EXIT_NEEDS_HELP = 3
+EXIT_NOT_FEASIBLE = 4
+
+#: stretch kinds, mildest first; the last three make a mission infeasible
+#: ("encoder_limit": the air is at or above the robot's encoder limit, or the twin run
+#: heats a flange past it)
+KINDS = (
+    "above_rating",
+    "powered_braking",
+    "thermal_stop",
+    "cannot_proceed",
+    "battery_reserve",
+    "encoder_limit",
+)
+NEEDS_HELP = frozenset({"powered_braking", "thermal_stop"})
+NOT_FEASIBLE = frozenset({"cannot_proceed", "battery_reserve", "encoder_limit"})
+
+
+@dataclass(frozen=True)
+class CheckStretch:
+    """One stretch of the line that needs more than unpowered braking, or is beyond the robot."""
+
+    start_m: float
+    end_m: float
+    span: str  # "#A-#B"
+    kind: str  # one of KINDS
+    reason: str
+    reached: bool = True  # False: beyond a point where the robot halts first
+    data: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "start_m": round(self.start_m, 2),
+            "end_m": round(self.end_m, 2),
+            "span": self.span,
+            "kind": self.kind,
+            "reason": self.reason,
+            "reached": self.reached,
+            **{k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.data.items()},
+        }
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    mission: str
+    strategy: str
+    ambient_c: float
+    stretches: tuple[CheckStretch, ...]
+    prediction: dict[str, Any]  # the twin run's figures (empty if it was not run)
+    run: SimulationResult | None = None  # the twin run itself (not exported)
+
+    @property
+    def feasible(self) -> bool:
+        return not any(s.kind in NOT_FEASIBLE and s.reached for s in self.stretches)
+
+    @property
+    def exit_code(self) -> int:
+        if not self.feasible:
+            return EXIT_NOT_FEASIBLE
+        if any(s.kind in NEEDS_HELP and s.reached for s in self.stretches):
+            return EXIT_NEEDS_HELP
+        return EXIT_FEASIBLE
+
+    def of_kind(self, kind: str) -> list[CheckStretch]:
+        return [s for s in self.stretches if s.kind == kind]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mission": self.mission,
+            "strategy": self.strategy,
+            "ambient_temperature_c": self.ambient_c,
+            "feasible": self.feasible,
+            "exit_code": self.exit_code,
+            "prediction": self.prediction,
+            "stretches": [s.to_dict() for s in self.stretches],
+        }
+
+    def lines(self) -> list[str]:
+        """One printable line per stretch, then the verdict."""
+        out = []
+        for s in self.stretches:
+            where = (
+                f"{s.start_m:8.0f} m"
+                if math.isclose(s.start_m, s.end_m)
+                else f"{s.start_m:8.0f}-{s.end_m:.0f} m"
+            )
+            flag = "" if s.reached else " (not reached: the robot halts before)"
+            out.append(f"{where:<18} {s.span:<14} {s.kind:<16} {s.reason}{flag}")
+        verdict = {
+            EXIT_FEASIBLE: "feasible",
+            EXIT_NEEDS_HELP: "feasible only with powered braking or thermal stops",
+            EXIT_NOT_FEASIBLE: "not feasible",
+        }[self.exit_code]
+        out.append(f"verdict: {verdict}")
+        return out
+
+
+def _span_name(mission: Mission, index: int) -> str:
+    ids = mission.line.tower_ids
+    return f"#{ids[index]}-#{ids[index + 1]}"
+
+
+def forecast_lateness_s(mission: Mission) -> float:
+    """How late the check allows the robot to be against its twin run [s]: the expected
+    time's allowance beyond driving the line at the slower reference speed
+    (:func:`linewalk.core.weather.air.expected_duration_s`)."""
+    from linewalk.core.weather.air import STOP_ALLOWANCE, expected_duration_s
+
+    expected = expected_duration_s(mission.line, mission.robot)
+    return expected * (STOP_ALLOWANCE - 1.0) / STOP_ALLOWANCE
+
+
+def check_mission(
+    mission: Mission,
+    *,
+    ambient_c: float | None = None,
+    strategy: str | None = None,
+    run: SimulationResult | None = None,
+    simulate_run: bool = True,
+    late_s: float | None = None,
+) -> CheckResult:
+    """Check ``mission`` with ``strategy`` (default: the mission's) at ``ambient_c``.
+
+    ``run``: a simulation of the same mission, strategy and ambient to take the thermal and
+    energy prediction from (else one is made when ``simulate_run``, with a ``[weather]`` in
+    the forecast's worst over ``late_s`` [s] later: default :func:`forecast_lateness_s`, 0 for
+    the forecast as it is)."""
+    from linewalk.running.sim.simulator import build_controller, controller_ambient, simulate
+
+    cfg = mission.config
+    strategy = strategy or cfg.strategy
+    ambient = run_ambient_c(cfg, ambient_c, "check_mission(ambient_c=...)")
+    if run is not None and run.envelope is not None:
+        env = run.envelope
+    else:
+        # the forecast's design point where the mission has [weather], as the run's controllers
+        dt, model_ambient = controller_ambient(
+            mission, mission.drivetrain(), ambient, mission.motor_air(ambient_c)
+        )
+        env = build_controller(strategy, mission, dt, model_ambient).supervisor.envelope
+    margin = cfg.supervisor.stop_margin_m
+    found = env.stretches(Means.ABOVE_RATING)
+    first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
+    prediction: dict[str, Any] = {}
+    lateness = None
+    if run is None and simulate_run:
+        air = mission.motor_air(ambient_c)
+        if air is not None:
+            from linewalk.core.weather.air import MotorAir
+            from linewalk.core.weather.forecast import worst_within
+
+            lateness = forecast_lateness_s(mission) if late_s is None else late_s
+            air = MotorAir(
+                worst_within(air.weather, lateness),
+                air.surface,
+                robot_speed_cooling=air.robot_speed_cooling,
+                offset_s=air.offset_s,
+            )
+        run = simulate(mission, strategy, ambient_c=ambient, air=air)
+    cutoff = first_beyond  # the robot never gets past this
+    if run is not None and run.events_of(EventKind.BATTERY_RESERVE):
+        cutoff = min(cutoff, float(run.signals["position_m"][-1]))
+    stretches: list[CheckStretch] = []
+    for st in found:
+        data: dict[str, Any] = {
+            "slope_deg": st.steepest_slope_deg,
+            "speed_m_per_s": st.speed_m_per_s,
+            "force_needed_n": st.need_n,
+            "force_within_rating_n": st.nominal_n,
+            "force_unpowered_n": st.unpowered_n,
+            "force_servo_n": st.servo_n,
+        }
+        if st.start_m == first_beyond:
+            data["halt_m"] = max(first_beyond - margin, 0.0)
+        reached = st.start_m < cutoff or st.start_m == first_beyond == cutoff
+        stretches.append(
+            CheckStretch(
+                st.start_m,
+                st.end_m,
+                _span_name(mission, st.span_index),
+                MEANS_NAMES[st.means],
+                st.reason,
+                reached,
+                data,
+            )
+        )
+    encoder_c = mission.robot.encoder_max_temperature_c
+    if ambient >= encoder_c:
+        # the flanges cannot cool below the air: every moment of the mission is beyond the
+        # encoder, whatever the strategy
+        stretches.append(
+            CheckStretch(
+                0.0,
+                float(mission.line.total_arc_length_m),
+                _span_name(mission, 0),
+                "encoder_limit",
+                f"ambient {ambient:g} °C is at or above the robot's encoder limit "
+                f"(encoder_max_temperature_c = {encoder_c:g} °C): the flanges cannot be kept "
+                "below it",
+                data={"ambient_temperature_c": ambient, "encoder_max_temperature_c": encoder_c},
+            )
+        )
+    if run is not None:
+        from_run = _from_run(mission, run)
+        if ambient >= encoder_c:  # told once, by the air
+            from_run = [s for s in from_run if s.kind != "encoder_limit"]
+        stretches.extend(from_run)
+        prediction = _prediction(mission, run)
+        if lateness is not None:
+            prediction["forecast_lateness_s"] = lateness
+    stretches.sort(key=lambda s: (s.start_m, KINDS.index(s.kind)))
+    return CheckResult(cfg.name, strategy, ambient, tuple(stretches), prediction, run)
+
+
+def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
+    """Thermal stops and a battery reserve halt of the twin run, as stretches."""
+    s = run.signals
+    out = []
+    stops = run.events_of(EventKind.THERMAL_STOP)
+    resumes = run.events_of(EventKind.THERMAL_RESUME)
+    end = float(s["time_s"][-1])
+    for i, ev in enumerate(stops):
+        until = resumes[i].time_s if i < len(resumes) else end
+        before = s["time_s"] <= ev.time_s
+        out.append(
+            CheckStretch(
+                ev.position_m,
+                ev.position_m,
+                ev.span,
+                "thermal_stop",
+                f"{ev.detail.replace('_', ' ')}: stop and cool for {until - ev.time_s:.0f} s",
+                data={
+                    "stop_s": until - ev.time_s,
+                    "peak_winding_c": float(
+                        max(
+                            s["winding_temperature_front_c"][before].max(),
+                            s["winding_temperature_rear_c"][before].max(),
+                        )
+                    ),
+                    "peak_housing_c": float(
+                        max(
+                            s["housing_temperature_front_c"][before].max(),
+                            s["housing_temperature_rear_c"][before].max(),
+                        )
+                    ),
+                },
+            )
+        )
+    encoder_c = mission.robot.encoder_max_temperature_c
+    for ev in run.events_of(EventKind.ENCODER_LIMIT_EXCEEDED)[:1]:
+        out.append(
+            CheckStretch(
+                ev.position_m,
+                ev.position_m,
+                ev.span,
+                "encoder_limit",
+                f"{ev.detail} reaches the robot's encoder limit "
+                f"(encoder_max_temperature_c = {encoder_c:g} °C) after {ev.time_s:.0f} s",
+                data={"time_s": ev.time_s, "encoder_max_temperature_c": encoder_c},
+            )
+        )
+    for ev in run.events_of(EventKind.BATTERY_RESERVE):
+        out.append(
+            CheckStretch(
+                ev.position_m,
+                float(mission.line.total_arc_length_m),
+                ev.span,
+                "battery_reserve",
+                ev.detail,
+                data=dict(ev.data),
+            )
+        )
+    return out
+
+
+def _prediction(mission: Mission, run: SimulationResult) -> dict[str, Any]:
+    summary = run.summary()
+    b = mission.robot.battery
+    from linewalk.core.models.battery import energy_between_j
+
+    usable = energy_between_j(
+        b.min_state_of_charge,
+        b.initial_state_of_charge,
+        b.capacity_ah,
+        b.cells_in_series,
+        b.cell_voltage_empty_v,
+        b.cell_voltage_full_v,
+    )
+    total = run.audit.total
+    keys = (
+        "completed",
+        "peak_winding_temperature_front_c",
+        "peak_winding_temperature_rear_c",
+        "peak_housing_temperature_front_c",
+        "peak_housing_temperature_rear_c",
+        "max_abs_winding_temperature_difference_k",
+        "energy_to_battery_wh",
+        "thermal_stop_count",
+        "thermal_stop_time_s",
+        "mission_time_s",
+        "final_state_of_charge",
+    )
+    out = {k: summary[k] for k in keys}
+    out["battery_energy_needed_wh"] = joules_to_wh(
+        total.battery_discharged_j - total.battery_stored_j
+    )
+    out["battery_energy_usable_wh"] = joules_to_wh(usable)
+    out["ended_at_m"] = float(run.signals["position_m"][-1])
+    out["end"] = run.end
+    return out
