@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.core.mission import STRATEGIES, Mission, mission_from_dict
+from linewalk.core.mission import Mission, mission_from_dict
 from linewalk.core.models.robot import required_wheel_force_n
 from linewalk.core.params import presets
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

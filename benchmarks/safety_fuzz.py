@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from linewalk.core.line import generate as gen
-from linewalk.core.mission import STRATEGIES
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
 from linewalk.running.sim.simulator import simulate
 from linewalk.running.sim.verify import INVARIANTS, violations

@@ -29,8 +29,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from linewalk.core.mission import STRATEGIES, Mission, load_mission, mission_from_dict
+from linewalk.core.mission import Mission, load_mission, mission_from_dict
 from linewalk.core.params import presets
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

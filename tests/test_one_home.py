@@ -16,7 +16,7 @@ from linewalk.control import braking as braking_mod
 from linewalk.control.braking import BrakingModel
 from linewalk.control.estimation import estimators as estimators_mod
 from linewalk.control.estimation import observer as observer_mod
-from linewalk.control.estimation.observer import MotorFilter, ObserverTuning
+from linewalk.control.estimation.observer import MotorFilter
 from linewalk.control.optimal import build_optimal_controller
 from linewalk.control.optimal import plan_state as plan_state_mod
 from linewalk.control.optimal import predictor as predictor_mod
@@ -24,6 +24,7 @@ from linewalk.control.optimal.propagator import Propagator
 from linewalk.core.interface import Command, Mode
 from linewalk.core.mission import load_mission
 from linewalk.core.models import channels, gearhead, motor, ops, thermal
+from linewalk.core.params.estimation import ObserverTuning
 from linewalk.running.plant import simulated as plant_mod
 from linewalk.running.plant.simulated import SimulatedPlant, StepFlows
 

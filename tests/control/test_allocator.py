@@ -150,8 +150,8 @@ def test_chopper_tables_follow_the_rear_winding_temperature(reference_mission):
     """The predictor's rear RMS for a mean current comes from the chopper waveform at the rear
     winding's temperature (τ = L/(R(T_w2) + R_z)), not at one nominal temperature."""
     from linewalk.control.optimal import CHOPPER_TABLE_STEP_K, OptimalAllocator
-    from linewalk.control.safety.stop_and_cool import SafetyLimits
     from linewalk.core.models.channels import chopper_waveform
+    from linewalk.core.params.safety import SafetyLimits
 
     dt = reference_mission.drivetrain()
     alloc = OptimalAllocator(

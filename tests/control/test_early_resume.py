@@ -12,8 +12,9 @@ import numpy as np
 from conftest import make_mission
 
 from linewalk.control.optimal import AllocatorParams, build_optimal_controller
-from linewalk.control.safety.stop_and_cool import SafetyLimits, SafetyState, SafetySupervisor
+from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
 from linewalk.core.interface import Measurement, WindingEstimate
+from linewalk.core.params.safety import SafetyLimits
 from linewalk.running.sim.simulator import simulate
 
 # a 60 m descent whose housings peak half-way down (the slope eases below), then a gentle span:

@@ -18,11 +18,12 @@ import pytest
 from conftest import make_mission
 
 from linewalk.control.estimation.estimators import PaperMappingEstimator
-from linewalk.control.estimation.faults import FaultSettings, identical_run_for_stuck
+from linewalk.control.estimation.faults import identical_run_for_stuck
 from linewalk.control.estimation.observer import WindingObserver, transition
 from linewalk.core.interface import Estimator
 from linewalk.core.mission import Mission
 from linewalk.core.models import thermal
+from linewalk.core.params.estimation import FaultSettings
 from linewalk.running.plant.sensor_faults import (
     OPEN_CIRCUIT_C,
     POWER_ON_C,

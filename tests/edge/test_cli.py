@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 
 from linewalk.core.drivetrain import motor_unit
-from linewalk.core.mission import STRATEGIES
 from linewalk.core.models import thermal
 from linewalk.core.params import presets
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.edge.cli.main import main
 
 EXAMPLES = Path(__file__).parents[2] / "examples"

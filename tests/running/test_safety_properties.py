@@ -21,8 +21,9 @@ from hypothesis import strategies as st
 from strategies import ambients, lines, robot_draws
 
 from linewalk.core.line import generate as gen
-from linewalk.core.mission import STRATEGIES, load_mission
+from linewalk.core.mission import load_mission
 from linewalk.core.params import presets
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
 from linewalk.running.sim.simulator import simulate
 from linewalk.running.sim.verify import violations

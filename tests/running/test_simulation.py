@@ -12,8 +12,9 @@ from conftest import make_mission
 
 from linewalk.control.controller import MissionController
 from linewalk.control.estimation.estimators import PaperMappingEstimator
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode
+from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.running.sim.result import EnergyAudit, SimulationResult
 from linewalk.running.sim.simulator import simulate
 

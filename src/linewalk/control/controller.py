@@ -12,10 +12,11 @@ from dataclasses import replace
 from typing import Protocol
 
 from linewalk.control.braking import BrakingModel
-from linewalk.control.safety.stop_and_cool import SafetyLimits, SafetyState, SafetySupervisor
+from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.line.section import LineSection
+from linewalk.core.params.safety import SafetyLimits
 from linewalk.core.vocabulary import Binding
 
 #: Braking demand [N], beyond the motors' own friction, above which the controller enters

@@ -71,11 +71,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from linewalk.control.estimation.faults_settings import (
-    FaultRecord,
-    FaultSettings,
-    identical_run_for_stuck,
-)
+from linewalk.control.estimation.faults_settings import FaultRecord, identical_run_for_stuck
+from linewalk.core.params.estimation import FaultSettings
 from linewalk.core.params.records import FlangeSensorParams
 
 MOTORS = ("front", "rear")

@@ -6,52 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 from linewalk.core.drivetrain import MotorUnit
 from linewalk.core.models import thermal
+from linewalk.core.params.estimation import ObserverTuning
 
 _Snapshot = tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]
-
-
-@dataclass(frozen=True, slots=True)
-class ObserverTuning:
-    """Uncertainties the filter is tuned for, and its fallback policy."""
-
-    parameter_uncertainty: float = 0.2  # relative error of every R_th and C covered by Q [-]
-    heat_uncertainty: float = 0.05  # relative error of the heat input (currents, RMS) [-]
-    correlation_time_s: float = 60.0  # how long a rate error persists, for Q [s]
-    process_floor_k_per_s: float = 2e-4  # unmodelled rate error on each node [K/s]
-    initial_common_std_k: float = 10.0  # all three states off together [K]
-    initial_winding_std_k: float = 2.0  # winding apart from the common mode [K]
-    initial_housing_std_k: float = 2.0  # housing apart from the common mode [K]
-    initial_sensor_std_k: float = 0.3  # lagged sensor state apart from the common mode [K]
-    fallback_margin_rate_k_per_s: float = 1.0 / 120.0  # margin growth after a fault [K/s]
-    fallback_margin_max_k: float = 10.0  # cap of that growth [K]
-    rollback_window_s: float = 1800.0  # history kept to roll back to before a fault [s]
-    band_settle_s: float = 300.0  # when the model-only reference is anchored [s]
-
-    def __post_init__(self) -> None:
-        for name in (
-            "parameter_uncertainty",
-            "heat_uncertainty",
-            "process_floor_k_per_s",
-            "fallback_margin_rate_k_per_s",
-            "fallback_margin_max_k",
-        ):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"ObserverTuning.{name} = {getattr(self, name)!r}: expected ≥ 0")
-        for name in (
-            "correlation_time_s",
-            "initial_common_std_k",
-            "initial_winding_std_k",
-            "initial_housing_std_k",
-            "initial_sensor_std_k",
-            "rollback_window_s",
-            "band_settle_s",
-        ):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"ObserverTuning.{name} = {getattr(self, name)!r}: expected > 0")
 
 
 def _scaled(unit: MotorUnit, factor: float) -> MotorUnit:

@@ -48,9 +48,9 @@ import math
 from collections import deque
 from typing import TYPE_CHECKING
 
-from linewalk.control.estimation.faults import MOTORS, FaultSettings, FlangeFaultMonitor
+from linewalk.control.estimation.faults import MOTORS, FlangeFaultMonitor
 from linewalk.control.estimation.housing_adaptation import AdaptationTuning, HousingAdaptation
-from linewalk.control.estimation.motor_filter import MotorFilter, ObserverTuning, _scaled, _Snapshot
+from linewalk.control.estimation.motor_filter import MotorFilter, _scaled, _Snapshot
 from linewalk.control.estimation.observer_fallback import rollback
 from linewalk.control.safety.supervisor_records import SupervisorEvent
 from linewalk.core.drivetrain import Drivetrain
@@ -58,6 +58,7 @@ from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.core.models.thermal import transition
 from linewalk.core.models.thermometer import reading_std_k
+from linewalk.core.params.estimation import FaultSettings, ObserverTuning
 
 if TYPE_CHECKING:
     from linewalk.core.weather.air import MotorAir

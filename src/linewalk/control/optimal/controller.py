@@ -20,13 +20,15 @@ from linewalk.control.optimal.nlp import plan_nlp, receding_planner
 from linewalk.control.optimal.route import Route, route_speed_at
 from linewalk.control.optimal.search import Plan
 from linewalk.control.plan_schedule import Clock, PlanScheduler
-from linewalk.control.safety.stop_and_cool import SafetyLimits, SafetyState, SafetySupervisor
-from linewalk.control.safety.supervisor import MAX_PENDING_EVENTS, SupervisorEvent, SupervisorParams
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
+from linewalk.control.safety.supervisor import MAX_PENDING_EVENTS, SupervisorEvent
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.line.section import LineSection
 from linewalk.core.params.allocator import AllocatorParams
+from linewalk.core.params.paper import PaperStrategyParams
+from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.vocabulary import Binding, EventKind
 
 #: the observer's adapted R_th2,mod replaces the plans' once it differs by more than this

@@ -17,13 +17,12 @@ from linewalk.control.optimal.qp import plan_qp
 from linewalk.control.optimal.route import NOMINAL_WINDING_RISE_K, build_route
 from linewalk.control.optimal.search import Plan
 from linewalk.control.optimal.split import balancing_share, servo_split
-from linewalk.control.safety.stop_and_cool import SafetyLimits
-from linewalk.control.safety.supervisor import SupervisorParams
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Measurement, WindingEstimate
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.motor import no_load_loss_w
 from linewalk.core.params.allocator import AllocatorParams
+from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.vocabulary import Binding, InfeasibleReason, bound_infeasible
 
 if TYPE_CHECKING:

@@ -16,7 +16,6 @@ from linewalk.control.optimal.propagator import Propagator
 from linewalk.control.optimal.records import Prediction, SegmentWindow
 from linewalk.control.optimal.route import Route
 from linewalk.control.optimal.split import balancing_share
-from linewalk.control.safety.stop_and_cool import SafetyLimits
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.models.channels import (
     converter_zero_power_current_a,
@@ -31,6 +30,7 @@ from linewalk.core.models.gearhead import (
 from linewalk.core.models.motor import winding_resistance_ohm
 from linewalk.core.models.thermal import heat_input_w, held_loss_step
 from linewalk.core.params.allocator import AllocatorParams
+from linewalk.core.params.safety import SafetyLimits
 from linewalk.core.units import GRAVITY_M_PER_S2
 from linewalk.core.vocabulary import Binding
 

@@ -13,11 +13,11 @@ from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import brake_threshold_n
 from linewalk.control.optimal.split import servo_currents_a, servo_split
 from linewalk.control.safety.envelope import Means, segment_edges_m, supervisor_envelope
-from linewalk.control.safety.supervisor import SupervisorParams
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Measurement
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.motor import no_load_loss_w
+from linewalk.core.params.safety import SupervisorParams
 
 #: winding temperature above ambient [K] at which the route judges the channels' capacity
 #: (allocator and offline optimum alike)

@@ -19,36 +19,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pydantic import Field, model_validator
-
 from linewalk.core.event_details import COOLED, FLANGE_LIMIT, WINDING_LIMIT
 from linewalk.core.interface import Measurement, WindingEstimate
-from linewalk.core.params.base import Record, check
-
-
-class SafetyLimits(Record):
-    """Thermal limits [°C] at which the robot stops, and below which it resumes."""
-
-    flange_stop_c: float = Field(default=80.0, allow_inf_nan=False)
-    flange_resume_c: float = Field(default=65.0, allow_inf_nan=False)
-    winding_stop_c: float = Field(default=150.0, allow_inf_nan=False)
-    winding_resume_c: float = Field(default=110.0, allow_inf_nan=False)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> SafetyLimits:
-        check(
-            self.flange_resume_c < self.flange_stop_c,
-            "flange_resume_c",
-            self.flange_resume_c,
-            f"below flange_stop_c = {self.flange_stop_c} °C",
-        )
-        check(
-            self.winding_resume_c < self.winding_stop_c,
-            "winding_resume_c",
-            self.winding_resume_c,
-            f"below winding_stop_c = {self.winding_stop_c} °C",
-        )
-        return self
+from linewalk.core.params.safety import SafetyLimits
 
 
 class SafetyState(enum.Enum):

@@ -64,7 +64,6 @@ from linewalk.control.safety.supervisor_records import (
     SHORT_BINDINGS,
     Halt,
     SupervisorEvent,
-    SupervisorParams,
     _Watch,
     braking_short,
     escalation_detail,
@@ -72,13 +71,12 @@ from linewalk.control.safety.supervisor_records import (
     preview_worst,
     stretch_reason,
 )
-from linewalk.control.safety.supervisor_records import (
-    NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION,
-)
-from linewalk.control.safety.supervisor_records import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
 from linewalk.core.interface import Command, EventKind, Measurement, Mode, WindingEstimate
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.battery import energy_between_j
+from linewalk.core.params.safety import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
+from linewalk.core.params.safety import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
+from linewalk.core.params.safety import SupervisorParams
 from linewalk.core.vocabulary import Binding
 
 

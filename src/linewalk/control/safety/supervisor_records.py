@@ -9,27 +9,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from pydantic import Field
-
 from linewalk.control.safety.envelope import EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.core import event_details
 from linewalk.core.interface import EventKind
-from linewalk.core.params.base import Record
+from linewalk.core.params.safety import SPEED_SLACK_M_PER_S
 from linewalk.core.vocabulary import Binding
 
 #: events kept until :meth:`Supervisor.pop_events` is called (the oldest are dropped beyond)
 MAX_PENDING_EVENTS = 1000
 #: below this fraction of the clamp's engage speed a halting robot engages the clamp
 CLAMP_SPEED_FRACTION = 0.8
-
-
-#: absolute slack on the speed tolerance [m/s] (sensor resolution at low speed)
-SPEED_SLACK_M_PER_S = 0.02
-#: above this fraction of the robot's maximum speed the supervisor brakes powered, unplanned,
-#: whatever the tolerance says (a mission whose working speeds run within their tolerance
-#: band above it is refused: :func:`linewalk.core.mission.check_speed_thresholds`)
-NEAR_MAX_SPEED_FRACTION = 0.95
 
 
 def braking_short(
@@ -49,32 +39,6 @@ def braking_short(
 #: the strategy's braking command cannot meet its demand within the continuous rating (where
 #: the envelope allows more, the supervisor lifts the rating for it)
 SHORT_BINDINGS = frozenset({Binding.CAPACITY_SHORTFALL, Binding.ACCELERATING})
-
-
-class SupervisorParams(Record):
-    """Settings of the supervisor (mission key ``[supervisor]``)."""
-
-    speed_tolerance: float = Field(default=0.1, gt=0.0, le=0.5, allow_inf_nan=False)
-    """how far above the reference speed (a fraction of it) the robot may run before its
-    braking counts as short [-]"""
-    servo_margin: float = Field(default=0.1, ge=0.0, lt=1.0, allow_inf_nan=False)
-    """fraction of the servo amplifiers' force kept in reserve for model error: a stretch
-    needing more is one the robot stops before [-]"""
-    preview_s: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
-    """escalation looks this far ahead at the current (or reference) speed [s]"""
-    stop_margin_m: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
-    """the robot halts this far before a stretch it cannot pass [m]"""
-    stall_timeout_s: float = Field(default=60.0, gt=0.0, allow_inf_nan=False)
-    """running this long without ``progress_m`` of progress ends in ``cannot_proceed`` [s]"""
-    progress_m: float = Field(default=0.5, gt=0.0, allow_inf_nan=False)
-    stop_progress_m: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
-    """a thermal stop this close beyond the previous one (after a full cool-down) ends in
-    ``cannot_proceed`` [m]"""
-    unplanned_hold_s: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
-    """an unplanned powered braking lasts at least this long [s]"""
-    battery_reserve_factor: float = Field(default=1.25, ge=1.0, allow_inf_nan=False)
-    battery_reserve_hold_s: float = Field(default=1800.0, ge=0.0, allow_inf_nan=False)
-    """the reserve also keeps the auxiliaries running this long while the robot waits [s]"""
 
 
 class Halt(enum.Enum):

@@ -207,12 +207,12 @@ def generated_mission(
 
     from linewalk.core.mission import (
         Mission,
-        MissionConfig,
         check_robot_in_mission,
         load_mission_weather,
         ridden_line,
     )
     from linewalk.core.params import presets
+    from linewalk.core.params.mission import MissionConfig
 
     data: dict[str, Any] = {
         "name": name,

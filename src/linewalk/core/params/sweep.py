@@ -14,7 +14,6 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Discriminator, Field, Tag, model_validator
 
-from linewalk.core.mission import MAX_STEP_S, MIN_STEP_S
 from linewalk.core.params import presets
 from linewalk.core.params.base import (
     ParameterError,
@@ -25,6 +24,7 @@ from linewalk.core.params.base import (
     unknown_name,
     validate_field,
 )
+from linewalk.core.params.mission import MAX_STEP_S, MIN_STEP_S
 
 #: a swept (or designed) parameter's name → (record it changes, dotted path inside it). The
 #: record is "robot" (RobotParams), "gearhead" (GearheadParams) or "mission" (MissionConfig:
@@ -208,7 +208,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
     """Read and validate a sweep file; a bad key raises ParameterError naming it."""
     path = Path(path)
     config = build(SweepConfig, presets.read_toml(path), str(path))
-    from linewalk.core.mission import MissionConfig
+    from linewalk.core.params.mission import MissionConfig
 
     for i, ambient in enumerate(config.ambients_c):  # the mission file's own bounds
         validate_field(MissionConfig, "ambient_temperature_c", ambient, f"{path} ambients_c[{i}]")

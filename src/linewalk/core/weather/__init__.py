@@ -32,14 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.core.weather.params import SiteParams, WeatherParams, parse_iso_time
-from linewalk.core.weather.series import (
+from linewalk.core.params.weather import (
     MISSION_AMBIENT_RANGE_C,
-    WEATHER_COLUMNS,
-    Weather,
-    WeatherError,
-    WeatherSample,
+    SiteParams,
+    WeatherParams,
+    parse_iso_time,
 )
+from linewalk.core.weather.series import WEATHER_COLUMNS, Weather, WeatherError, WeatherSample
 from linewalk.core.weather.sun import clear_sky_irradiance_on_housing_w_per_m2
 from linewalk.core.weather.table import WeatherTable, parse_weather_csv, read_weather_csv
 

@@ -9,17 +9,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-MISSION_AMBIENT_RANGE_C = (-40.0, 60.0)
-#: the strongest wind a weather input may give [m/s]: beyond the reference wind any overhead
-#: line is designed for (IEC 60826's, some 20-50 m/s, 10 min mean) and a hurricane's sustained
-#: wind; no robot works a line in it (the housing's TB 601 cooling is not defined beyond)
-MAX_WIND_SPEED_M_PER_S = 60.0
-#: the most sunshine a weather input may give on the housing [W/m²]: above the solar
-#: constant (1,361 W/m² outside the atmosphere) that clear-sky irradiance at the ground stays
-#: under, with room for the ground's reflection (CIGRE TB 601 eq. 9)
-MAX_IRRADIANCE_W_PER_M2 = 1500.0
-"""Air temperatures accepted [°C], the mission's own range."""
-
 #: Accepted column -> (quantity, unit as written in messages, meaning).
 WEATHER_COLUMNS: dict[str, tuple[str, str, str]] = {
     "time_s": ("time", "s", "seconds from the mission start, strictly increasing"),

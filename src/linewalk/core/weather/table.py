@@ -12,15 +12,13 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from linewalk.core.weather.params import parse_iso_time
-from linewalk.core.weather.series import (
-    _VALUE_COLUMNS,
+from linewalk.core.params.weather import (
     MAX_IRRADIANCE_W_PER_M2,
     MAX_WIND_SPEED_M_PER_S,
     MISSION_AMBIENT_RANGE_C,
-    WEATHER_COLUMNS,
-    WeatherError,
+    parse_iso_time,
 )
+from linewalk.core.weather.series import _VALUE_COLUMNS, WEATHER_COLUMNS, WeatherError
 
 
 @dataclass(frozen=True)

@@ -17,15 +17,13 @@ import sys
 from collections.abc import Sequence
 
 from linewalk.core.line.ledger import LedgerError
-from linewalk.core.mission import ESTIMATORS, STRATEGIES, Mission, load_mission
+from linewalk.core.mission import Mission, load_mission
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
+from linewalk.core.params.mission import ESTIMATORS, STRATEGIES
 from linewalk.core.params.records import MotorParams
-from linewalk.core.weather.series import (
-    MAX_IRRADIANCE_W_PER_M2,
-    MAX_WIND_SPEED_M_PER_S,
-    WeatherError,
-)
+from linewalk.core.params.weather import MAX_IRRADIANCE_W_PER_M2, MAX_WIND_SPEED_M_PER_S
+from linewalk.core.weather.series import WeatherError
 from linewalk.edge.cli.calibrate import add_calibrate_parser
 from linewalk.edge.cli.common import (
     DERATING_AMBIENT_RANGE_C,

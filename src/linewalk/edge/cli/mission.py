@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from linewalk.core.mission import STRATEGIES, load_mission, run_ambient_c
+from linewalk.core.mission import load_mission
+from linewalk.core.params.mission import STRATEGIES, run_ambient_c
 from linewalk.edge.cli.common import (
     EXIT_OK,
     EXIT_PLAN_INFEASIBLE,

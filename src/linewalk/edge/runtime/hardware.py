@@ -39,8 +39,9 @@ from pydantic import Field, model_validator
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, Measurement, Mode
 from linewalk.core.line.section import LineSection
-from linewalk.core.mission import Mission, run_ambient_c
+from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError, Record, check
+from linewalk.core.params.mission import run_ambient_c
 from linewalk.edge.runtime.fault_log import FaultLog, FaultSink
 from linewalk.edge.runtime.sysfs import PwmChannel, SysfsInput, read_ds18b20_c, read_input
 from linewalk.edge.runtime.winding_probe import WindingProbe, WindingProbeConfig

@@ -30,9 +30,10 @@ from pydantic import ValidationError
 
 from linewalk.control.closed_loop import ClosedLoop, frozen_heap
 from linewalk.control.safety.supervised import Supervised
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.mission import Mission, estimator_name
+from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.core.vocabulary import Binding, EventKind
 from linewalk.edge.runtime.hardware import Hardware
 from linewalk.edge.runtime.loop_records import RuntimeRecords, alarm_item

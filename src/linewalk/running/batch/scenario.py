@@ -20,8 +20,9 @@ from typing import Any
 
 from linewalk.core.line.loaded.section import LoadedSection
 from linewalk.core.line.section import LineSection
-from linewalk.core.mission import Mission, run_ambient_c, run_step_s
+from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError, build
+from linewalk.core.params.mission import run_ambient_c, run_step_s
 from linewalk.core.params.records import GearheadParams, MotorParams, RobotParams
 
 __all__ = ["BatchResult", "Scenario", "scenario_mission"]

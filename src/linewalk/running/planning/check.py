@@ -35,7 +35,8 @@ from typing import Any
 
 from linewalk.control.safety.envelope import MEANS_NAMES, Means
 from linewalk.core.interface import EventKind
-from linewalk.core.mission import Mission, run_ambient_c
+from linewalk.core.mission import Mission
+from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
 from linewalk.running.sim.result import SimulationResult
 

@@ -101,7 +101,7 @@ def offline_optimum(
     optimum is the benchmark of the online plans, which see the same forecast); the windings
     and housings start at the forecast's air temperature unless the mission gives them."""
     cfg = mission.config
-    from linewalk.core.mission import run_ambient_c  # (mission imports the planners' settings)
+    from linewalk.core.params.mission import run_ambient_c
 
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal

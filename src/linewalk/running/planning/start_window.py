@@ -24,12 +24,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from linewalk.core.mission import Mission, run_step_s
+from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError
+from linewalk.core.params.mission import run_step_s
+from linewalk.core.params.weather import WeatherParams
 from linewalk.core.units import joules_to_wh
 from linewalk.core.vocabulary import EventKind
 from linewalk.core.weather import load_weather, read_weather_csv
-from linewalk.core.weather.params import WeatherParams
 from linewalk.core.weather.series import Weather, WeatherError
 
 if TYPE_CHECKING:

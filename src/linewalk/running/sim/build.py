@@ -14,8 +14,9 @@ from linewalk.control.safety.supervisor import Supervisor
 from linewalk.control.strategies import NaturalSplitPolicy, PaperPolicy
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Estimator
-from linewalk.core.mission import ESTIMATORS, STRATEGIES, Mission
+from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError, unknown_name
+from linewalk.core.params.mission import ESTIMATORS, STRATEGIES
 
 if TYPE_CHECKING:
     from linewalk.core.weather.air import MotorAir

@@ -24,7 +24,8 @@ from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervised import Supervised
 from linewalk.core import event_details as details
 from linewalk.core.interface import Command, Estimator, Measurement, Mode, WindingEstimate
-from linewalk.core.mission import Mission, estimator_name, run_ambient_c, run_step_s
+from linewalk.core.mission import Mission, estimator_name
+from linewalk.core.params.mission import run_ambient_c, run_step_s
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.plant.simulated import EnergyFlows, SimulatedPlant
 from linewalk.running.sim.build import (

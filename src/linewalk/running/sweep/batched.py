@@ -21,7 +21,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from linewalk.core.mission import STRATEGIES, Mission
+from linewalk.core.mission import Mission
+from linewalk.core.params.mission import STRATEGIES
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.batch import BatchResult, Scenario, run_batch
 from linewalk.running.sim.result import ENDINGS

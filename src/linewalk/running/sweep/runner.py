@@ -26,14 +26,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from linewalk.core.line.ledger import parse_ledger
-from linewalk.core.mission import (
-    STRATEGIES,
-    Mission,
-    MissionConfig,
-    check_robot_in_mission,
-    ridden_line,
-)
+from linewalk.core.mission import Mission, check_robot_in_mission, ridden_line
 from linewalk.core.params.base import ParameterError, build
+from linewalk.core.params.mission import STRATEGIES, MissionConfig
 from linewalk.core.params.records import (
     GearheadParams,
     HousingParams,

@@ -24,9 +24,10 @@ from pydantic import Field
 from linewalk.core.line import generate
 from linewalk.core.line.ledger import load_ledger
 from linewalk.core.line.section import LineSection, TowerRecord
-from linewalk.core.mission import MissionConfig, load_mission, load_mission_weather
+from linewalk.core.mission import load_mission, load_mission_weather
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError, Record, build
+from linewalk.core.params.mission import MissionConfig
 from linewalk.core.params.sweep import Range, SweepConfig
 from linewalk.core.weather.series import Weather
 

@@ -1,0 +1,103 @@
+"""The estimators' settings: the observer's tuning (:mod:`linewalk.control.estimation.observer`)
+and the flange-sensor fault monitor's thresholds (:mod:`linewalk.control.estimation.faults`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class ObserverTuning:
+    """Uncertainties the filter is tuned for, and its fallback policy."""
+
+    parameter_uncertainty: float = 0.2  # relative error of every R_th and C covered by Q [-]
+    heat_uncertainty: float = 0.05  # relative error of the heat input (currents, RMS) [-]
+    correlation_time_s: float = 60.0  # how long a rate error persists, for Q [s]
+    process_floor_k_per_s: float = 2e-4  # unmodelled rate error on each node [K/s]
+    initial_common_std_k: float = 10.0  # all three states off together [K]
+    initial_winding_std_k: float = 2.0  # winding apart from the common mode [K]
+    initial_housing_std_k: float = 2.0  # housing apart from the common mode [K]
+    initial_sensor_std_k: float = 0.3  # lagged sensor state apart from the common mode [K]
+    fallback_margin_rate_k_per_s: float = 1.0 / 120.0  # margin growth after a fault [K/s]
+    fallback_margin_max_k: float = 10.0  # cap of that growth [K]
+    rollback_window_s: float = 1800.0  # history kept to roll back to before a fault [s]
+    band_settle_s: float = 300.0  # when the model-only reference is anchored [s]
+
+    def __post_init__(self) -> None:
+        for name in (
+            "parameter_uncertainty",
+            "heat_uncertainty",
+            "process_floor_k_per_s",
+            "fallback_margin_rate_k_per_s",
+            "fallback_margin_max_k",
+        ):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"ObserverTuning.{name} = {getattr(self, name)!r}: expected ≥ 0")
+        for name in (
+            "correlation_time_s",
+            "initial_common_std_k",
+            "initial_winding_std_k",
+            "initial_housing_std_k",
+            "initial_sensor_std_k",
+            "rollback_window_s",
+            "band_settle_s",
+        ):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"ObserverTuning.{name} = {getattr(self, name)!r}: expected > 0")
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSettings:
+    """Thresholds of the flange-sensor fault monitor (see the module docstring for each kind)."""
+
+    plausible_min_c: float = -55.0
+    plausible_max_c: float = 125.0
+    stale_sample_periods: float = 3.0
+    gate_sigma: float = 6.0
+    gate_consecutive: int = 2
+    stuck_false_alarm_probability: float = 1e-9
+    stuck_min_samples: int = 5
+    stuck_model_change_sigma: float = 8.0
+    cusum_slack: float = 0.5
+    cusum_threshold: float = 15.0
+    cusum_onset_guard_s: float = 30.0
+    band_floor_k: float = 1.0
+    band_consecutive: int = 3
+    swap_min_difference_k: float = 1.0
+    swap_threshold: float = 20.0
+
+    def __post_init__(self) -> None:
+        checks = (
+            (
+                self.plausible_min_c < self.plausible_max_c,
+                "plausible_min_c",
+                self.plausible_min_c,
+                f"below plausible_max_c = {self.plausible_max_c} °C",
+            ),
+            (
+                self.stale_sample_periods >= 1.0,
+                "stale_sample_periods",
+                self.stale_sample_periods,
+                "at least 1",
+            ),
+            (self.gate_sigma > 0.0, "gate_sigma", self.gate_sigma, "positive"),
+            (self.gate_consecutive >= 1, "gate_consecutive", self.gate_consecutive, "at least 1"),
+            (
+                0.0 < self.stuck_false_alarm_probability < 1.0,
+                "stuck_false_alarm_probability",
+                self.stuck_false_alarm_probability,
+                "in (0, 1)",
+            ),
+            (
+                self.stuck_min_samples >= 2,
+                "stuck_min_samples",
+                self.stuck_min_samples,
+                "at least 2",
+            ),
+            (self.cusum_slack >= 0.0, "cusum_slack", self.cusum_slack, "non-negative"),
+            (self.cusum_threshold > 0.0, "cusum_threshold", self.cusum_threshold, "positive"),
+            (self.swap_threshold > 0.0, "swap_threshold", self.swap_threshold, "positive"),
+        )
+        for ok, name, value, expected in checks:
+            if not ok:
+                raise ValueError(f"FaultSettings.{name} = {value!r}: expected {expected}")

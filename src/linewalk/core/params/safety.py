@@ -1,0 +1,70 @@
+"""The safety settings of a mission: the stop-and-cool limits (mission key ``[safety]``, used by
+:mod:`linewalk.control.safety.stop_and_cool`) and the supervisor's settings (``[supervisor]``,
+:mod:`linewalk.control.safety.supervisor`)."""
+
+from __future__ import annotations
+
+from pydantic import Field, model_validator
+
+from linewalk.core.params.base import Record, check
+
+
+class SafetyLimits(Record):
+    """Thermal limits [°C] at which the robot stops, and below which it resumes."""
+
+    flange_stop_c: float = Field(default=80.0, allow_inf_nan=False)
+    flange_resume_c: float = Field(default=65.0, allow_inf_nan=False)
+    winding_stop_c: float = Field(default=150.0, allow_inf_nan=False)
+    winding_resume_c: float = Field(default=110.0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SafetyLimits:
+        check(
+            self.flange_resume_c < self.flange_stop_c,
+            "flange_resume_c",
+            self.flange_resume_c,
+            f"below flange_stop_c = {self.flange_stop_c} °C",
+        )
+        check(
+            self.winding_resume_c < self.winding_stop_c,
+            "winding_resume_c",
+            self.winding_resume_c,
+            f"below winding_stop_c = {self.winding_stop_c} °C",
+        )
+        return self
+
+
+class SupervisorParams(Record):
+    """Settings of the supervisor (mission key ``[supervisor]``)."""
+
+    speed_tolerance: float = Field(default=0.1, gt=0.0, le=0.5, allow_inf_nan=False)
+    """how far above the reference speed (a fraction of it) the robot may run before its
+    braking counts as short [-]"""
+    servo_margin: float = Field(default=0.1, ge=0.0, lt=1.0, allow_inf_nan=False)
+    """fraction of the servo amplifiers' force kept in reserve for model error: a stretch
+    needing more is one the robot stops before [-]"""
+    preview_s: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
+    """escalation looks this far ahead at the current (or reference) speed [s]"""
+    stop_margin_m: float = Field(default=2.0, ge=0.0, allow_inf_nan=False)
+    """the robot halts this far before a stretch it cannot pass [m]"""
+    stall_timeout_s: float = Field(default=60.0, gt=0.0, allow_inf_nan=False)
+    """running this long without ``progress_m`` of progress ends in ``cannot_proceed`` [s]"""
+    progress_m: float = Field(default=0.5, gt=0.0, allow_inf_nan=False)
+    stop_progress_m: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
+    """a thermal stop this close beyond the previous one (after a full cool-down) ends in
+    ``cannot_proceed`` [m]"""
+    unplanned_hold_s: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
+    """an unplanned powered braking lasts at least this long [s]"""
+    battery_reserve_factor: float = Field(default=1.25, ge=1.0, allow_inf_nan=False)
+    battery_reserve_hold_s: float = Field(default=1800.0, ge=0.0, allow_inf_nan=False)
+    """the reserve also keeps the auxiliaries running this long while the robot waits [s]"""
+
+
+#: absolute slack on the speed tolerance [m/s] (sensor resolution at low speed)
+SPEED_SLACK_M_PER_S = 0.02
+
+
+#: above this fraction of the robot's maximum speed the supervisor brakes powered, unplanned,
+#: whatever the tolerance says (a mission whose working speeds run within their tolerance
+#: band above it is refused: :func:`linewalk.core.mission.check_speed_thresholds`)
+NEAR_MAX_SPEED_FRACTION = 0.95
