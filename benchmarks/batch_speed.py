@@ -132,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def scaling(mission) -> None:
     """Item 5: wall time against scenario count and mission length; memory per scenario."""
-    from linewalk.core.line.generate import generated_mission, random_spans
+    from linewalk.core.line.generate import random_spans
+    from linewalk.core.mission import generated_mission
     from linewalk.core.params import presets
 
     print("cost against the number of scenarios (paper, reference mission, 0.5 s):")

@@ -43,7 +43,7 @@ from linewalk.control.estimation.observer import WindingObserver
 from linewalk.control.optimal import build_optimal_controller
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.line import generate as gen
-from linewalk.core.mission import Mission, load_mission
+from linewalk.core.mission import Mission, generated_mission, load_mission
 from linewalk.core.params.records import MotorParams, WindingThermometerParams
 from linewalk.running.calibrate import IDENTIFIED, Calibration, LogTable, ThermalValues, calibrate
 from linewalk.running.calibrate.model import NAMES
@@ -84,7 +84,7 @@ def other_mission(seed: int) -> Mission:
     rng = np.random.default_rng(100 + seed)
     spans = gen.random_spans(rng, int(rng.integers(3, 6)), 12.0)
     reference = load_mission(ROOT / "examples" / "reference-114-119.toml")
-    return gen.generated_mission(
+    return generated_mission(
         spans, reference.robot, OTHER_AMBIENT_C, "paper", f"generated seed {100 + seed}"
     )
 

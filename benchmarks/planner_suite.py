@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from linewalk.core.mission import generated_mission
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from control_suite import limit_checks, load
@@ -92,7 +94,7 @@ def generated(seed: int, max_slope_deg: float) -> tuple[Mission, float]:
     # on the ledger's catenary, as the control suite's missions: the planner's yardstick is kept
     # apart from the line model (issue 15's loaded wire is compared in benchmarks/loaded_missions.py)
     name = f"generated seed {seed}"
-    return gen.generated_mission(spans, robot, ambient, "paper", name, "unloaded"), ambient
+    return generated_mission(spans, robot, ambient, "paper", name, "unloaded"), ambient
 
 
 def _compute(controller: Any) -> dict[str, float | None]:

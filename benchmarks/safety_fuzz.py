@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from linewalk.core.line import generate as gen
+from linewalk.core.mission import generated_mission
 from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
 from linewalk.running.sim.simulator import simulate
@@ -47,7 +48,7 @@ def run_case(job: tuple[int, str, int, float, bool]) -> dict:
     seed, strategy, max_spans, max_slope, with_weather = job
     spans, robot, ambient = gen.random_case(seed, max_spans, max_slope)
     weather = case_weather(seed, ambient, with_weather)
-    mission = gen.generated_mission(
+    mission = generated_mission(
         spans, robot, ambient, strategy, f"fuzz seed {seed}", weather=weather
     )
     start = time.perf_counter()

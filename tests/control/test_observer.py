@@ -21,7 +21,7 @@ from linewalk.control.estimation.estimators import PaperMappingEstimator
 from linewalk.control.estimation.faults import identical_run_for_stuck
 from linewalk.control.estimation.observer import WindingObserver, transition
 from linewalk.core.interface import Estimator
-from linewalk.core.mission import Mission
+from linewalk.core.mission import Mission, generated_mission
 from linewalk.core.models import thermal
 from linewalk.core.params.estimation import FaultSettings
 from linewalk.running.plant.sensor_faults import (
@@ -244,7 +244,7 @@ def test_no_false_drift_on_a_long_cold_generated_line() -> None:
 
     rng = np.random.default_rng(21)
     spans = gen.random_spans(rng, int(rng.integers(3, 9)), 12.0)
-    mission = gen.generated_mission(spans, presets.load("robot", "default"), 0.0, "paper", "s21")
+    mission = generated_mission(spans, presets.load("robot", "default"), 0.0, "paper", "s21")
     observer = WindingObserver(mission.drivetrain())
     result = simulate(mission, "paper", ambient_c=0.0, estimator=observer)
     assert observer.faults == {"front": {}, "rear": {}}

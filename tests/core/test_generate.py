@@ -12,6 +12,7 @@ from strategies import lines, robot_draws
 
 from linewalk.core.line import generate as gen
 from linewalk.core.line.ledger import parse_ledger
+from linewalk.core.mission import generated_mission
 from linewalk.core.params import presets
 
 
@@ -78,7 +79,7 @@ def test_a_case_with_weather_is_written_as_a_mission_that_loads_with_it(tmp_path
     weather = gen.random_weather(np.random.default_rng(7), ambient)
     assert gen.WEATHER_WIND_RANGE_M_PER_S[0] <= weather["wind_speed_m_per_s"] <= 10.0
     assert 0.0 <= weather["irradiance_w_per_m2"] <= gen.WEATHER_IRRADIANCE_RANGE_W_PER_M2[1]
-    direct = gen.generated_mission(spans, robot, ambient, "paper", "case", weather=weather)
+    direct = generated_mission(spans, robot, ambient, "paper", "case", weather=weather)
     path = gen.write_case(tmp_path, "case", spans, robot, ambient, "paper", "note", weather)
     loaded = load_mission(path)
     assert loaded.weather is not None and direct.weather is not None

@@ -17,9 +17,9 @@ import pytest
 
 pytest.importorskip("numba")
 
-from linewalk.core.line.generate import SpanDraw, generated_mission, random_ambient_c, random_robot
+from linewalk.core.line.generate import SpanDraw, random_ambient_c, random_robot
 from linewalk.core.line.loaded.section import LoadedSection
-from linewalk.core.mission import load_mission, mission_from_dict
+from linewalk.core.mission import generated_mission, load_mission, mission_from_dict
 from linewalk.core.params import presets
 from linewalk.core.vocabulary import RUN_EVENT_KINDS, EventKind
 from linewalk.running.batch import Scenario, run_batch

@@ -43,7 +43,8 @@ def test_overrides_merge_and_validate(mission):
 
 
 def _short_mission():
-    from linewalk.core.line.generate import SpanDraw, generated_mission
+    from linewalk.core.line.generate import SpanDraw
+    from linewalk.core.mission import generated_mission
     from linewalk.core.params import presets
 
     return generated_mission(

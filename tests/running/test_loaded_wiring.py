@@ -29,7 +29,7 @@ from linewalk.control.safety.envelope import segment_edges_m
 from linewalk.core.interface import Command, Mode
 from linewalk.core.line import LineSection, load_ledger
 from linewalk.core.line.loaded.section import LoadedSection
-from linewalk.core.mission import load_mission, mission_from_dict
+from linewalk.core.mission import generated_mission, load_mission, mission_from_dict
 from linewalk.core.models.robot import normal_loads_n
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
@@ -218,7 +218,7 @@ def test_energy_audit_closes_on_a_loaded_generated_line(tmp_path: Path) -> None:
     rng = np.random.default_rng(7)
     spans = gen.random_spans(rng, 3, 15.0)
     robot = gen.robot_variant(presets.load("robot", "default"), mass_kg=58.0)
-    mission = gen.generated_mission(spans, robot, 30.0, "baseline")
+    mission = generated_mission(spans, robot, 30.0, "baseline")
     assert isinstance(mission.line, LoadedSection)
     result = simulate(mission)
     for name, flows in (("run", result.audit.total), *result.audit.per_span):
@@ -310,7 +310,7 @@ def test_the_check_sees_the_steepest_climb_where_the_front_wheel_reaches_a_tower
     from linewalk.running.sim.verify import violations
 
     spans, robot, ambient = gen.random_case(114)
-    mission = gen.generated_mission(spans[:2], robot, ambient, "paper")
+    mission = generated_mission(spans[:2], robot, ambient, "paper")
     line = mission.line
     tower = line.tower_arc_positions_m[1]
     half = 0.5 * robot.wheelbase_m

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from strategies import ambients, lines, robot_draws
 
 from linewalk.core.line import generate as gen
-from linewalk.core.mission import load_mission
+from linewalk.core.mission import generated_mission, load_mission
 from linewalk.core.params import presets
 from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
@@ -59,7 +59,7 @@ def _assert_safe(mission, strategy: str, spans, ambient: float, weather=None) ->
 @pytest.mark.parametrize("strategy", STRATEGIES)
 @given(spans=lines(2, 4), robot=robot_draws(), ambient=ambients)
 def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambient):
-    mission = gen.generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
+    mission = generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
     _assert_safe(mission, strategy, spans, ambient)
 
 
@@ -86,7 +86,7 @@ def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
     full sun is the hardest case for the limits, a strong wind for the planners' design point."""
     ambient = data.draw(ambients, label="ambient")
     weather = data.draw(weathers(ambient), label="weather")
-    mission = gen.generated_mission(
+    mission = generated_mission(
         spans, gen.robot_variant(BASE, **robot), ambient, strategy, weather=weather
     )
     air = mission.motor_air()
@@ -117,7 +117,7 @@ def test_regression_cases_stay_safe(path: Path):
 )
 def test_the_check_lists_what_no_means_holds(spans, robot, ambient, strategy):
     """The check's static part alone (no twin run) already names the halt of the run."""
-    mission = gen.generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
+    mission = generated_mission(spans, gen.robot_variant(BASE, **robot), ambient, strategy)
     static = check_mission(mission, strategy=strategy, simulate_run=False)
     result = simulate(mission, strategy)
     halts = [e for e in result.events if e.kind == "cannot_proceed"]

@@ -15,8 +15,8 @@ from linewalk.core.params.base import ParameterError
 from linewalk.core.params.sweep import load_sweep
 from linewalk.edge.cli.main import main
 from linewalk.running.sim.simulator import simulate
-from linewalk.running.sweep.runner import build_mission, run_scenario
-from linewalk.running.sweep.scenarios import expand
+from linewalk.running.sweep.runner import run_scenario
+from linewalk.running.sweep.scenarios import build_mission, expand
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "examples" / "reference-114-119.toml"
@@ -487,3 +487,12 @@ def test_a_sweep_without_weather_keeps_its_scenario_ids(tmp_path):
         "ec5da7e8c1c19084",
     ]
     assert specs[-1].scenario_id == "f25b235ace2684bb"
+
+
+def test_a_sweep_file_names_exactly_the_engines_the_runner_has():
+    """The sweep file's record (core/params) lists its engines as data; the runner (running/)
+    must run every one of them and no other."""
+    from linewalk.core.params.sweep import SWEEP_ENGINES
+    from linewalk.running.sweep.runner import engine_names
+
+    assert sorted(engine_names()) == sorted(SWEEP_ENGINES)

@@ -206,7 +206,7 @@ def test_a_scenario_rides_the_line_its_line_model_names(tmp_path):
     than the light one's, and the unloaded one is the ledger's catenary."""
     from linewalk.core.line.loaded.section import LoadedSection
     from linewalk.core.line.section import LineSection
-    from linewalk.running.sweep.runner import build_mission
+    from linewalk.running.sweep.scenarios import build_mission
 
     def line(specs, design):
         spec = next(s for s in specs if (s.section, s.design) == (0, design))

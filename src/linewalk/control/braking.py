@@ -7,10 +7,11 @@ winding temperatures, never the plant's state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from linewalk.core.drivetrain import Drivetrain
-from linewalk.core.interface import Command, Mode
+from linewalk.core.interface import Command, Measurement, Mode
+from linewalk.core.line.section import LineSection
 from linewalk.core.models.channels import (
     chopper_duty_for_mean,
     chopper_duty_for_rms_a,
@@ -260,3 +261,30 @@ class BrakingModel:
         return chopper_duty_for_mean(
             mean / peak, tau, self._period, self.dt.robot.brake_chopper.max_duty
         )
+
+
+#: Braking demand [N], beyond the motors' own friction, above which the controller enters
+#: unpowered braking and below which it returns to servo drive (hysteresis against chattering
+#: at the bottom of a span, where friction alone would stall the robot).
+BRAKE_ENTER_MARGIN_N = 2.0
+BRAKE_EXIT_MARGIN_N = 0.5
+
+
+def brake_threshold_n(model: BrakingModel) -> float:
+    """The braking force [N] above which a plan treats a segment as unpowered braking: the
+    middle of the controller's enter/exit hysteresis."""
+    return model.friction_force_n() + 0.5 * (BRAKE_ENTER_MARGIN_N + BRAKE_EXIT_MARGIN_N)
+
+
+def previewed(m: Measurement, line: LineSection, period_s: float) -> Measurement:
+    """``m`` with the slope the coming control period will see, if steeper downhill: the
+    slope half a period ahead at the current speed, the mean of the coming step where it
+    changes (at a tower the wire's slope jumps). On a climb ``m`` as it is: the servo drive
+    holds the speed across the tower."""
+    if m.slope_angle_rad >= 0.0:
+        return m
+    ahead = min(m.position_m + 0.5 * max(m.speed_m_per_s, 0.0) * period_s, line.total_arc_length_m)
+    slope_ahead = line.geometry_at(max(ahead, 0.0))[2]
+    if slope_ahead < m.slope_angle_rad - 1e-3:
+        return replace(m, slope_angle_rad=slope_ahead)
+    return m

@@ -12,8 +12,8 @@ hardware layer.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from linewalk.core.vocabulary import BINDINGS, Binding, EventKind
 
@@ -32,9 +32,11 @@ MODE_CODES: dict[Mode, int] = {Mode.BRAKE: 0, Mode.SERVO: 1, Mode.HOLD: 2}
 #: the run's vocabulary (events, alarms, bindings) lives in linewalk.core.vocabulary; re-exported here
 __all__ = [
     "BINDINGS",
+    "MAX_PENDING_EVENTS",
     "MODE_CODES",
     "Binding",
     "Command",
+    "ControlEvent",
     "Controller",
     "Estimator",
     "EventKind",
@@ -106,3 +108,21 @@ class Controller(Protocol):
     name: str
 
     def step(self, t_s: float, measurement: Measurement, estimate: WindingEstimate) -> Command: ...
+
+
+#: events a controller-side component keeps until they are popped (``pop_events``; the oldest are
+#: dropped beyond)
+MAX_PENDING_EVENTS = 1000
+
+
+@dataclass(frozen=True, slots=True)
+class ControlEvent:
+    """Something a controller-side component did (the supervisor escalating or halting, the
+    observer adapting or falling back), where and why (``data``: numbers behind the reason);
+    the simulator and the robot runtime turn it into the run's event or alarm."""
+
+    kind: EventKind
+    time_s: float
+    position_m: float
+    detail: str
+    data: dict[str, Any] = field(default_factory=dict)

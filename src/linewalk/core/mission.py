@@ -6,11 +6,13 @@ Units are converted once, here; everything downstream receives validated records
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from linewalk.core.drivetrain import Drivetrain
+from linewalk.core.line.generate import SpanDraw, line_from_spans
 from linewalk.core.line.ledger import load_ledger
 from linewalk.core.line.section import LineSection
 from linewalk.core.params import presets
@@ -250,3 +252,42 @@ def load_mission(path: str | Path) -> Mission:
     """Load a mission TOML file; relative paths inside it are relative to the file."""
     path = Path(path)
     return mission_from_dict(presets.read_toml(path), path.parent, str(path))
+
+
+def generated_mission(
+    spans: Sequence[SpanDraw],
+    robot: RobotParams,
+    ambient_c: float,
+    strategy: str = "paper",
+    name: str = "generated",
+    line_model: str = "loaded",
+    weather: Mapping[str, float] | None = None,
+) -> Mission:
+    """A :class:`Mission` over the generated line (:mod:`linewalk.core.line.generate`) with the default robot's
+    motors and gearhead (the same presets the default robot names), the robot riding the wire
+    as ``line_model`` says (:data:`linewalk.core.mission.LINE_MODELS`), in the constant ``[weather]``
+    table ``weather`` if given (:func:`random_weather`)."""
+    data: dict[str, Any] = {
+        "name": name,
+        "ledger": "<generated>",
+        "robot": "<generated>",
+        "ambient_temperature_c": ambient_c,
+        "strategy": strategy,
+        "line_model": line_model,
+    }
+    if weather is not None:
+        data["weather"] = dict(weather)
+    data, air = load_mission_weather(data, Path("."), name)
+    config = build(MissionConfig, data, name)
+    check_robot_in_mission(config, robot, name)
+    return Mission(
+        config,
+        ridden_line(line_from_spans(spans), config, robot, source=name),
+        robot,
+        presets.load("motor", robot.front_motor),
+        presets.load("motor", robot.rear_motor),
+        presets.load("gearhead", robot.gearhead),
+        name,
+        air,
+        None if air is None else presets.load("housing", robot.housing),
+    )

@@ -24,9 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linewalk.control.safety.supervisor_records import SupervisorEvent
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
-from linewalk.core.interface import Measurement
+from linewalk.core.interface import ControlEvent, Measurement
 from linewalk.core.models.thermal import ThermalNetwork, system_matrices, transition
 from linewalk.core.vocabulary import EventKind
 
@@ -179,7 +178,7 @@ class HousingAdaptation:
         self.trackers: dict[str, HousingResistanceTracker] = {}
         self._sample_time_s = {"front": -math.inf, "rear": -math.inf}
         self._reading_time_s = -math.inf
-        self._events: list[SupervisorEvent] = []
+        self._events: list[ControlEvent] = []
 
     def start(self, initial_c: dict[str, tuple[float, float, float]]) -> None:
         lag = self.dt.robot.flange_sensor.time_constant_s
@@ -215,7 +214,7 @@ class HousingAdaptation:
             message = tracker.check_range()
             if message is not None:
                 self._events.append(
-                    SupervisorEvent(
+                    ControlEvent(
                         EventKind.HOUSING_RESISTANCE_OUT_OF_RANGE,
                         m.time_s,
                         m.position_m,
@@ -233,7 +232,7 @@ class HousingAdaptation:
             self.trackers["rear"].resistance_k_per_w,
         )
 
-    def pop_events(self) -> list[SupervisorEvent]:
+    def pop_events(self) -> list[ControlEvent]:
         out = list(self._events)
         self._events.clear()
         return out

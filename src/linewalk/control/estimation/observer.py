@@ -52,9 +52,8 @@ from linewalk.control.estimation.faults import MOTORS, FlangeFaultMonitor
 from linewalk.control.estimation.housing_adaptation import AdaptationTuning, HousingAdaptation
 from linewalk.control.estimation.motor_filter import MotorFilter, _scaled, _Snapshot
 from linewalk.control.estimation.observer_fallback import rollback
-from linewalk.control.safety.supervisor_records import SupervisorEvent
 from linewalk.core.drivetrain import Drivetrain
-from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import Command, ControlEvent, Measurement, Mode, WindingEstimate
 from linewalk.core.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.core.models.thermal import transition
 from linewalk.core.models.thermometer import reading_std_k
@@ -243,7 +242,7 @@ class WindingObserver:
                 for run, k in zip(self.open_loop[motor], self._envelope_scales, strict=True):
                     run.retune_housing(adapted * k)
 
-    def pop_events(self) -> list[SupervisorEvent]:
+    def pop_events(self) -> list[ControlEvent]:
         """The adaptation's events since the last call (the simulator books them)."""
         return self.adaptation.pop_events() if self.adaptation is not None else []
 

@@ -66,7 +66,7 @@ from linewalk.control.optimal.route import (
     route_speed_at,
 )
 from linewalk.control.optimal.search import Plan
-from linewalk.control.optimal.split import (
+from linewalk.control.servo_split import (
     ServoCurrents,
     ServoSplit,
     balancing_share,

@@ -21,10 +21,16 @@ from linewalk.control.optimal.route import Route, route_speed_at
 from linewalk.control.optimal.search import Plan
 from linewalk.control.plan_schedule import Clock, PlanScheduler
 from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
-from linewalk.control.safety.supervisor import MAX_PENDING_EVENTS, SupervisorEvent
 from linewalk.control.strategies import PaperPolicy
 from linewalk.core.drivetrain import Drivetrain
-from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import (
+    MAX_PENDING_EVENTS,
+    Command,
+    ControlEvent,
+    Measurement,
+    Mode,
+    WindingEstimate,
+)
 from linewalk.core.line.section import LineSection
 from linewalk.core.params.allocator import AllocatorParams
 from linewalk.core.params.paper import PaperStrategyParams
@@ -181,7 +187,7 @@ class OptimalController:
             latency_s=control_period_s if params.plan_latency_s is None else params.plan_latency_s,
             max_age_s=params.plan_max_age_s,
         )
-        self._events: deque[SupervisorEvent] = deque(maxlen=MAX_PENDING_EVENTS)
+        self._events: deque[ControlEvent] = deque(maxlen=MAX_PENDING_EVENTS)
         self._policy = _AllocatorPolicy(self, paper or PaperStrategyParams())
         self.inner = MissionController(
             name, drivetrain, ambient_c, self._policy, limits, control_period_s
@@ -219,9 +225,9 @@ class OptimalController:
         return self.scheduler.solve_times_s
 
     def note_event(self, kind: EventKind, m: Measurement, detail: str) -> None:
-        self._events.append(SupervisorEvent(kind, m.time_s, m.position_m, detail))
+        self._events.append(ControlEvent(kind, m.time_s, m.position_m, detail))
 
-    def pop_events(self) -> list[SupervisorEvent]:
+    def pop_events(self) -> list[ControlEvent]:
         """This strategy's own events since the last call (the simulator books them)."""
         out = list(self._events)
         self._events.clear()

@@ -16,7 +16,7 @@ from linewalk.control.optimal.propagator import Propagator
 from linewalk.control.optimal.qp import plan_qp
 from linewalk.control.optimal.route import NOMINAL_WINDING_RISE_K, build_route
 from linewalk.control.optimal.search import Plan
-from linewalk.control.optimal.split import balancing_share, servo_split
+from linewalk.control.servo_split import balancing_share, servo_split
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Measurement, WindingEstimate
 from linewalk.core.line.section import LineSection

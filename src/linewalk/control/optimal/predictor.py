@@ -15,7 +15,7 @@ from linewalk.control.optimal.plan_state import PlanState
 from linewalk.control.optimal.propagator import Propagator
 from linewalk.control.optimal.records import Prediction, SegmentWindow
 from linewalk.control.optimal.route import Route
-from linewalk.control.optimal.split import balancing_share
+from linewalk.control.servo_split import balancing_share
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.models.channels import (
     converter_zero_power_current_a,

@@ -9,10 +9,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from linewalk.control.braking import BrakingModel
-from linewalk.control.controller import brake_threshold_n
-from linewalk.control.optimal.split import servo_currents_a, servo_split
+from linewalk.control.braking import BrakingModel, brake_threshold_n
 from linewalk.control.safety.envelope import Means, segment_edges_m, supervisor_envelope
+from linewalk.control.servo_split import servo_currents_a, servo_split
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Measurement
 from linewalk.core.line.section import LineSection

@@ -118,7 +118,7 @@ def _servo_capacity_n(
 def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     """(battery power [W], speed [m/s]) to run a segment of ``slope`` backwards: driven at the
     servo speed where the reverse climbs, braked unpowered (the auxiliaries only) elsewhere."""
-    from linewalk.control.optimal import servo_currents_a
+    from linewalk.control.servo_split import servo_currents_a
 
     dt = model.dt
     robot = dt.robot
@@ -155,7 +155,7 @@ def build_envelope(
     ``descent_speed_m_per_s``: the strategy's reference speed per segment of
     :func:`segment_edges_m` on descents (the optimal strategy may descend faster than the
     robot's descent speed); None: the robot's descent speed."""
-    from linewalk.control.controller import brake_threshold_n
+    from linewalk.control.braking import brake_threshold_n
 
     dt = model.dt
     unrated = BrakingModel(

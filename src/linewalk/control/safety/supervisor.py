@@ -53,17 +53,14 @@ import math
 from collections import deque
 from typing import Any
 
-from linewalk.control.braking import BrakingModel
-from linewalk.control.controller import previewed
+from linewalk.control.braking import BrakingModel, previewed
 from linewalk.control.safety.envelope import MEANS_NAMES, EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervisor_records import (
     BLIND_STOP_FACTOR,
     CLAMP_SPEED_FRACTION,
-    MAX_PENDING_EVENTS,
     SHORT_BINDINGS,
     Halt,
-    SupervisorEvent,
     _Watch,
     braking_short,
     escalation_detail,
@@ -71,7 +68,15 @@ from linewalk.control.safety.supervisor_records import (
     preview_worst,
     stretch_reason,
 )
-from linewalk.core.interface import Command, EventKind, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import (
+    MAX_PENDING_EVENTS,
+    Command,
+    ControlEvent,
+    EventKind,
+    Measurement,
+    Mode,
+    WindingEstimate,
+)
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.battery import energy_between_j
 from linewalk.core.params.safety import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
@@ -116,17 +121,17 @@ class Supervisor:
         self.speed_trusted = True
         self._blind_until_s = -math.inf  # the blind servo stop brakes until then
         # bounded: a loop that never asks for them cannot make the supervisor grow
-        self._events: deque[SupervisorEvent] = deque(maxlen=MAX_PENDING_EVENTS)
+        self._events: deque[ControlEvent] = deque(maxlen=MAX_PENDING_EVENTS)
 
     # ------------------------------------------------------------------ events
-    def pop_events(self) -> list[SupervisorEvent]:
+    def pop_events(self) -> list[ControlEvent]:
         """The events since the last call, oldest first."""
         out = list(self._events)
         self._events.clear()
         return out
 
     def _emit(self, kind: EventKind, m: Measurement, detail: str, **data: Any) -> None:
-        self._events.append(SupervisorEvent(kind, m.time_s, m.position_m, detail, data))
+        self._events.append(ControlEvent(kind, m.time_s, m.position_m, detail, data))
 
     # ------------------------------------------------------------------ halts
     def _halt_command(self, m: Measurement, binding: str) -> Command:

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 from linewalk.control.safety.envelope import EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
@@ -16,8 +15,6 @@ from linewalk.core.interface import EventKind
 from linewalk.core.params.safety import SPEED_SLACK_M_PER_S
 from linewalk.core.vocabulary import Binding
 
-#: events kept until :meth:`Supervisor.pop_events` is called (the oldest are dropped beyond)
-MAX_PENDING_EVENTS = 1000
 #: below this fraction of the clamp's engage speed a halting robot engages the clamp
 CLAMP_SPEED_FRACTION = 0.8
 
@@ -61,17 +58,6 @@ def halt_binding(halt: Halt) -> str:
 #: time its servo amplifiers' first-order response needs to fall from the last good speed to the
 #: clamp's engage threshold, then engages the clamp (2×: margin for a force-limited braking)
 BLIND_STOP_FACTOR = 2.0
-
-
-@dataclass(frozen=True, slots=True)
-class SupervisorEvent:
-    """Something the supervisor did, where and why (``data``: numbers behind the reason)."""
-
-    kind: EventKind
-    time_s: float
-    position_m: float
-    detail: str
-    data: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(slots=True)

@@ -190,56 +190,6 @@ def random_ambient_c(rng: np.random.Generator) -> float:
     return float(rng.uniform(*AMBIENT_RANGE_C))
 
 
-def generated_mission(
-    spans: Sequence[SpanDraw],
-    robot: RobotParams,
-    ambient_c: float,
-    strategy: str = "paper",
-    name: str = "generated",
-    line_model: str = "loaded",
-    weather: Mapping[str, float] | None = None,
-) -> Any:
-    """A :class:`linewalk.core.mission.Mission` over the generated line with the default robot's
-    motors and gearhead (the same presets the default robot names), the robot riding the wire
-    as ``line_model`` says (:data:`linewalk.core.mission.LINE_MODELS`), in the constant ``[weather]``
-    table ``weather`` if given (:func:`random_weather`)."""
-    from pathlib import Path
-
-    from linewalk.core.mission import (
-        Mission,
-        check_robot_in_mission,
-        load_mission_weather,
-        ridden_line,
-    )
-    from linewalk.core.params import presets
-    from linewalk.core.params.mission import MissionConfig
-
-    data: dict[str, Any] = {
-        "name": name,
-        "ledger": "<generated>",
-        "robot": "<generated>",
-        "ambient_temperature_c": ambient_c,
-        "strategy": strategy,
-        "line_model": line_model,
-    }
-    if weather is not None:
-        data["weather"] = dict(weather)
-    data, air = load_mission_weather(data, Path("."), name)
-    config = build(MissionConfig, data, name)
-    check_robot_in_mission(config, robot, name)
-    return Mission(
-        config,
-        ridden_line(line_from_spans(spans), config, robot, source=name),
-        robot,
-        presets.load("motor", robot.front_motor),
-        presets.load("motor", robot.rear_motor),
-        presets.load("gearhead", robot.gearhead),
-        name,
-        air,
-        None if air is None else presets.load("housing", robot.housing),
-    )
-
-
 def random_case(
     seed: int,
     max_spans: int = SPAN_COUNT_RANGE[1],

@@ -24,7 +24,7 @@ from linewalk.core.params.base import (
     unknown_name,
     validate_field,
 )
-from linewalk.core.params.mission import MAX_STEP_S, MIN_STEP_S
+from linewalk.core.params.mission import MAX_STEP_S, MIN_STEP_S, MissionConfig
 
 #: a swept (or designed) parameter's name → (record it changes, dotted path inside it). The
 #: record is "robot" (RobotParams), "gearhead" (GearheadParams) or "mission" (MissionConfig:
@@ -52,6 +52,8 @@ FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
 #: the strategies a sweep may run (the look-ahead ones solve an optimisation per run)
 SWEEP_STRATEGIES = ("servo", "baseline", "paper", "optimal")
+#: the scenario engines a sweep file may name (:mod:`linewalk.running.sweep.runner` runs them)
+SWEEP_ENGINES = ("batch", "reference")
 
 
 def _known(field: str, names: Any) -> None:
@@ -140,7 +142,7 @@ class SweepConfig(Record):
     name: str = Field(min_length=1)
     engine: str = "batch"
     """the scenario engine: "batch" (the numba kernel where it covers a scenario, the reference
-    simulator where not) or "reference" (linewalk.running.sweep.runner.engine_names)"""
+    simulator where not) or "reference" (:data:`SWEEP_ENGINES`)"""
     chunk_size: int = Field(default=24, ge=1, le=10_000)
     """scenarios per Dask task for the batch engine (a task's scenarios share the supervisor's
     envelope per line, design and ambient; resume and progress count in chunks)"""
@@ -191,15 +193,11 @@ class SweepConfig(Record):
                     axis.model_dump() if isinstance(axis, Range) else axis,
                     "a list of values (a range needs sampling.method = 'random')",
                 )
-        from linewalk.running.sweep.runner import (
-            engine_names,  # the registry lives with the engines
-        )
-
         check(
-            self.engine in engine_names(),
+            self.engine in SWEEP_ENGINES,
             "engine",
             self.engine,
-            unknown_name("engine", self.engine, engine_names()),
+            unknown_name("engine", self.engine, SWEEP_ENGINES),
         )
         return self
 
@@ -208,8 +206,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
     """Read and validate a sweep file; a bad key raises ParameterError naming it."""
     path = Path(path)
     config = build(SweepConfig, presets.read_toml(path), str(path))
-    from linewalk.core.params.mission import MissionConfig
-
     for i, ambient in enumerate(config.ambients_c):  # the mission file's own bounds
         validate_field(MissionConfig, "ambient_temperature_c", ambient, f"{path} ambients_c[{i}]")
     if config.mission:

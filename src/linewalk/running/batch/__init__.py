@@ -35,7 +35,8 @@ ones it covers), :mod:`.generate` (the kernel's source from the models'), :mod:`
 arrays), :mod:`.summary` (a reference run's summary and span rows).
 """
 
-from linewalk.running.batch.run import ENGINES, run_batch, run_reference
+from linewalk.running.batch.reference import run_reference
+from linewalk.running.batch.run import ENGINES, run_batch
 from linewalk.running.batch.scenario import BatchResult, Scenario, scenario_mission
 
 __all__ = ["ENGINES", "BatchResult", "Scenario", "run_batch", "run_reference", "scenario_mission"]

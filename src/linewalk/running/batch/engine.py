@@ -20,7 +20,7 @@ from linewalk.running.batch import kernel_run
 from linewalk.running.batch import layout as L
 from linewalk.running.batch.generate import CompiledModule, compile_functions
 from linewalk.running.batch.pack import EVENT_CAPACITY, Packed, pack
-from linewalk.running.batch.run import run_reference
+from linewalk.running.batch.reference import run_reference
 from linewalk.running.batch.scenario import BatchResult, Scenario
 from linewalk.running.batch.substitutes import repeated_eigenvalue_step
 from linewalk.running.plant.records import EnergyFlows

@@ -11,34 +11,13 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from linewalk.core.params.base import ParameterError
-from linewalk.running.batch.scenario import BatchResult, Scenario, scenario_mission
-from linewalk.running.batch.summary import span_rows, summary_of
-from linewalk.running.sim.simulator import simulate
+from linewalk.running.batch.reference import run_reference
+from linewalk.running.batch.scenario import BatchResult, Scenario
 
-__all__ = ["ENGINES", "run_batch", "run_reference"]
+__all__ = ["ENGINES", "run_batch"]
 
 #: "auto": the kernel where it covers the scenario, else the reference simulator
 ENGINES = ("auto", "kernel", "reference")
-
-
-def run_reference(
-    index: int, scenario: Scenario, traces: bool = False, reason: str = ""
-) -> BatchResult:
-    """One scenario on :func:`linewalk.running.sim.simulator.simulate`."""
-    mission = scenario_mission(scenario)
-    h = scenario.time_step_s
-    result = simulate(
-        mission, scenario.strategy_name, ambient_c=scenario.ambient_temperature_c, step_s=h
-    )
-    return BatchResult(
-        index,
-        scenario.name,
-        "reference",
-        summary_of(result, h),
-        span_rows(result),
-        reference_reason=reason,
-        signals=dict(result.signals) if traces else None,
-    )
 
 
 def _failed(index: int, scenario: Scenario, error: BaseException) -> BatchResult:

@@ -100,7 +100,7 @@ def _running_mean(values: np.ndarray, time_s: np.ndarray, window_s: float) -> np
     return np.convolve(padded, kernel, mode="valid")
 
 
-def _span_rows(result: SimulationResult, span_index: int, name: str) -> np.ndarray:
+def span_rows(result: SimulationResult, span_index: int, name: str) -> np.ndarray:
     rows = np.flatnonzero(np.asarray(result.signals["span_index"]) == span_index)
     if rows.size == 0:
         raise ReadingError(f"{name}: the run never reached span index {span_index}")
@@ -132,7 +132,7 @@ def servo_stop_flange_c(servo: SimulationResult) -> float:
 
 def servo_max_difference_k(servo: SimulationResult, span_index: int = 1) -> float:
     """Largest |ΔT| of the estimate on a span's downhill section (tower to lowest point) [K]."""
-    rows = _span_rows(servo, span_index, "servo_max_difference")
+    rows = span_rows(servo, span_index, "servo_max_difference")
     elevation = np.asarray(servo.signals["elevation_m"])[rows]
     downhill = rows[: int(np.argmin(elevation)) + 1]
     return float(np.max(np.abs(estimated_difference_k(servo)[downhill])))
@@ -140,13 +140,13 @@ def servo_max_difference_k(servo: SimulationResult, span_index: int = 1) -> floa
 
 def difference_at_span_end_k(paper: SimulationResult, span_index: int = 2) -> float:
     """|ΔT| of the estimate on arrival at the span's far tower [K]."""
-    rows = _span_rows(paper, span_index, "difference_at_span_end")
+    rows = span_rows(paper, span_index, "difference_at_span_end")
     return float(abs(estimated_difference_k(paper)[rows[-1]]))
 
 
 def difference_after_descent_k(paper: SimulationResult, span_index: int = 3) -> float:
     """|ΔT| of the estimate where the span's descent ends: its lowest point [K]."""
-    rows = _span_rows(paper, span_index, "difference_after_descent")
+    rows = span_rows(paper, span_index, "difference_after_descent")
     lowest = rows[int(np.argmin(np.asarray(paper.signals["elevation_m"])[rows]))]
     return float(abs(estimated_difference_k(paper)[lowest]))
 

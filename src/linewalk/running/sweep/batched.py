@@ -26,14 +26,8 @@ from linewalk.core.params.mission import STRATEGIES
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.batch import BatchResult, Scenario, run_batch
 from linewalk.running.sim.result import ENDINGS
-from linewalk.running.sweep.runner import (
-    ScenarioRows,
-    build_mission,
-    error_rows,
-    identity,
-    thermal_stop_time_s,
-)
-from linewalk.running.sweep.scenarios import ScenarioSpec
+from linewalk.running.sweep.rows import ScenarioRows, error_rows, identity, thermal_stop_time_s
+from linewalk.running.sweep.scenarios import ScenarioSpec, build_mission
 
 #: the engine's name in a sweep file
 BATCH_ENGINE = "batch"

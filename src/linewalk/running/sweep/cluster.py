@@ -26,7 +26,8 @@ from typing import Any
 
 from linewalk.core.params.base import ParameterError
 from linewalk.core.params.sweep import SweepConfig, load_sweep
-from linewalk.running.sweep.runner import CHUNK_ENGINES, ScenarioRows, error_rows, run_scenario
+from linewalk.running.sweep.rows import ScenarioRows, error_rows
+from linewalk.running.sweep.runner import CHUNK_ENGINES, run_scenario
 from linewalk.running.sweep.scenarios import ScenarioSpec, expand
 
 #: how often finished rows are written to the dataset [s]

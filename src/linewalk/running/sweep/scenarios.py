@@ -22,13 +22,26 @@ import numpy as np
 from pydantic import Field
 
 from linewalk.core.line import generate
-from linewalk.core.line.ledger import load_ledger
+from linewalk.core.line.ledger import load_ledger, parse_ledger
 from linewalk.core.line.section import LineSection, TowerRecord
-from linewalk.core.mission import load_mission, load_mission_weather
+from linewalk.core.mission import (
+    Mission,
+    check_robot_in_mission,
+    load_mission,
+    load_mission_weather,
+    ridden_line,
+)
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError, Record, build
 from linewalk.core.params.mission import MissionConfig
-from linewalk.core.params.sweep import Range, SweepConfig
+from linewalk.core.params.records import (
+    GearheadParams,
+    HousingParams,
+    MotorParams,
+    RobotParams,
+    WireParams,
+)
+from linewalk.core.params.sweep import PARAMETERS, Range, SweepConfig
 from linewalk.core.weather.series import Weather
 
 #: the spec's fields that are left out of its id while None (so that a field added later
@@ -323,3 +336,79 @@ def _mission_settings(config: SweepConfig, line: _Line, section: int) -> dict[st
     data["simulation"] = simulation
     build(MissionConfig, {**data, "ledger": "<sweep>"}, f"line {line.name!r}")
     return data
+
+
+def _set(data: dict[str, Any], dotted: str, value: float) -> None:
+    *path, last = dotted.split(".")
+    for part in path:
+        data = data[part]
+    data[last] = value
+
+
+def build_mission(spec: ScenarioSpec) -> Mission:
+    """The spec's mission with its design's and sampled parameters applied, validated as a
+    mission file and its presets are (an invalid combination raises ParameterError), on the
+    line its ``line_model`` says, in the weather the spec carries (with a ``[weather]``
+    table: its samples and the robot's housing, loaded by the driver; the scenario's ambient
+    shifts the weather's air temperature to start there, :meth:`Mission.motor_air`)."""
+    records: dict[str, dict[str, Any]] = {
+        "robot": json.loads(json.dumps(spec.robot)),
+        "gearhead": dict(spec.gearhead),
+        "mission": json.loads(json.dumps({**spec.mission, "ledger": "<sweep>"})),
+    }
+    for name, value in spec.parameters.items():
+        target, dotted = PARAMETERS[name]
+        _set(records[target], dotted, value)
+    source = f"scenario {spec.scenario_id} ({spec.line} §{spec.section}, design {spec.design!r})"
+    config = build(MissionConfig, {**records["mission"], "strategy": spec.strategy}, source)
+    weather, housing = _weather_of(spec, config, source)
+    robot = build(RobotParams, records["robot"], source)
+    check_robot_in_mission(config, robot, source)
+    # the line the robot rides (config.line_model): the ledger's, or bending under this
+    # design's weight on the wire the spec carries (resolved by the driver: a worker has no
+    # file of the sweep's)
+    ledger = parse_ledger(spec.ledger_csv, f"{spec.line} §{spec.section}")
+    wire = None if spec.wire is None else build(WireParams, dict(spec.wire), source)
+    if wire is None and config.line_model == "loaded":
+        raise ParameterError(
+            f"{source}: line_model = 'loaded' and no wire in the spec: expected the wire's "
+            "parameters (ScenarioSpec.wire, filled by linewalk.running.sweep.scenarios.expand)"
+        )
+    return Mission(
+        config,
+        ridden_line(ledger, config, robot, None, source, wire),
+        robot,
+        build(MotorParams, dict(spec.front_motor), source),
+        build(MotorParams, dict(spec.rear_motor), source),
+        build(GearheadParams, records["gearhead"], source),
+        source,
+        weather,
+        housing,
+    )
+
+
+def _weather_of(
+    spec: ScenarioSpec, config: MissionConfig, source: str
+) -> tuple[Weather | None, HousingParams | None]:
+    """The weather and housing the spec carries, which must be there with a ``[weather]``
+    table and only then (the driver, linewalk.running.sweep.scenarios.expand, fills them)."""
+    if config.weather is None:
+        if spec.weather is not None or spec.housing is not None:
+            given = "weather" if spec.weather is not None else "housing"
+            raise ParameterError(
+                f"{source}: {given} given and no [weather] table in the mission: expected "
+                "ScenarioSpec.weather and .housing only with a [weather] table"
+            )
+        return None, None
+    if spec.weather is None or spec.housing is None:
+        missing = "weather" if spec.weather is None else "housing"
+        raise ParameterError(
+            f"{source}: {missing} = None: expected the {missing}'s data with a [weather] table "
+            "(ScenarioSpec.weather and .housing, filled by linewalk.running.sweep.scenarios.expand: a "
+            "worker reads no weather file)"
+        )
+    try:
+        weather = spec.weather.weather()
+    except ValueError as error:
+        raise ParameterError(f"{source}: weather: {error}") from None
+    return weather, build(HousingParams, dict(spec.housing), source)
