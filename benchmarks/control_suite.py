@@ -45,13 +45,13 @@ import numpy as np
 
 from linewalk.control.braking import BrakingModel
 from linewalk.control.optimal import AllocatorParams, build_optimal_controller
+from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
 from linewalk.core.mission import Mission, mission_from_dict
 from linewalk.core.models.gearhead import braking_force_n
 from linewalk.core.models.robot import normal_loads_n
 from linewalk.core.params import presets
 from linewalk.core.units import GRAVITY_M_PER_S2
 from linewalk.running.planning.check import check_mission
-from linewalk.running.planning.offline import build_offline_controller, offline_optimum
 from linewalk.running.sim.result import SimulationResult
 from linewalk.running.sim.simulator import simulate
 

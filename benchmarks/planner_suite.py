@@ -47,14 +47,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from control_suite import limit_checks, load
 
+from linewalk.control.assemble import build_estimator
 from linewalk.control.closed_loop import frozen_heap  # as the robot runtime runs a mission
 from linewalk.control.optimal import build_optimal_controller
+from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
 from linewalk.core.line import generate as gen
 from linewalk.core.mission import Mission
 from linewalk.core.params import presets
 from linewalk.running.planning.check import check_mission
-from linewalk.running.planning.offline import build_offline_controller, offline_optimum
-from linewalk.running.sim.build import build_estimator
 from linewalk.running.sim.simulator import simulate
 
 OFFLINE_GRID_M = 20.0

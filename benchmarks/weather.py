@@ -40,7 +40,7 @@ from linewalk.core.units import joules_to_wh
 from linewalk.running.planning.check import check_mission, forecast_lateness_s
 from linewalk.running.planning.start_window import start_window
 from linewalk.running.sim.result import SimulationResult
-from linewalk.running.sim.simulator import controller_ambient, plan_forecast, simulate
+from linewalk.running.sim.simulator import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 AMBIENT_C = 38.0
@@ -155,8 +155,8 @@ def _optimal_row(mission: Mission, with_forecast: bool) -> dict[str, Any]:
 
     air = mission.motor_air()
     assert air is not None
-    dt, ambient = controller_ambient(mission, mission.drivetrain(), air.ambient_c(0.0), air)
-    forecast = plan_forecast(air, dt) if with_forecast else None
+    dt, ambient, design_forecast = mission.controller_model(air.ambient_c(0.0), air)
+    forecast = design_forecast if with_forecast else None
     controller = build_optimal_controller(mission, dt, ambient, bound_k=BOUND_K, forecast=forecast)
     result = simulate(mission, "optimal", controller=controller, air=air)
     summary = result.summary()

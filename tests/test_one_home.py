@@ -217,7 +217,7 @@ def test_offline_nlp_is_written_with_the_models_functions(tmp_path, monkeypatch)
     """The NLP calls the models' functions on CasADi symbols, and its solved trajectory is the
     float held-loss step of those functions (to the solver's tolerance)."""
     pytest.importorskip("casadi")
-    from linewalk.running.planning.offline import offline_optimum
+    from linewalk.control.optimal.offline import offline_optimum
 
     calls: dict[str, int] = {}
 

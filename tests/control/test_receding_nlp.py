@@ -12,8 +12,8 @@ from conftest import make_mission
 
 from linewalk.control.optimal import build_optimal_controller
 from linewalk.control.optimal.nlp import RecedingPlanner
+from linewalk.control.optimal.offline import offline_optimum
 from linewalk.core.params.allocator import AllocatorParams
-from linewalk.running.planning.offline import offline_optimum
 from linewalk.running.sim.simulator import simulate
 
 pytest.importorskip("casadi")

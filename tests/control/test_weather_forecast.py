@@ -21,7 +21,7 @@ from linewalk.core.weather import Weather
 from linewalk.core.weather.air import MotorAir
 from linewalk.core.weather.forecast import PlanForecast, worst_within
 from linewalk.running.planning.check import check_mission, forecast_lateness_s
-from linewalk.running.sim.simulator import controller_ambient, plan_forecast, simulate
+from linewalk.running.sim.simulator import simulate
 
 ROWS = [("A", 600.0, 300.0), ("B", 600.0, 250.0), ("C", None, 240.0)]
 DESCENT = [("A", 900.0, 400.0), ("B", None, 310.0)]
@@ -237,8 +237,7 @@ def _estimate(temperature_c: float) -> Any:
 def test_constant_weather_plans_as_the_measured_ambient_bit_for_bit(tmp_path: Path) -> None:
     m = make_mission(tmp_path, ROWS, ambient_temperature_c=38.0, weather=calm(38.0))
     air = m.motor_air()
-    dt, ambient = controller_ambient(m, m.drivetrain(), 38.0, air)
-    forecast = plan_forecast(air, dt)
+    dt, ambient, forecast = m.controller_model(38.0, air)
     assert forecast is not None
     runs = [
         simulate(
@@ -257,7 +256,7 @@ def test_constant_weather_plans_as_the_measured_ambient_bit_for_bit(tmp_path: Pa
 def test_without_weather_the_planners_get_no_forecast(tmp_path: Path) -> None:
     m = make_mission(tmp_path, ROWS, ambient_temperature_c=38.0)
     assert m.motor_air() is None
-    assert plan_forecast(None, m.drivetrain()) is None
+    assert m.controller_model(38.0, None) == (m.drivetrain(), 38.0, None)
 
 
 # --------------------------------------------------------------------------- the check
@@ -320,7 +319,7 @@ def test_the_nlp_window_over_the_mission_is_the_offline_optimum_in_the_same_fore
     take the same forecast per segment (test_receding_nlp's agreement, with a forecast warming
     10 K over the run): they agree, and both differ from the plan at a constant 25 °C."""
     from linewalk.control.optimal.nlp import RecedingPlanner
-    from linewalk.running.planning.offline import offline_optimum
+    from linewalk.control.optimal.offline import offline_optimum
 
     m = make_mission(
         tmp_path,

@@ -386,10 +386,10 @@ def test_mission_file_invalid_toml(tmp_path: Path) -> None:
 
 
 def _overridden_runs():
+    from linewalk.control.optimal.offline import offline_optimum
     from linewalk.edge.runtime.hardware import SimHardware
     from linewalk.running.batch import Scenario, run_batch
     from linewalk.running.planning.check import check_mission
-    from linewalk.running.planning.offline import offline_optimum
     from linewalk.running.sim.simulator import simulate
 
     def batch(mission, **kw):

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from conftest import make_mission
 
+from linewalk.control.assemble import build_controller, controller_setup
 from linewalk.control.safety.envelope import segment_edges_m
 from linewalk.core.interface import Command, Mode
 from linewalk.core.line import LineSection, load_ledger
@@ -35,7 +36,7 @@ from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
 from linewalk.running.plant.simulated import SimulatedPlant
 from linewalk.running.sim.result import EnergyAudit
-from linewalk.running.sim.simulator import build_controller, simulate
+from linewalk.running.sim.simulator import simulate
 from linewalk.running.sim.verify import AUDIT_TOLERANCE_PERCENT
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -112,7 +113,8 @@ def test_every_consumer_asks_the_missions_line(loaded_reference, monkeypatch) ->
     ledger = line.unloaded
     dt = mission.drivetrain()
     # the supervisor, its preview and its envelope (the check before departure builds the same)
-    supervised = build_controller("paper", mission, dt, 38.0)
+    setup = controller_setup(mission, 38.0)
+    supervised = build_controller("paper", setup)
     assert supervised.supervisor.line is line
     assert supervised.inner.preview_line is line
     env = supervised.supervisor.envelope
@@ -126,12 +128,12 @@ def test_every_consumer_asks_the_missions_line(loaded_reference, monkeypatch) ->
         0.5
     )
     # the allocator's route
-    optimal = build_controller("optimal", mission, dt, 38.0)
+    optimal = build_controller("optimal", setup)
     route = optimal.inner.allocator.route
     route_mids = route.start_m + 0.5 * route.length_m
     assert np.allclose(route.slope_angle_rad, line.profile(route_mids).slope_angle_rad, atol=0)
     # the offline planner's route
-    from linewalk.running.planning import offline
+    from linewalk.control.optimal import offline
 
     seen = []
     real = offline.build_route

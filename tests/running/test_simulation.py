@@ -425,7 +425,7 @@ def test_each_strategy_runs_with_its_own_estimator_under_auto(reference_mission)
     import dataclasses
 
     from linewalk.control.estimation.observer import WindingObserver
-    from linewalk.core.mission import estimator_name
+    from linewalk.control.assemble import estimator_name
 
     assert estimator_name("paper", "auto") == "paper-mapping"
     assert estimator_name("baseline", "auto") == "paper-mapping"

@@ -19,7 +19,7 @@ from linewalk.core.params.base import ParameterError
 from linewalk.edge.cli.main import main
 from linewalk.running.planning.check import check_mission
 from linewalk.running.sim.result import EnergyAudit, SimulationResult
-from linewalk.running.sim.simulator import controller_ambient, simulate
+from linewalk.running.sim.simulator import simulate
 
 #: a short section that stops to cool at 40 °C with a 48 °C flange limit (test_simulation's)
 ROWS = [("A", 600.0, 300.0), ("B", 600.0, 250.0), ("C", None, 240.0)]
@@ -184,7 +184,7 @@ def test_the_observer_and_the_check_see_the_plants_ambient_function(tmp_path: Pa
     # over the robot's allowed lateness, tests/control/test_weather_forecast.py)
     check = check_mission(m, strategy="paper", late_s=0.0)
     assert check.run is not None and check.run.metadata["weather"] == str(forecast)
-    _, model_ambient = controller_ambient(m, m.drivetrain(), 20.0, m.motor_air())
+    _, model_ambient, _ = m.controller_model(20.0, m.motor_air())
     assert check.run.metadata["model_ambient_c"] == model_ambient
     assert model_ambient == 20.0  # the night: 20 °C and no sun over the run's expected time
     late = check_mission(m, strategy="paper")

@@ -49,10 +49,13 @@ class BrakingPolicy(Protocol):
     def reset(self) -> None: ...
 
 
-class SupervisedController(Protocol):
-    """What the simulator needs of a controller: the step interface plus its supervisor."""
+class StrategyController(Protocol):
+    """A strategy's own controller, which the supervisor is put above
+    (:class:`linewalk.control.safety.supervised.Supervised`): the step interface, its control
+    period and its stop-and-cool rule."""
 
-    period_s: float
+    @property
+    def period_s(self) -> float: ...
 
     @property
     def name(self) -> str: ...
@@ -77,26 +80,33 @@ class MissionController:
         policy: BrakingPolicy | None,
         limits: SafetyLimits,
         control_period_s: float,
+        *,
+        preview_line: LineSection | None = None,
+        servo_share: Callable[[Measurement, float], tuple[float, str]] | None = None,
+        descent_speed: Callable[[Measurement, float], float] | None = None,
+        early_resume: Callable[[Measurement, WindingEstimate], str] | None = None,
     ):
+        """``preview_line``: the ledger for a slope preview (brake for the slope at the end of
+        the coming step when it is steeper: at a tower the wire's slope changes abruptly);
+        ``servo_share``: a split of the driving torque in servo mode, (measurement, speed
+        setpoint) → (front share of the wheel force, binding), None keeping the amplifiers'
+        own; ``descent_speed``: a choice of the descent speed, (measurement, the robot's descent
+        speed) → the reference on a descent [m/s], None keeping the robot's; ``early_resume``:
+        the stop-and-cool rule's early release (:class:`SafetySupervisor`)."""
         self.name = name
         self.model = BrakingModel(drivetrain, ambient_c)
         self.policy = policy
         self.period_s = control_period_s
-        self.safety = SafetySupervisor(limits, drivetrain.robot.clamp.max_engage_speed_m_per_s)
+        self.safety = SafetySupervisor(
+            limits, drivetrain.robot.clamp.max_engage_speed_m_per_s, early_resume=early_resume
+        )
         self._braking = False
         self._starting = False  # bringing the robot up to speed in servo mode (see step)
         self._disturbance = 0.0  # braking force the model misses, estimated [N] (see step)
         self._last_brake: tuple[float, float, float, float] | None = None  # v, slope, I_1, u
-        #: optional split of the driving torque in servo mode: (measurement, speed setpoint) →
-        #: (front share of the wheel force, binding); None keeps the amplifiers' default split
-        self.servo_share: Callable[[Measurement, float], tuple[float, str]] | None = None
-        #: optional choice of the descent speed: (measurement, the robot's descent speed) →
-        #: the speed reference on a descent [m/s]; None keeps the robot's descent speed
-        self.descent_speed: Callable[[Measurement, float], float] | None = None
-        #: optional ledger for a slope preview: brake for the slope at the end of the coming
-        #: step when it is steeper (at a tower the wire's slope changes abruptly; a strategy
-        #: that knows the ledger sets it)
-        self.preview_line: LineSection | None = None
+        self.servo_share = servo_share
+        self.descent_speed = descent_speed
+        self.preview_line = preview_line
 
     def previewed(self, m: Measurement) -> Measurement:
         """``m`` with the slope the coming step will see (:func:`previewed`)."""

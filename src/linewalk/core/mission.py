@@ -17,7 +17,12 @@ from linewalk.core.line.ledger import load_ledger
 from linewalk.core.line.section import LineSection
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError, build, unknown_name
-from linewalk.core.params.mission import ESTIMATORS, LINE_MODELS, STRATEGIES, MissionConfig
+from linewalk.core.params.mission import (
+    ESTIMATORS,
+    LINE_MODELS,
+    MissionConfig,
+    strategy_names,
+)
 from linewalk.core.params.records import (
     GearheadParams,
     HousingParams,
@@ -30,24 +35,7 @@ from linewalk.core.weather.series import Weather
 
 if TYPE_CHECKING:
     from linewalk.core.weather.air import MotorAir
-
-#: the estimator each strategy runs with under "auto": the paper's strategy (and the two simple
-#: ones it is compared with) with the paper's steady-state mapping, as published; the
-#: look-ahead strategies with the observer that belongs to them (issue 4: it follows the
-#: winding through transients, where the mapping jumps to the steady state at once, and leads
-#: the lagging flange sensor)
-STRATEGY_ESTIMATORS = {
-    "servo": "paper-mapping",
-    "baseline": "paper-mapping",
-    "paper": "paper-mapping",
-    "optimal": "observer",
-    "offline-optimum": "observer",
-}
-
-
-def estimator_name(strategy: str, estimator: str) -> str:
-    """The estimator a strategy runs with: ``estimator`` unless it is "auto"."""
-    return STRATEGY_ESTIMATORS.get(strategy, "paper-mapping") if estimator == "auto" else estimator
+    from linewalk.core.weather.forecast import PlanForecast
 
 
 @dataclass(frozen=True)
@@ -85,6 +73,23 @@ class Mission:
         surface = HousingSurface.calibrated(self.housing, self.front_motor, altitude)
         return MotorAir(weather, surface, robot_speed_cooling=self.config.robot_speed_cooling)
 
+    def controller_model(
+        self, ambient_c: float, air: MotorAir | None
+    ) -> tuple[Drivetrain, float, PlanForecast | None]:
+        """What the controllers of a run are built on: their model of the robot, their ambient
+        [°C] and the forecast their plans propagate. In one constant ambient ``ambient_c`` in
+        still air (``air`` None) the mission's drivetrain there, and no forecast; in the weather
+        on the motors ``air``, its design point over the mission's expected time (R_th2 at its
+        weakest wind, the highest sol-air ambient: :meth:`MotorAir.design`) and its forecast."""
+        drivetrain = self.drivetrain()
+        if air is None:
+            return drivetrain, ambient_c, None
+        from linewalk.core.weather.air import expected_duration_s
+        from linewalk.core.weather.forecast import PlanForecast
+
+        model, model_ambient = air.design(drivetrain, expected_duration_s(self.line, self.robot))
+        return model, model_ambient, PlanForecast(air, model)
+
     def drivetrain(self, thermal_scale: float = 1.0) -> Drivetrain:
         return Drivetrain.build(
             self.robot, self.front_motor, self.rear_motor, self.gearhead, thermal_scale
@@ -118,7 +123,7 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     data, weather = load_mission_weather(data, base_dir, source)
     config = build(MissionConfig, data, source)
     for field, value, valid in (
-        ("strategy", config.strategy, STRATEGIES),
+        ("strategy", config.strategy, strategy_names()),
         ("estimator", config.estimator, ESTIMATORS),
         ("line_model", config.line_model, LINE_MODELS),
     ):

@@ -189,18 +189,22 @@ class OptimalController:
         )
         self._events: deque[ControlEvent] = deque(maxlen=MAX_PENDING_EVENTS)
         self._policy = _AllocatorPolicy(self, paper or PaperStrategyParams())
+        faster = params.max_descent_speed_m_per_s is not None
         self.inner = MissionController(
-            name, drivetrain, ambient_c, self._policy, limits, control_period_s
+            name,
+            drivetrain,
+            ambient_c,
+            self._policy,
+            limits,
+            control_period_s,
+            preview_line=line,
+            descent_speed=self._descent_speed if faster else None,
+            early_resume=self.may_resume if params.early_resume else None,
         )
         self.allocator = OptimalAllocator(
             drivetrain, line, ambient_c, params, self.inner.model, limits, supervisor, forecast
         )
-        self.inner.preview_line = line
-        if params.max_descent_speed_m_per_s is not None:
-            self.inner.descent_speed = self._descent_speed
         self._line_end_m = line.total_arc_length_m
-        if params.early_resume:
-            self.inner.safety.early_resume = self.may_resume
         self._resume_checked_s = -math.inf
         self.last_plan: Plan | None = None
         self.compute_times_s: list[float] = []
@@ -283,10 +287,6 @@ class OptimalController:
     def period_s(self) -> float:
         return self.inner.period_s
 
-    @period_s.setter
-    def period_s(self, value: float) -> None:
-        self.inner.period_s = value
-
     @property
     def safety(self) -> SafetySupervisor:
         return self.inner.safety
@@ -341,11 +341,12 @@ def build_optimal_controller(
     params: AllocatorParams | None = None,
     name: str = "optimal",
     forecast: PlanForecast | None = None,
+    period_s: float | None = None,
 ) -> OptimalController:
     """The ``optimal`` strategy's controller for a :class:`linewalk.core.mission.Mission` (its
     ``[optimal]`` settings unless ``params`` are given; ``bound_k`` overrides the bound);
     ``forecast``: the weather its plans propagate over their horizon (else the measured
-    ambient of now holds over it)."""
+    ambient of now holds over it); ``period_s``: the control period (the mission's step)."""
     params = params or mission.config.optimal
     if bound_k is not None:
         params = params.model_copy(update={"temperature_difference_bound_k": bound_k})
@@ -357,7 +358,7 @@ def build_optimal_controller(
         ambient_c,
         params,
         cfg.safety,
-        cfg.simulation.step_s,
+        cfg.simulation.step_s if period_s is None else period_s,
         cfg.supervisor,
         cfg.paper,
         forecast,

@@ -16,7 +16,7 @@ current coefficients are 0. The initial state is fixed by the bounds of the firs
 |ΔT| bound and the thermal limits are the bounds of their rows. Padding segments (beyond the
 end of the route) step the state by the identity and carry nothing.
 
-Per segment (:mod:`linewalk.running.planning.offline` describes the transcription in words):
+Per segment (:mod:`linewalk.control.optimal.offline` describes the transcription in words):
 - braking: I_1 = b·(k_1·I_1 + k_2·i_2 = F/f_ps − T_f1 − T_f2 closed with the shortfall), the
   chopper waveform ties i_2 to u at the rear winding's temperature, eq. 13, the converter's
   zero-power limit, min(converter rating, derated rating, adhesion μ·N_front), charge

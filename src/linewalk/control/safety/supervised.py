@@ -34,11 +34,6 @@ class Supervised:
     def period_s(self) -> float:
         return float(self.inner.period_s)
 
-    @period_s.setter
-    def period_s(self, value: float) -> None:
-        self.inner.period_s = value
-        self.supervisor.period_s = value
-
     @property
     def safety_state(self) -> SafetyState:
         return self.inner.safety_state

@@ -12,8 +12,21 @@ from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.params.weather import WeatherParams
 
-#: the strategies a mission may name
+#: the strategies linewalk has (:data:`linewalk.control.assemble.STRATEGIES` builds them)
 STRATEGIES = ("servo", "baseline", "paper", "optimal", "offline-optimum")
+#: the names a mission may give its ``strategy``: linewalk's own, and those a program registered
+#: (:func:`linewalk.control.assemble.register_strategy`) before it loads the mission
+_strategy_names: dict[str, None] = dict.fromkeys(STRATEGIES)
+
+
+def strategy_names() -> tuple[str, ...]:
+    """Every strategy a mission may name now (:data:`STRATEGIES` and the registered ones)."""
+    return tuple(_strategy_names)
+
+
+def add_strategy_name(name: str) -> None:
+    """Let missions name a registered strategy (called by the assembly's registry)."""
+    _strategy_names[name] = None
 
 
 #: the wire the robot rides: bending under its weight (`line.loaded.LoadedSection`, issue 15) or
@@ -22,7 +35,7 @@ LINE_MODELS = ("loaded", "unloaded")
 
 
 #: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
-#: "auto" (each strategy's own, STRATEGY_ESTIMATORS)
+#: "auto" (each strategy's own: :func:`linewalk.control.assemble.estimator_name`)
 ESTIMATORS = ("auto", "paper-mapping", "observer")
 
 

@@ -107,7 +107,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     limit and the ΔT bound held (perfect knowledge, a CasADi/IPOPT trajectory optimisation)."""
     import csv
 
-    from linewalk.running.planning.offline import offline_optimum
+    from linewalk.control.optimal.offline import offline_optimum
 
     mission = load_mission(args.mission)
     bound = (
@@ -183,15 +183,15 @@ def _strategy_list(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from linewalk.control.assemble import strategy_entry
     from linewalk.edge.io.report import format_comparison_table, write_compare_report
-    from linewalk.running.sim.simulator import build_controller, simulate
+    from linewalk.running.sim.simulator import simulate
 
     names = _strategy_list(args.strategies)
     mission = load_mission(args.mission)
     ambient = run_ambient_c(mission.config, args.ambient_c, "--ambient-c")
-    drivetrain = mission.drivetrain()
     for name in names:  # fail on a misspelt name before spending time on the others
-        build_controller(name, mission, drivetrain, ambient)
+        strategy_entry(name)
     out = Path(args.out)
     results: dict[str, SimulationResult] = {}
     for name in names:

@@ -6,7 +6,8 @@
                   mission controller unless stopped)
                   outbox.append(telemetry record); alarms on their rising edge
 
-The controller object is the one the simulator uses (``build_controller``); it runs unchanged.
+The controller object is the one the simulator uses (:mod:`linewalk.control.assemble`); it
+runs unchanged.
 Operator commands arrive on the MQTT thread, are verified there (signature, expiry, counter) and
 queued; the control loop applies them at the start of its next period, so the controller is only
 ever touched by the loop's own thread. An accepted ``stop`` is written to the outbox database (with
@@ -28,11 +29,17 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from linewalk.control.assemble import (
+    build_controller,
+    build_estimator,
+    controller_setup,
+    estimator_name,
+)
 from linewalk.control.closed_loop import ClosedLoop, frozen_heap
 from linewalk.control.safety.supervised import Supervised
 from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
-from linewalk.core.mission import Mission, estimator_name
+from linewalk.core.mission import Mission
 from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.core.vocabulary import Binding, EventKind
 from linewalk.edge.runtime.hardware import Hardware
@@ -42,12 +49,6 @@ from linewalk.edge.runtime.plausibility import MeasurementCheck
 from linewalk.edge.telemetry.commands import CommandRejected, CommandVerifier
 from linewalk.edge.telemetry.outbox import Outbox
 from linewalk.edge.telemetry.schema import COMMANDS
-from linewalk.running.sim.simulator import (
-    build_controller,
-    build_estimator,
-    controller_ambient,
-    plan_forecast,
-)
 
 log = logging.getLogger("linewalk.edge.runtime")
 
@@ -117,15 +118,11 @@ class RobotRuntime(RuntimeRecords):
         self.telemetry_period_s = telemetry_period_s or self.step_s
         self.max_time_s = cfg.simulation.max_time_s if max_time_s is None else max_time_s
         self.on_record = on_record
-        drivetrain = mission.drivetrain()
         air = mission.motor_air()  # the forecast, where the mission has [weather]
-        model = controller_ambient(mission, drivetrain, cfg.ambient_temperature_c, air)
-        self.controller = build_controller(
-            strategy or cfg.strategy, mission, *model, plan_forecast(air, model[0])
-        )
-        self.controller.period_s = self.step_s
+        setup = controller_setup(mission, air=air, source="robot")
+        self.controller = build_controller(strategy or cfg.strategy, setup)
         self.estimator = build_estimator(
-            estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain, air
+            estimator_name(strategy or cfg.strategy, cfg.estimator), mission.drivetrain(), air
         )
         self.gate = OperatorGate(self.controller)
         #: every measurement of the hardware passes this before anything uses it

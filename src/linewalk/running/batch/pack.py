@@ -11,15 +11,15 @@ from typing import Any
 
 import numpy as np
 
+from linewalk.control.assemble import estimator_name, mission_envelope
 from linewalk.control.braking import BrakingModel
 from linewalk.control.safety.envelope import EnvelopeMap, Means
 from linewalk.core.line.loaded.section import LoadedSection
-from linewalk.core.mission import Mission, estimator_name
+from linewalk.core.mission import Mission
 from linewalk.core.models.battery import open_circuit_voltage_v
 from linewalk.core.models.thermal import time_constants_s
 from linewalk.running.batch import layout as L
 from linewalk.running.batch.scenario import Scenario, scenario_mission
-from linewalk.running.sim.build import mission_envelope
 
 __all__ = ["KERNEL_STRATEGIES", "Packed", "kernel_reason", "pack"]
 

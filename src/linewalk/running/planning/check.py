@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from linewalk.control.assemble import build_controller, controller_setup
 from linewalk.control.safety.envelope import MEANS_NAMES, Means
 from linewalk.core.interface import EventKind
 from linewalk.core.mission import Mission
@@ -168,7 +169,7 @@ def check_mission(
     energy prediction from (else one is made when ``simulate_run``, with a ``[weather]`` in
     the forecast's worst over ``late_s`` [s] later: default :func:`forecast_lateness_s`, 0 for
     the forecast as it is)."""
-    from linewalk.running.sim.simulator import build_controller, controller_ambient, simulate
+    from linewalk.running.sim.simulator import simulate
 
     cfg = mission.config
     strategy = strategy or cfg.strategy
@@ -177,10 +178,8 @@ def check_mission(
         env = run.envelope
     else:
         # the forecast's design point where the mission has [weather], as the run's controllers
-        dt, model_ambient = controller_ambient(
-            mission, mission.drivetrain(), ambient, mission.motor_air(ambient_c)
-        )
-        env = build_controller(strategy, mission, dt, model_ambient).supervisor.envelope
+        setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
+        env = build_controller(strategy, setup).supervisor.envelope
     margin = cfg.supervisor.stop_margin_m
     found = env.stretches(Means.ABOVE_RATING)
     first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)

@@ -7,9 +7,10 @@ simulated plant, with the record and the events only the plant's truth can give.
                 record what happened (truth and estimate at the same t); stop at an ending
 
 The plant's true state is read only for the record and for event detection, never by the
-controller or the estimator. Building the controller and estimator from names lives in
-:mod:`linewalk.running.sim.build` (re-exported here), the record in :mod:`linewalk.running.sim.record`, the
-event detection in :mod:`linewalk.running.sim.watch`.
+controller or the estimator. Building the controller and estimator from names is the one
+assembly, :mod:`linewalk.control.assemble` (the robot runtime, the check and the batch engine use it
+too); the record lives in :mod:`linewalk.running.sim.record`, the event detection in
+:mod:`linewalk.running.sim.watch`.
 """
 
 from __future__ import annotations
@@ -18,25 +19,23 @@ import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
+from linewalk.control.assemble import (
+    build_controller,
+    build_estimator,
+    controller_setup,
+    estimator_name,
+    supervise,
+)
 from linewalk.control.closed_loop import ClosedLoop
-from linewalk.control.controller import SupervisedController
+from linewalk.control.controller import StrategyController
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervised import Supervised
 from linewalk.core import event_details as details
 from linewalk.core.interface import Command, Estimator, Measurement, Mode, WindingEstimate
-from linewalk.core.mission import Mission, estimator_name
-from linewalk.core.params.mission import run_ambient_c, run_step_s
+from linewalk.core.mission import Mission
+from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.plant.simulated import EnergyFlows, SimulatedPlant
-from linewalk.running.sim.build import (
-    build_controller,
-    build_estimator,
-    controller_ambient,
-    mission_envelope,
-    plan_forecast,
-    strategy_controller,
-    supervise,
-)
 from linewalk.running.sim.record import (
     COLUMNS,
     SAFETY_CODES,
@@ -62,14 +61,7 @@ __all__ = [
     "SAFETY_CODES",
     "SIGNAL_UNITS",
     "STALL_ABORT_S",
-    "build_controller",
-    "build_estimator",
-    "controller_ambient",
-    "mission_envelope",
-    "plan_forecast",
     "simulate",
-    "strategy_controller",
-    "supervise",
 ]
 
 STALL_ABORT_S = 120.0
@@ -143,39 +135,42 @@ def simulate(
     ambient_c: float | None = None,
     step_s: float | None = None,
     estimator: Estimator | str | None = None,
-    controller: SupervisedController | None = None,
+    controller: StrategyController | None = None,
     progress: bool = False,
     on_step: Callable[[float, dict[str, float]], None] | None = None,
     air: MotorAir | None = None,
 ) -> SimulationResult:
     """Run a robot over the mission's section with a strategy; return labelled results.
 
-    ``estimator`` is an object with the Estimator step interface or a name from ESTIMATORS
-    (default: the mission's ``estimator``; "auto": the strategy's own, STRATEGY_ESTIMATORS).
-    ``air``: the weather on the motors (default: the mission's ``[weather]``, its ambient
-    shifted to start at ``ambient_c`` if given); the controllers are built for its design
-    point (:func:`controller_ambient`)."""
+    ``estimator`` is an object with the Estimator step interface or a name of
+    :data:`linewalk.control.assemble.ESTIMATORS` (default: the mission's ``estimator``; "auto":
+    the strategy's own). ``air``: the weather on the motors (default: the mission's
+    ``[weather]``, its ambient shifted to start at ``ambient_c`` if given); the controllers are
+    built for its design point (:func:`linewalk.control.assemble.controller_setup`)."""
     cfg = mission.config
     strategy = strategy or cfg.strategy
-    ambient = run_ambient_c(cfg, ambient_c, "simulate(ambient_c=...)")
-    h = run_step_s(cfg, step_s, "simulate(step_s=...)")
-    drivetrain = mission.drivetrain()
+    start_c = run_ambient_c(cfg, ambient_c, "simulate(ambient_c=...)")
     air = mission.motor_air(ambient_c) if air is None else air
+    setup = controller_setup(mission, start_c, step_s, air, "simulate")
+    h = setup.period_s
+    drivetrain = mission.drivetrain()
     plant = SimulatedPlant(
-        drivetrain, mission.line, ambient, 0.0, cfg.initial_temperature_c, cfg.simulation.seed, air
+        drivetrain,
+        mission.line,
+        start_c,
+        0.0,
+        cfg.initial_temperature_c,
+        cfg.simulation.seed,
+        air,
     )
     ambient = plant.ambient_c
     if estimator is None or isinstance(estimator, str):
         estimator = build_estimator(
             estimator_name(strategy, estimator or cfg.estimator), drivetrain, air
         )
-    model_dt, model_ambient = controller_ambient(mission, drivetrain, ambient, air)
     supervised = (
-        build_controller(strategy, mission, model_dt, model_ambient, plan_forecast(air, model_dt))
-        if controller is None
-        else supervise(controller, mission, model_dt, model_ambient)
+        build_controller(strategy, setup) if controller is None else supervise(controller, setup)
     )
-    supervised.period_s = h
     line = mission.line
     ids = line.tower_ids
     span_names = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
@@ -255,7 +250,9 @@ def simulate(
         "strategy": strategy,
         "ambient_temperature_c": ambient,
         **(
-            {} if air is None else {"weather": air.weather.source, "model_ambient_c": model_ambient}
+            {}
+            if air is None
+            else {"weather": air.weather.source, "model_ambient_c": setup.ambient_c}
         ),
         "step_s": h,
         "estimator": type(estimator).__name__,

@@ -1,5 +1,5 @@
 """The offline optimum's result: its trajectory on the position grid, and where it holds only
-by a slack (re-exported by :mod:`linewalk.running.planning.offline`)."""
+by a slack (re-exported by :mod:`linewalk.control.optimal.offline`)."""
 
 from __future__ import annotations
 

@@ -52,6 +52,7 @@ from linewalk.control.optimal import (
     build_route,
     route_speed_at,
 )
+from linewalk.control.optimal.offline_result import OfflineResult
 from linewalk.control.optimal.window_nlp import (
     BOUND_PENALTY_J_PER_K,
     SERVO_COPPER_WEIGHT,
@@ -60,8 +61,8 @@ from linewalk.control.optimal.window_nlp import (
 )
 from linewalk.control.optimal.window_table import WindowLimits, charge_power_w, segment_table
 from linewalk.core.interface import Measurement, WindingEstimate
+from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
-from linewalk.running.planning.offline_result import OfflineResult
 
 if TYPE_CHECKING:
     from linewalk.core.drivetrain import Drivetrain
@@ -101,17 +102,14 @@ def offline_optimum(
     optimum is the benchmark of the online plans, which see the same forecast); the windings
     and housings start at the forecast's air temperature unless the mission gives them."""
     cfg = mission.config
-    from linewalk.core.params.mission import run_ambient_c
-
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
     if drivetrain is None:
-        from linewalk.running.sim.build import controller_ambient, plan_forecast
-
-        air = mission.motor_air(ambient_c)
-        dt, ambient = controller_ambient(mission, mission.drivetrain(), ambient, air)
+        dt, ambient, design_forecast = mission.controller_model(
+            ambient, mission.motor_air(ambient_c)
+        )
         if forecast is None and use_forecast:
-            forecast = plan_forecast(air, dt)
+            forecast = design_forecast
     else:
         dt = drivetrain
     if not use_forecast:
@@ -208,6 +206,46 @@ class OfflineSchedulePolicy:
         return self.result.front_current_at(m.position_m), "offline_schedule"
 
 
+class OfflineController(MissionController):
+    """The ``offline-optimum`` strategy's controller: the mission controller replaying an
+    offline optimum's front-current schedule, its servo split and (when its settings let it
+    choose one) its descent speed; its ``route``'s descent speeds are the references the
+    supervisor's envelope is built for."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        drivetrain: Drivetrain,
+        ambient_c: float,
+        result: OfflineResult,
+        params: AllocatorParams,
+        period_s: float,
+    ) -> None:
+        self.offline_result = result
+        self.route = result.route
+        self._top_speed_m_per_s = params.max_descent_speed_m_per_s
+        super().__init__(
+            "offline-optimum",
+            drivetrain,
+            ambient_c,
+            OfflineSchedulePolicy(result),
+            mission.config.safety,
+            period_s,
+            preview_line=mission.line,  # the schedule knows the ledger, like `optimal`
+            servo_share=self._servo_share,
+            descent_speed=None if self._top_speed_m_per_s is None else self._descent_speed,
+        )
+
+    def _servo_share(self, m: Measurement, speed_m_per_s: float) -> tuple[float, str]:
+        return self.offline_result.servo_front_share_at(m.position_m), "offline_schedule"
+
+    def _descent_speed(self, m: Measurement, reference: float) -> float:
+        top = self._top_speed_m_per_s
+        assert top is not None
+        lead_s = self.model.speed_time_constant_s
+        return route_speed_at(self.route, m, lead_s, reference, top, self.period_s)
+
+
 def build_offline_controller(
     mission: Mission,
     drivetrain: Drivetrain,
@@ -217,10 +255,11 @@ def build_offline_controller(
     result: OfflineResult | None = None,
     params: AllocatorParams | None = None,
     forecast: PlanForecast | None = None,
-) -> MissionController:
-    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay its
-    front-current schedule, its servo split and (when ``params`` let it choose one) its
-    descent speed; ``forecast``: the weather over the mission (:func:`offline_optimum`)."""
+    period_s: float | None = None,
+) -> OfflineController:
+    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay
+    (:class:`OfflineController`); ``forecast``: the weather over the mission
+    (:func:`offline_optimum`); ``period_s``: the control period (the mission's step)."""
     params = params or mission.config.optimal
     result = result or offline_optimum(
         mission,
@@ -231,26 +270,5 @@ def build_offline_controller(
         drivetrain=drivetrain if mission.weather else None,
         forecast=forecast,
     )  # with [weather], the controller's design point
-    cfg = mission.config
-    controller = MissionController(
-        "offline-optimum",
-        drivetrain,
-        ambient_c,
-        OfflineSchedulePolicy(result),
-        cfg.safety,
-        cfg.simulation.step_s,
-    )
-    controller.offline_result = result  # type: ignore[attr-defined]
-    controller.route = result.route  # type: ignore[attr-defined]  # its descent speeds
-    controller.preview_line = mission.line  # the schedule knows the ledger, like `optimal`
-    controller.servo_share = lambda m, _speed: (
-        result.servo_front_share_at(m.position_m),
-        "offline_schedule",
-    )
-    top = params.max_descent_speed_m_per_s
-    if top is not None:
-        lead_s = controller.model.speed_time_constant_s
-        controller.descent_speed = lambda m, ref: route_speed_at(
-            result.route, m, lead_s, ref, top, controller.period_s
-        )
-    return controller
+    step = mission.config.simulation.step_s if period_s is None else period_s
+    return OfflineController(mission, drivetrain, ambient_c, result, params, step)

@@ -1,4 +1,4 @@
-"""The offline optimum (planning/offline.py): solved, within its constraints, consistent with
+"""The offline optimum (control/optimal/offline.py): solved, within its constraints, consistent with
 the physics (no bound → the maximum-power current everywhere), a tighter bound costs energy,
 and the online allocator comes within a few per cent of it on a short mission."""
 
@@ -9,7 +9,7 @@ import pytest
 from conftest import make_mission
 
 from linewalk.control.optimal import build_optimal_controller
-from linewalk.running.planning.offline import build_offline_controller, offline_optimum
+from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
 from linewalk.running.sim.simulator import simulate
 
 pytest.importorskip("casadi")
