@@ -60,7 +60,7 @@ def _sweep(
 
 
 def _report(label: str, run: Any, wall_s: float, out: Path, load_before: float) -> None:
-    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.store import SweepStore
 
     rows = SweepStore(out).read("scenarios")
     ok = rows[rows["status"] == "ok"]
@@ -84,7 +84,7 @@ def compare(a: Path, b: Path) -> list[str]:
     row and column but those of RUN_COLUMNS, values equal (NaN equal to NaN)."""
     import pandas as pd
 
-    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.store import SweepStore
 
     found = []
     for table in ("scenarios", "spans", "events"):
@@ -203,7 +203,7 @@ def loaded_month(args: argparse.Namespace, folder: Path) -> None:
     import re
 
     from linewalk.core.params.sweep import load_sweep
-    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.store import SweepStore
 
     config = load_sweep(args.sweep)
     month = config.ambient_labels.index(args.loaded_month)

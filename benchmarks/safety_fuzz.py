@@ -1,5 +1,5 @@
 """Safety on lines nobody designed: generated (line, robot, ambient, strategy) cases, every
-invariant of :mod:`linewalk.running.sim.verify` checked on each.
+invariant of :mod:`linewalk.running.planning.verify` checked on each.
 
     python benchmarks/safety_fuzz.py [--cases 500] [--workers 2] [--max-spans 30] [--seed 0]
                                      [--strategies servo,baseline,paper,optimal,offline-optimum]
@@ -33,8 +33,8 @@ from linewalk.core.line import generate as gen
 from linewalk.core.mission import generated_mission
 from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
+from linewalk.running.planning.verify import INVARIANTS, violations
 from linewalk.running.sim.simulator import simulate
-from linewalk.running.sim.verify import INVARIANTS, violations
 
 
 def case_weather(seed: int, ambient_c: float, weather: bool) -> dict[str, float] | None:

@@ -93,8 +93,8 @@ def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
     pytest.importorskip("distributed")
     from linewalk.core.line.ledger import parse_ledger
     from linewalk.core.params.sweep import load_sweep
-    from linewalk.edge.io.sweep_store import SweepStore
     from linewalk.running.sweep.scenarios import expand
+    from linewalk.running.sweep.store import SweepStore
 
     path = EXAMPLES / "network-sweep.toml"
     config = load_sweep(path)

@@ -316,6 +316,20 @@ FORMULAS = {
     "force per shaft torque": r"ratio / \([\w.]*(back_driving_efficiency|eta_back)",
     "adhesion μ·N": r"(mu|adhesion_coefficient) \* max\(",
     "servo voltage limit": r"(0\.95|SERVO_VOLTAGE_SHARE) \* [\w.]*bus",
+    "rolling resistance f·W·cos θ": r"(coefficient\w*|P_ROLLING\]) \* \(?[\w.]*weight\w* \* (math\.)?cos\(",
+}
+
+#: compositions and constants that are not leaf equations: each written once, in its own home
+#: (the plant, the kernel, the allocator, the supervisor and the robot runtime call it)
+COMPOSITIONS = {
+    "the clamp-speed fraction": (
+        r"CLAMP_SPEED_FRACTION = |\b0\.8 \* [\w.\[]*(clamp|CLAMP)",
+        "core/params/safety.py",
+    ),
+    "the adhesion currents (both wheels' braking current within μ·N)": (
+        r"braking_current_a\([\w.]*adhesion_limit_n\(",
+        "control/optimal/limits.py",
+    ),
 }
 
 
@@ -341,6 +355,29 @@ def test_each_formula_is_written_once(formula):
     ]
     assert len(hits) == 1, f"{formula}: {hits}"
     assert hits[0].startswith("core/models/"), hits
+
+
+@pytest.mark.parametrize("composition", sorted(COMPOSITIONS))
+def test_each_composition_is_written_once(composition):
+    pattern, home = COMPOSITIONS[composition]
+    hits = sorted({str(p.relative_to(SRC)) for p, text in _sources() if re.search(pattern, text)})
+    assert hits == [home], f"{composition}: {hits}"
+
+
+def test_the_composition_patterns_match_the_copies():
+    """The patterns are not vacuous: each matches the copies as they were written inline."""
+    copies = {
+        "the clamp-speed fraction": "if clamped or abs(speed) <= 0.8 * p[P_CLAMP_V]:",
+        "the adhesion currents (both wheels' braking current within μ·N)": (
+            "adh_f = max(gearhead.braking_current_a(robot_model.adhesion_limit_n(mu, n_front), "
+            "fps, tf1, k1), 0.0)"
+        ),
+    }
+    for composition, text in copies.items():
+        assert re.search(COMPOSITIONS[composition][0], _flat(text)), composition
+    rolling = FORMULAS["rolling resistance f·W·cos θ"]
+    assert re.search(rolling, "rolling = p[P_ROLLING] * weight * math.cos(slope)")
+    assert re.search(rolling, "robot.rolling_resistance_coefficient * self._weight * math.cos(s)")
 
 
 def test_the_patterns_match_their_own_formula():

@@ -1,5 +1,6 @@
-"""The shape the code keeps (issue 11): no module in src/ over 400 lines, and no import of another
-package's private names (a leading underscore is a package's own business)."""
+"""The shape the code keeps (issue 21): cohesion instead of a line cap — no function over 80
+lines (bar the listed debt, which may only shrink), and no module importing another module's
+private name (a name used elsewhere is public and documented)."""
 
 from __future__ import annotations
 
@@ -10,56 +11,104 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "linewalk"
 MODULES = sorted(SRC.rglob("*.py"))
-MAX_LINES = 400
+MAX_FUNCTION_LINES = 80
+#: functions still over the limit, by "module path:qualified name" (issue 21's debt: each is
+#: split when its code is next changed; a listed function that is split must leave the list)
+LONG_FUNCTIONS: frozenset[str] = frozenset(
+    {
+        # the allocator's inner loop, written flat for speed (locals, no calls per segment)
+        "control/optimal/predictor.py:Predictor.rollout",
+        "edge/cli/ground.py:ground_parser",
+        "edge/cli/main.py:build_parser",
+        "edge/cli/robot.py:robot_parser",
+        "edge/cli/robot.py:_robot_run",
+        "edge/io/plots_compare.py:plot_compare",
+        "edge/io/plots_run.py:plot_temperatures",
+        "edge/io/plots_run.py:plot_envelope",
+    }
+)
 
 
-def _module_name(path: Path) -> str:
-    parts = path.relative_to(SRC.parent).with_suffix("").parts
+def _module_name(path: Path, src: Path = SRC) -> str:
+    parts = path.relative_to(src.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _package(module: str, is_package: bool) -> str:
-    return module if is_package else module.rpartition(".")[0]
+def long_functions(path: Path, limit: int = MAX_FUNCTION_LINES) -> dict[str, int]:
+    """Every function (methods and nested functions too) of ``path`` longer than ``limit``
+    lines, decorators and docstring included, by "relative path:qualified name"."""
+    found: dict[str, int] = {}
+    rel = path.relative_to(SRC).as_posix() if path.is_relative_to(SRC) else path.name
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+                name = f"{prefix}{child.name}"
+                if not isinstance(child, ast.ClassDef):
+                    first = min([child.lineno, *(d.lineno for d in child.decorator_list)])
+                    lines = (child.end_lineno or child.lineno) - first + 1
+                    if lines > limit:
+                        found[f"{rel}:{name}"] = lines
+                visit(child, name + ".")
+            else:
+                visit(child, prefix)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")), "")
+    return found
 
 
-@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(SRC)))
-def test_no_module_over_400_lines(path: Path) -> None:
-    lines = len(path.read_text(encoding="utf-8").splitlines())
-    assert lines <= MAX_LINES, f"{path.relative_to(SRC)}: {lines} lines"
+def test_no_function_over_80_lines() -> None:
+    found = {k: v for p in MODULES for k, v in long_functions(p).items()}
+    new = {k: v for k, v in found.items() if k not in LONG_FUNCTIONS}
+    assert new == {}, "split these functions (one concept each)"
 
 
-def _private_imports(path: Path) -> list[str]:
-    here = _package(_module_name(path), path.name == "__init__.py")
+def test_the_debt_list_only_shrinks() -> None:
+    """A listed function that is now short (or gone) leaves the list."""
+    found = {k for p in MODULES for k in long_functions(p)}
+    assert sorted(LONG_FUNCTIONS - found) == []
+
+
+def test_the_length_check_sees_one(tmp_path: Path) -> None:
+    body = "\n".join(f"        x{i} = {i}" for i in range(85))
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        f"class A:\n    @staticmethod\n    def long():\n{body}\n    def short():\n        pass\n"
+    )
+    assert long_functions(probe) == {"probe.py:A.long": 87}
+
+
+def private_imports(path: Path, src: Path = SRC) -> list[str]:
+    """``from linewalk.x import _name`` in ``path`` where ``linewalk.x`` is another module."""
+    here = _module_name(path, src) if path.is_relative_to(src.parent) else path.stem
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if not isinstance(node, ast.ImportFrom) or not (node.module or "").startswith("linewalk"):
             continue
-        source = node.module or ""
-        source_is_package = (SRC.parent / source.replace(".", "/") / "__init__.py").exists()
-        there = _package(source, source_is_package)
         for alias in node.names:
-            if alias.name.startswith("_") and not alias.name.startswith("__") and there != here:
-                found.append(f"{_module_name(path)} imports {source}.{alias.name}")
+            private = alias.name.startswith("_") and not alias.name.startswith("__")
+            if private and node.module != here:
+                found.append(f"{here} imports {node.module}.{alias.name}")
     return found
 
 
-def test_no_import_of_another_packages_private_names() -> None:
-    found = [f for path in MODULES for f in _private_imports(path)]
+@pytest.mark.parametrize("folder", ["src", "tests", "benchmarks", "examples"])
+def test_no_import_of_another_modules_private_names(folder: str) -> None:
+    root = SRC.parents[1] / folder
+    found = [f for path in sorted(root.rglob("*.py")) for f in private_imports(path)]
     assert found == []
 
 
 def test_the_private_import_check_sees_one(tmp_path: Path) -> None:
-    """The check is not vacuous: a module of linewalk.running.sim importing a private name of
-    linewalk.control is caught, one of linewalk.control importing its own package's is not."""
-    probe = SRC / "running" / "sim" / "_shape_probe.py"
-    own = SRC / "control" / "_shape_probe_own.py"
-    try:
-        probe.write_text("from linewalk.control.braking import _private\n", encoding="utf-8")
-        own.write_text("from linewalk.control.braking import _private\n", encoding="utf-8")
-        assert _private_imports(probe) == [
-            "linewalk.running.sim._shape_probe imports linewalk.control.braking._private"
-        ]
-        assert _private_imports(own) == []
-    finally:
-        probe.unlink(missing_ok=True)
-        own.unlink(missing_ok=True)
+    """The check is not vacuous: a module importing another module's private name is caught,
+    even within its own package; its own private names are its business."""
+    src = tmp_path / "linewalk"
+    (src / "control").mkdir(parents=True)
+    probe = src / "control" / "probe.py"
+    probe.write_text(
+        "from linewalk.control.braking import _private\nfrom linewalk.control.probe import _own\n",
+        encoding="utf-8",
+    )
+    assert private_imports(probe, src) == [
+        "linewalk.control.probe imports linewalk.control.braking._private"
+    ]

@@ -34,10 +34,10 @@ from linewalk.core.mission import generated_mission, load_mission, mission_from_
 from linewalk.core.models.robot import normal_loads_n
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
+from linewalk.running.planning.verify import AUDIT_TOLERANCE_PERCENT
 from linewalk.running.plant.simulated import SimulatedPlant
 from linewalk.running.sim.result import EnergyAudit
 from linewalk.running.sim.simulator import simulate
-from linewalk.running.sim.verify import AUDIT_TOLERANCE_PERCENT
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "examples" / "reference-114-119.toml"
@@ -309,7 +309,7 @@ def test_the_check_sees_the_steepest_climb_where_the_front_wheel_reaches_a_tower
     run's drive shortfall there was in no listed stretch of the check (check_agreement)."""
     from linewalk.core.line import generate as gen
     from linewalk.running.planning.check import check_mission
-    from linewalk.running.sim.verify import violations
+    from linewalk.running.planning.verify import violations
 
     spans, robot, ambient = gen.random_case(114)
     mission = generated_mission(spans[:2], robot, ambient, "paper")

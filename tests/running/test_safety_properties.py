@@ -1,5 +1,5 @@
 """Safe on any line (issue 9), as properties over generated cases: for every strategy on every
-generated (line, robot, ambient), the invariants of :mod:`linewalk.running.sim.verify` hold — speed
+generated (line, robot, ambient), the invariants of :mod:`linewalk.running.planning.verify` hold — speed
 within 1.05 × the robot's maximum, no winding, housing or encoder limit exceeded, the energy
 audit closed within 0.5 % of the energy exchanged, no empty battery, and the check before
 departure agrees with the run.
@@ -25,8 +25,8 @@ from linewalk.core.mission import generated_mission, load_mission
 from linewalk.core.params import presets
 from linewalk.core.params.mission import STRATEGIES
 from linewalk.running.planning.check import check_mission
+from linewalk.running.planning.verify import violations
 from linewalk.running.sim.simulator import simulate
-from linewalk.running.sim.verify import violations
 
 REGRESSIONS = Path(__file__).parents[1] / "data" / "regressions"
 BASE = presets.load("robot", "default")

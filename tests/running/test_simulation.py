@@ -424,8 +424,8 @@ def test_mission_names_its_estimator(tmp_path: Path):
 def test_each_strategy_runs_with_its_own_estimator_under_auto(reference_mission):
     import dataclasses
 
-    from linewalk.control.estimation.observer import WindingObserver
     from linewalk.control.assemble import estimator_name
+    from linewalk.control.estimation.observer import WindingObserver
 
     assert estimator_name("paper", "auto") == "paper-mapping"
     assert estimator_name("baseline", "auto") == "paper-mapping"

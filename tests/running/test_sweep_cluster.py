@@ -17,9 +17,9 @@ import pytest
 from linewalk.core.params.base import ParameterError
 from linewalk.core.params.sweep import load_sweep
 from linewalk.edge.cli.main import main
-from linewalk.edge.io.sweep_store import SweepStore
 from linewalk.running.sweep.cluster import run_sweep
 from linewalk.running.sweep.scenarios import expand
+from linewalk.running.sweep.store import SweepStore
 
 pytest.importorskip("distributed")
 

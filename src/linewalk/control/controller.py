@@ -20,7 +20,7 @@ from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.line.section import LineSection
-from linewalk.core.params.safety import SafetyLimits
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION, SafetyLimits
 from linewalk.core.vocabulary import Binding
 
 #: a start from standstill on a descent runs in servo mode up to this fraction of the
@@ -163,13 +163,8 @@ class MissionController:
         m = self.previewed(m)
         braked_last = self._last_brake
         self._last_brake = None  # set again below if this step brakes
-        if state is SafetyState.STOPPING:
-            self._braking = False
-            if m.clamped or abs(m.speed_m_per_s) <= 0.8 * self.safety.clamp_speed_m_per_s:
-                return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
-            return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=Binding.THERMAL_STOP)
-        if state is SafetyState.HOLDING:
-            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        if state is SafetyState.STOPPING or state is SafetyState.HOLDING:
+            return self._thermal_stop(m, state)
         slope = m.slope_angle_rad
         reference = self.model.reference_speed_m_per_s(slope)
         if self.descent_speed is not None and slope < 0.0:
@@ -177,28 +172,9 @@ class MissionController:
         if self.policy is None:
             return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
         demand = self.model.braking_demand_n(slope, m.speed_m_per_s, reference)
-        need = -self.model.required_force_n(slope, reference)
-        friction = self.model.friction_force_n()
-        slow = m.clamped or m.speed_m_per_s < SERVO_START_FRACTION * reference
-        if self._braking and need < friction + BRAKE_EXIT_MARGIN_N:
-            self._braking = False
-        elif not self._braking and need > friction + BRAKE_ENTER_MARGIN_N:
-            self._braking = True
-            self._starting = slow
-            self.policy.reset()
-        if self._braking and slow:
-            # below the reference speed (a start from standstill, the end of a stop, a climb's
-            # top) the servo amplifiers bring the robot up to it: unpowered braking has little
-            # back-EMF to act with there, and on a steep slope the robot would gain far more
-            # than the reference within a control period
-            self._starting = (
-                self._starting or m.clamped or m.speed_m_per_s <= self.safety.clamp_speed_m_per_s
-            )
-            if self._starting:
-                return Command(
-                    Mode.SERVO, speed_setpoint_m_per_s=reference, binding=Binding.SERVO_START
-                )
-        self._starting = False
+        start = self._servo_start(m, reference, self.policy)
+        if start is not None:
+            return start
         if not self._braking:
             if self.servo_share is None:
                 return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
@@ -226,3 +202,43 @@ class MissionController:
             alloc.rear_duty,
         )
         return alloc.command(binding)
+
+    def _thermal_stop(self, m: Measurement, state: SafetyState) -> Command:
+        """Stop-and-cool: slow to the clamp's speed with the servo amplifiers, then hold."""
+        if state is SafetyState.HOLDING:
+            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        self._braking = False
+        if (
+            m.clamped
+            or abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * self.safety.clamp_speed_m_per_s
+        ):
+            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=Binding.THERMAL_STOP)
+
+    def _servo_start(
+        self, m: Measurement, reference: float, policy: BrakingPolicy
+    ) -> Command | None:
+        """Enter or leave braking by the slope's need (with a margin each way); while braking
+        below the reference speed (a start from standstill, the end of a stop, a climb's top)
+        the servo amplifiers bring the robot up to it: unpowered braking has little back-EMF to
+        act with there, and on a steep slope the robot would gain far more than the reference
+        within a control period. The servo start's command, or None."""
+        need = -self.model.required_force_n(m.slope_angle_rad, reference)
+        friction = self.model.friction_force_n()
+        slow = m.clamped or m.speed_m_per_s < SERVO_START_FRACTION * reference
+        if self._braking and need < friction + BRAKE_EXIT_MARGIN_N:
+            self._braking = False
+        elif not self._braking and need > friction + BRAKE_ENTER_MARGIN_N:
+            self._braking = True
+            self._starting = slow
+            policy.reset()
+        if self._braking and slow:
+            self._starting = (
+                self._starting or m.clamped or m.speed_m_per_s <= self.safety.clamp_speed_m_per_s
+            )
+            if self._starting:
+                return Command(
+                    Mode.SERVO, speed_setpoint_m_per_s=reference, binding=Binding.SERVO_START
+                )
+        self._starting = False
+        return None

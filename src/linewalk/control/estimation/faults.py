@@ -231,9 +231,23 @@ class FlangeFaultMonitor:
         that model-only runs with the thermal parameters at both ends of their uncertainty
         predict (None: no band test yet), for slow drifts.
         """
+        if self._stuck(motor, t_s, value_c, model_change_k):
+            return False
+        z = (value_c - predicted_c) / math.sqrt(innovation_var_k2)
+        if not self._gate(motor, t_s, z, value_c - predicted_c):
+            return False
+        if band_c is not None and self._outside_band(motor, t_s, value_c, band_c):
+            return False
+        if self._cusum(motor, t_s, z):
+            return False
+        self._state[motor].last_good_s = t_s
+        return True
+
+    def _stuck(self, motor: str, t_s: float, value_c: float, model_change_k: float) -> bool:
+        """The stuck test: a run of identical readings longer than the noise allows, or while
+        the model moved; True if flagged."""
         s = self.settings
         st = self._state[motor]
-        # stuck
         if value_c == st.last_value_c:
             st.identical += 1
             st.model_change_k += model_change_k
@@ -247,70 +261,86 @@ class FlangeFaultMonitor:
         by_model = count >= s.stuck_min_samples and abs(
             st.model_change_k
         ) > s.stuck_model_change_sigma * math.sqrt(self.noise_var_k2)
-        if by_noise or by_model:
-            why = (
-                f"{count} identical readings"
-                if by_noise
-                else f"{count} identical readings while the model moved {st.model_change_k:+.2f} K"
+        if not (by_noise or by_model):
+            return False
+        why = (
+            f"{count} identical readings"
+            if by_noise
+            else f"{count} identical readings while the model moved {st.model_change_k:+.2f} K"
+        )
+        self.flag(motor, "stuck", t_s, st.frozen_since_s - self.sensor.sample_period_s, why)
+        return True
+
+    def _gate(self, motor: str, t_s: float, z: float, innovation_k: float) -> bool:
+        """The gate: a sample ``z`` σ from the prediction beyond the gate is not used, and a run
+        of them is a disagreement; True if the sample passes."""
+        s = self.settings
+        st = self._state[motor]
+        if not abs(z) > s.gate_sigma:  # (NaN passes, as a sample inside the gate)
+            st.gated = 0
+            return True
+        if st.gated == 0:
+            st.first_gated_s = t_s
+        st.gated += 1
+        if st.gated >= s.gate_consecutive:
+            self.flag(
+                motor,
+                "disagreement",
+                t_s,
+                st.first_gated_s - self.sensor.sample_period_s,
+                f"{st.gated} samples beyond {s.gate_sigma:g} σ (last {z:+.1f} σ, "
+                f"{innovation_k:+.2f} K)",
             )
-            self.flag(motor, "stuck", t_s, st.frozen_since_s - self.sensor.sample_period_s, why)
+        return False
+
+    def _outside_band(
+        self, motor: str, t_s: float, value_c: float, band_c: tuple[float, ...]
+    ) -> bool:
+        """Slow drift: the reading leaves the envelope of the model-only runs for a run of
+        samples; True if flagged."""
+        s = self.settings
+        st = self._state[motor]
+        low = min(band_c) - s.band_floor_k
+        high = max(band_c) + s.band_floor_k
+        if low <= value_c <= high:
+            st.outside_band = 0
             return False
-        # gate
-        z = (value_c - predicted_c) / math.sqrt(innovation_var_k2)
-        if abs(z) > s.gate_sigma:
-            if st.gated == 0:
-                st.first_gated_s = t_s
-            st.gated += 1
-            if st.gated >= s.gate_consecutive:
-                self.flag(
-                    motor,
-                    "disagreement",
-                    t_s,
-                    st.first_gated_s - self.sensor.sample_period_s,
-                    f"{st.gated} samples beyond {s.gate_sigma:g} σ (last {z:+.1f} σ, "
-                    f"{value_c - predicted_c:+.2f} K)",
-                )
+        st.outside_band += 1
+        if st.outside_band < s.band_consecutive:
             return False
-        st.gated = 0
-        # slow drift: the reading leaves the envelope of the model-only runs
-        if band_c is not None:
-            low = min(band_c) - s.band_floor_k
-            high = max(band_c) + s.band_floor_k
-            if low <= value_c <= high:
-                st.outside_band = 0
-            else:
-                st.outside_band += 1
-                if st.outside_band >= s.band_consecutive:
-                    # absorbed by the filter for an unknown time: suspect the whole history
-                    self.flag(
-                        motor,
-                        "drift",
-                        t_s,
-                        -math.inf,
-                        f"{st.outside_band} readings outside the model-only envelope "
-                        f"{low:.2f} … {high:.2f} °C (last {value_c:.2f} °C)",
-                    )
-                    return False
-        # drift: two-sided CUSUM
+        # absorbed by the filter for an unknown time: suspect the whole history
+        self.flag(
+            motor,
+            "drift",
+            t_s,
+            -math.inf,
+            f"{st.outside_band} readings outside the model-only envelope "
+            f"{low:.2f} … {high:.2f} °C (last {value_c:.2f} °C)",
+        )
+        return True
+
+    def _cusum(self, motor: str, t_s: float, z: float) -> bool:
+        """Drift: the two-sided CUSUM of the innovations; True if flagged."""
+        s = self.settings
+        st = self._state[motor]
         if st.cusum_up <= 0.0:
             st.cusum_up_zero_s = t_s
         if st.cusum_down <= 0.0:
             st.cusum_down_zero_s = t_s
         st.cusum_up = max(0.0, st.cusum_up + z - s.cusum_slack)
         st.cusum_down = max(0.0, st.cusum_down - z - s.cusum_slack)
-        if st.cusum_up > s.cusum_threshold or st.cusum_down > s.cusum_threshold:
-            up = st.cusum_up > s.cusum_threshold
-            since = (st.cusum_up_zero_s if up else st.cusum_down_zero_s) - s.cusum_onset_guard_s
-            self.flag(
-                motor,
-                "drift",
-                t_s,
-                since,
-                f"CUSUM of innovations {'upward' if up else 'downward'} "
-                f"{max(st.cusum_up, st.cusum_down):.1f} > {s.cusum_threshold:g}",
-            )
+        if not (st.cusum_up > s.cusum_threshold or st.cusum_down > s.cusum_threshold):
             return False
-        st.last_good_s = t_s
+        up = st.cusum_up > s.cusum_threshold
+        since = (st.cusum_up_zero_s if up else st.cusum_down_zero_s) - s.cusum_onset_guard_s
+        self.flag(
+            motor,
+            "drift",
+            t_s,
+            since,
+            f"CUSUM of innovations {'upward' if up else 'downward'} "
+            f"{max(st.cusum_up, st.cusum_down):.1f} > {s.cusum_threshold:g}",
+        )
         return True
 
     def cusum_statistics(self, motor: str) -> tuple[float, float]:

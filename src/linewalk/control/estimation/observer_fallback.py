@@ -25,31 +25,35 @@ def rollback(
     inputs recorded since, and ``current`` (this step's). ``history`` holds (time [s],
     snapshot, inputs) entries. Returns (the time of the state restored [s], 3σ of its winding
     and housing [K]) for the fallback's margin."""
-    index = 0
-    for i in range(len(history) - 1, -1, -1):
-        if history[i][0] <= since_s:
-            index = i
-            break
-        if history[i][0] >= settled_s:
-            index = i
     if not history:
         return t_s, (
             3.0 * math.sqrt(max(filt.p[0][0], 0.0)),
             3.0 * math.sqrt(max(filt.p[1][1], 0.0)),
         )
+    index = _restore_index(history, since_s, settled_s)
     snap = history[index][1]
     filt.restore(snap)
     for run in runs:
         run.x = list(snap[0])
-    for i in range(index + 1, len(history)):
-        inputs = history[i][2]
-        if inputs is not None:
-            filt.predict(*inputs)
-            for run in runs:
-                run.predict_mean(*inputs)
+    inputs = [history[i][2] for i in range(index + 1, len(history))]
     if current is not None and history[-1][0] < t_s:
-        filt.predict(*current)
-        for run in runs:
-            run.predict_mean(*current)
+        inputs.append(current)
+    for step in inputs:
+        if step is not None:
+            filt.predict(*step)
+            for run in runs:
+                run.predict_mean(*step)
     base = (3.0 * math.sqrt(max(snap[1][0][0], 0.0)), 3.0 * math.sqrt(max(snap[1][1][1], 0.0)))
     return history[index][0], base
+
+
+def _restore_index(history: deque[Any], since_s: float, settled_s: float) -> int:
+    """The snapshot to restore: the last at or before ``since_s``, else the oldest taken after
+    ``settled_s`` (else the first)."""
+    index = 0
+    for i in range(len(history) - 1, -1, -1):
+        if history[i][0] <= since_s:
+            return i
+        if history[i][0] >= settled_s:
+            index = i
+    return index

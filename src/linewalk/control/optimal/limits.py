@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.models.gearhead import braking_current_a
-from linewalk.core.models.robot import adhesion_limit_n, normal_loads_n
+from linewalk.core.models.robot import adhesion_limit_n, normal_loads_n, rolling_resistance_n
 
 
 def adhesion_currents_a(
@@ -22,7 +20,7 @@ def adhesion_currents_a(
     wheels braking the whole demand (braking loads the rear) [A]."""
     robot = dt.robot
     # the wire's tangential force on the robot: the wheels' (−demand) less rolling resistance
-    rolling = robot.rolling_resistance_coefficient * (weight_n * math.cos(slope))
+    rolling = rolling_resistance_n(robot.rolling_resistance_coefficient, weight_n, slope)
     tangential = -demand - rolling
     n_front, n_rear = normal_loads_n(
         robot.mass_kg, slope, tangential, robot.wheelbase_m, robot.centre_of_mass_below_wire_m

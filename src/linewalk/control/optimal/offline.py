@@ -104,17 +104,11 @@ def offline_optimum(
     cfg = mission.config
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
-    if drivetrain is None:
-        dt, ambient, design_forecast = mission.controller_model(
-            ambient, mission.motor_air(ambient_c)
-        )
-        if forecast is None and use_forecast:
-            forecast = design_forecast
-    else:
-        dt = drivetrain
-    if not use_forecast:
-        forecast = None
-    robot = dt.robot
+    dt = drivetrain
+    if dt is None:
+        dt, ambient, design = mission.controller_model(ambient, mission.motor_air(ambient_c))
+        forecast = design if forecast is None else forecast
+    forecast = forecast if use_forecast else None
     model = BrakingModel(dt, ambient)
     route: Route = build_route(
         mission.line,
@@ -122,44 +116,26 @@ def offline_optimum(
         grid_m,
         1e9,
         ambient + NOMINAL_WINDING_RISE_K,
-        params.adhesion(robot),
+        params.adhesion(dt.robot),
         params.max_descent_speed_m_per_s,
         params.speed_headroom,
         cfg.supervisor,
     )
     route = route.until(route.halt_m)  # the robot halts there: nothing beyond to plan
-    n = len(route.start_m)
-    front, rear = dt.front, dt.rear
     t0 = ambient if cfg.initial_temperature_c is None else cfg.initial_temperature_c
     segment_ambient = None
     if forecast is not None:
         segment_ambient = np.array(forecast.along(route.duration_s.tolist(), 0.0))
         if cfg.initial_temperature_c is None:
             t0 = forecast.air_temperature_c(0.0)
-    # the allocator's limits, margins included: the optimum is the benchmark of the online
-    # plans, on the same model and the same limits
-    limits = WindowLimits(
-        bound_k=bound_k,
-        winding_limit_c=min(
-            front.max_winding_temperature_c,
-            rear.max_winding_temperature_c,
-            cfg.safety.winding_stop_c,
-        )
-        - params.winding_margin_k,
-        housing_limit_c=min(cfg.safety.flange_stop_c, robot.encoder_max_temperature_c)
-        - params.housing_margin_k,
-        charge_power_w=charge_power_w(dt),
-        ambient_c=ambient,
-        segment_ambient_c=segment_ambient,
-    )
+    limits = _allocator_limits(mission, dt, params, bound_k, ambient, segment_ambient)
     table = segment_table(
-        route, dt, ambient, params.adhesion(robot), model.rated_front_a, params.servo_split
+        route, dt, ambient, params.adhesion(dt.robot), model.rated_front_a, params.servo_split
     )
-    nlp = WindowNLP(dt, model.rated_front_a, model.rated_rear_a, n, max_iterations)
+    nlp = WindowNLP(dt, model.rated_front_a, model.rated_rear_a, len(route.start_m), max_iterations)
     start = time.perf_counter()
     sol = nlp.solve(table, 0, [t0] * 4, limits)
     elapsed = time.perf_counter() - start
-    status = "Solve_Succeeded" if sol.success else sol.status
     return OfflineResult(
         energy_to_battery_wh=joules_to_wh(sol.energy_j),
         bound_k=bound_k,
@@ -175,10 +151,37 @@ def offline_optimum(
         bound_slack_k=sol.bound_slack_k,
         shortfall_n=sol.shortfall_n,
         thermal_limit_slack_k=sol.thermal_limit_slack_k,
-        solver_status=status,
+        solver_status="Solve_Succeeded" if sol.success else sol.status,
         solve_time_s=elapsed,
         grid_m=grid_m,
         route=route,
+    )
+
+
+def _allocator_limits(
+    mission: Mission,
+    dt: Drivetrain,
+    params: AllocatorParams,
+    bound_k: float,
+    ambient: float,
+    segment_ambient: np.ndarray | None,
+) -> WindowLimits:
+    """The allocator's limits, margins included: the optimum is the benchmark of the online
+    plans, on the same model and the same limits."""
+    cfg, front, rear = mission.config, dt.front, dt.rear
+    return WindowLimits(
+        bound_k=bound_k,
+        winding_limit_c=min(
+            front.max_winding_temperature_c,
+            rear.max_winding_temperature_c,
+            cfg.safety.winding_stop_c,
+        )
+        - params.winding_margin_k,
+        housing_limit_c=min(cfg.safety.flange_stop_c, dt.robot.encoder_max_temperature_c)
+        - params.housing_margin_k,
+        charge_power_w=charge_power_w(dt),
+        ambient_c=ambient,
+        segment_ambient_c=segment_ambient,
     )
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -112,63 +113,20 @@ def build_route(
     change = np.flatnonzero(np.diff(spans)) + 1
     after = np.searchsorted(change, np.arange(n), side="right")
     next_tower = np.append(change, n)[after]
-    threshold = brake_threshold_n(model)
-    braking = np.zeros(n, dtype=bool)
-    speed = np.zeros(n)
-    demand = np.zeros(n)
-    sf = np.zeros(n)
-    sr = np.zeros(n)
-    split = np.zeros((n, 7))  # ServoSplit fields per segment (zeros on braking segments)
-    for k, slope in enumerate(slopes):
-        ref = model.reference_speed_m_per_s(float(slope))
-        need = -model.required_force_n(float(slope), ref)
-        if need > threshold:
-            braking[k] = True
-            v = ref
-            top = max_descent_speed_m_per_s or ref
-            if top > ref and model.capacity_n(ref, nominal_winding_c) < need * (
-                1.0 + speed_headroom
-            ):
-                v = ref = _lowest_holding_speed(
-                    model, float(slope), ref, top, nominal_winding_c, speed_headroom
-                )
-            speed[k] = v
-            demand[k] = -model.required_force_n(float(slope), v)
-        else:
-            speed[k] = ref
-            sf[k], sr[k], split[k] = _servo_segment(dt, float(slope), ref, adhesion_coefficient)
+    loads = _segment_loads(
+        model,
+        slopes,
+        nominal_winding_c,
+        adhesion_coefficient,
+        max_descent_speed_m_per_s,
+        speed_headroom,
+    )
+    braking, speed, demand, sf, sr, split = loads
     halt = math.inf
     if supervisor is not None:
-        # the supervisor's speed envelope for these speeds: where it brakes with the servo
-        # amplifiers the route is a servo segment, and it ends where the robot halts
-        env = supervisor_envelope(
-            line,
-            model,
-            supervisor,
-            adhesion_coefficient,
-            lambda x: float(speed[min(max(int(np.searchsorted(edges, x, "right")) - 1, 0), n - 1)]),
-        )
-        for j in np.flatnonzero(braking):
-            if env.means[env.index_at(float(mids[j]))] >= Means.POWERED_BRAKING:
-                slope = float(slopes[j])
-                braking[j], demand[j] = False, 0.0
-                sf[j], sr[j], split[j] = _servo_segment(
-                    dt, slope, float(speed[j]), adhesion_coefficient
-                )
-        beyond = env.next_beyond(0.0)
-        if beyond is not None:
-            halt = max(float(env.start_m[beyond]) - supervisor.stop_margin_m, 0.0)
+        halt = _supervised(line, model, supervisor, adhesion_coefficient, edges, loads)
     length = np.diff(edges)
     omega = dt.motor_speed_per_speed_rad_per_m * speed
-    end = np.zeros(n, dtype=int)
-    # each segment's stretch: to the end of its own run of equal mode plus the run after it
-    runs = np.flatnonzero(np.diff(braking.astype(int))) + 1
-    bounds = np.concatenate(([0], runs, [n]))
-    for a_i in range(len(bounds) - 1):
-        stop = bounds[min(a_i + 2, len(bounds) - 1)]
-        end[bounds[a_i] : bounds[a_i + 1]] = stop
-    cap = max(math.ceil(min(horizon_m, 1e9) / segment_m), 1)
-    end = np.minimum(end, np.arange(n) + cap)
     return Route(
         start_m=edges[:-1],
         length_m=length,
@@ -193,10 +151,114 @@ def build_route(
             [no_load_loss_w(dt.rear.friction_torque_n_m, float(w)) for w in omega]
         ),
         emf_v=dt.front.torque_constant_n_m_per_a * omega,
-        stretch_end=end,
+        stretch_end=_stretch_ends(braking, horizon_m, segment_m),
         next_tower=next_tower,
         halt_m=halt,
     )
+
+
+class _Loads(NamedTuple):
+    """Each segment's predicted mode and load: braking, speed [m/s], braking demand [N], the
+    servo currents (front, rear) [A] and the ServoSplit fields (zeros on braking segments)."""
+
+    braking: np.ndarray
+    speed: np.ndarray
+    demand: np.ndarray
+    servo_front_a: np.ndarray
+    servo_rear_a: np.ndarray
+    split: np.ndarray
+
+
+def _segment_loads(
+    model: BrakingModel,
+    slopes: np.ndarray,
+    nominal_winding_c: float,
+    adhesion_coefficient: float,
+    max_descent_speed_m_per_s: float | None,
+    speed_headroom: float,
+) -> _Loads:
+    """Mode, speed and load of each segment of ``slopes`` (see :func:`build_route`)."""
+    n = len(slopes)
+    threshold = brake_threshold_n(model)
+    loads = _Loads(
+        np.zeros(n, dtype=bool),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros((n, 7)),
+    )
+    braking, speed, demand, sf, sr, split = loads
+    for k, slope in enumerate(slopes):
+        ref = model.reference_speed_m_per_s(float(slope))
+        need = -model.required_force_n(float(slope), ref)
+        if need > threshold:
+            braking[k] = True
+            v = ref
+            top = max_descent_speed_m_per_s or ref
+            if top > ref and model.capacity_n(ref, nominal_winding_c) < need * (
+                1.0 + speed_headroom
+            ):
+                v = ref = _lowest_holding_speed(
+                    model, float(slope), ref, top, nominal_winding_c, speed_headroom
+                )
+            speed[k] = v
+            demand[k] = -model.required_force_n(float(slope), v)
+        else:
+            speed[k] = ref
+            sf[k], sr[k], split[k] = _servo_segment(
+                model.dt, float(slope), ref, adhesion_coefficient
+            )
+    return loads
+
+
+def _supervised(
+    line: LineSection,
+    model: BrakingModel,
+    supervisor: SupervisorParams,
+    adhesion_coefficient: float,
+    edges: np.ndarray,
+    loads: _Loads,
+) -> float:
+    """Apply the supervisor's speed envelope for the route's speeds (in place on ``loads``):
+    where it brakes with the servo amplifiers the route is a servo segment; the position where
+    the robot halts [m] (inf: nowhere)."""
+    braking, speed, demand, sf, sr, split = loads
+    n = len(speed)
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    slopes = line.profile(mids).slope_angle_rad
+    env = supervisor_envelope(
+        line,
+        model,
+        supervisor,
+        adhesion_coefficient,
+        lambda x: float(speed[min(max(int(np.searchsorted(edges, x, "right")) - 1, 0), n - 1)]),
+    )
+    for j in np.flatnonzero(braking):
+        if env.means[env.index_at(float(mids[j]))] >= Means.POWERED_BRAKING:
+            slope = float(slopes[j])
+            braking[j], demand[j] = False, 0.0
+            sf[j], sr[j], split[j] = _servo_segment(
+                model.dt, slope, float(speed[j]), adhesion_coefficient
+            )
+    beyond = env.next_beyond(0.0)
+    if beyond is None:
+        return math.inf
+    return max(float(env.start_m[beyond]) - supervisor.stop_margin_m, 0.0)
+
+
+def _stretch_ends(braking: np.ndarray, horizon_m: float, segment_m: float) -> np.ndarray:
+    """Each segment's stretch end: the end of its own run of equal mode plus the run after it,
+    at most the horizon's segments ahead."""
+    n = len(braking)
+    end = np.zeros(n, dtype=int)
+    runs = np.flatnonzero(np.diff(braking.astype(int))) + 1
+    bounds = np.concatenate(([0], runs, [n]))
+    for a_i in range(len(bounds) - 1):
+        stop = bounds[min(a_i + 2, len(bounds) - 1)]
+        end[bounds[a_i] : bounds[a_i + 1]] = stop
+    cap = max(math.ceil(min(horizon_m, 1e9) / segment_m), 1)
+    return np.minimum(end, np.arange(n) + cap)
 
 
 #: how fast a chosen descent speed above the robot's own is approached [m/s²]: a step in the

@@ -31,7 +31,7 @@ Objective: −Σ η·((E − V_d)·I_1 − (R_1 + R_c)·I_1²)·Δt plus the pen
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -74,6 +74,17 @@ WARM_START_OPTIONS: dict[str, Any] = {
 }
 
 
+class _SegmentTerms(NamedTuple):
+    """One segment's part of the NLP: its constraint rows, its energy to the battery [J], its
+    split's copper penalty, and the front's and the rear's currents [A]."""
+
+    rows: list[Any]
+    energy: Any
+    split_penalty: Any
+    front_a: Any
+    rear_a: Any
+
+
 class WindowNLP:
     """The NLP over ``segments`` segments for ``drivetrain``, built once (CasADi SX, IPOPT);
     :meth:`solve` sets the window's data, initial state, limits and initial guess."""
@@ -94,16 +105,6 @@ class WindowNLP:
         self.n = n = segments
         self.rated_rear_a = rated_rear_a
         self._coefficients: dict[tuple[str, float], tuple[float, ...]] = {}
-        front, rear = drivetrain.front, drivetrain.rear
-        robot = drivetrain.robot
-        conv, chop = robot.regen_converter, robot.brake_chopper
-        rs = robot.battery.internal_resistance_ohm
-        k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
-        tf1, tf2 = front.friction_torque_n_m, rear.friction_torque_n_m
-        g = drivetrain.gearhead
-        fps = gearhead.braking_force_per_shaft_torque_per_m(
-            g.ratio, g.back_driving_efficiency, robot.wheel_radius_m
-        )
         sym: Any = ca.SX.sym  # (symbols typed Any: the models annotate floats)
         x = sym("x", 4, n + 1)  # T_w1, T_s1, T_w2, T_s2 at the nodes
         i2, u, short, share = sym("i2", n), sym("u", n), sym("short", n), sym("share", n)
@@ -117,60 +118,16 @@ class WindowNLP:
         g_rows: list[Any] = []
         i1_out, i2_out = [], []
         for k in range(n):
-            b, emf, demand, p0f, p0r, dur, a0, a1, c0, c1, w_split = (
-                par[i, k] for i in range(len(_ROWS))
+            seg = self._segment(
+                par[:, k], x[:, k], x[:, k + 1], i2[k], u[k], short[k], share[k], ambient[k]
             )
-            cf_k = tuple(par[len(_ROWS) + i, k] for i in range(6))
-            cr_k = tuple(par[len(_ROWS) + 6 + i, k] for i in range(6))
-            tw1, ts1, tw2, ts2 = x[0, k], x[1, k], x[2, k], x[3, k]
-            r1 = motor.winding_resistance_ohm(
-                tw1,
-                front.resistance_ref_ohm,
-                front.reference_temperature_c,
-                front.temperature_coefficient_per_k,
-            )
-            r2 = motor.winding_resistance_ohm(
-                tw2,
-                rear.resistance_ref_ohm,
-                rear.reference_temperature_c,
-                rear.temperature_coefficient_per_k,
-            )
-            # the front current closes the force balance with the rear's (and the shortfall's)
-            i1 = b * gearhead.braking_current_a(demand - short[k], fps, tf1 + tf2 + k2 * i2[k], k1)
-            peak = emf / (r2 + chop.resistance_ohm)
-            # the chopper's τ/T at the winding's temperature
-            ratio = rear.inductance_h * chop.pwm_frequency_hz / (r2 + chop.resistance_ohm)
-            mean_pp, rms_pp, _ = channels.chopper_shape(u[k], ratio)
-            out_w = channels.converter_output_power_w(
-                emf, i1, r1, conv.forward_voltage_v, conv.conduction_resistance_ohm, conv.efficiency
-            )
-            cf = a0 + a1 * share[k]
-            cr = c0 + c1 * share[k]
-            p1 = thermal.heat_input_w(r1, i1 * i1 + cf * cf, p0f)
-            p2 = thermal.heat_input_w(r2, peak * peak * rms_pp + cr * cr, p0r)
-            tw1n, ts1n = thermal.held_loss_step(cf_k, tw1, ts1, p1, ambient[k])
-            tw2n, ts2n = thermal.held_loss_step(cr_k, tw2, ts2, p2, ambient[k])
-            g_rows += [
-                x[0, k + 1] - tw1n,
-                x[1, k + 1] - ts1n,
-                x[2, k + 1] - tw2n,
-                x[3, k + 1] - ts2n,
-                i2[k] - peak * mean_pp,
-                i1,  # within [0, cap] on braking segments
-                i1 - channels.regen_circuit_current_a(emf, r1, rs),  # eq. 13
-                i1
-                - channels.converter_zero_power_current_a(
-                    emf, r1, conv.forward_voltage_v, conv.conduction_resistance_ohm
-                ),
-                out_w,  # charge acceptance
-                peak * peak * rms_pp,  # rear RMS² ≤ derated rating²
-            ]
-            energy = energy + out_w * dur
+            g_rows += seg.rows
+            energy = energy + seg.energy
             penalty = penalty + SHORTFALL_PENALTY_J_PER_N * short[k]
             # tie-break among splits that keep the bound: the least driving copper loss
-            penalty = penalty + SERVO_COPPER_WEIGHT * w_split * (r1 * cf * cf + r2 * cr * cr) * dur
-            i1_out.append(i1 + cf)
-            i2_out.append(i2[k] + cr)
+            penalty = penalty + seg.split_penalty
+            i1_out.append(seg.front_a)
+            i2_out.append(seg.rear_a)
         diff = x[0, :] - x[2, :]
         for j in range(n + 1):
             g_rows += [
@@ -203,6 +160,78 @@ class WindowNLP:
         self._outputs = ca.Function(
             "outputs", [vec, p_all], [ca.vertcat(*i1_out), ca.vertcat(*i2_out), energy]
         )
+
+    def _segment(
+        self,
+        par: Any,
+        node: Any,
+        next_node: Any,
+        i2: Any,
+        u: Any,
+        short: Any,
+        share: Any,
+        ambient: Any,
+    ) -> _SegmentTerms:
+        """One segment's constraint rows and terms: the thermal step of both motors from
+        ``node`` to ``next_node``, the rear's chopper, the front's current closing the force
+        balance (with the rear's and the shortfall's), the converter's output, the channels'
+        limits (``par``: the segment's data column)."""
+        front, rear = self.dt.front, self.dt.rear
+        robot = self.dt.robot
+        conv, chop = robot.regen_converter, robot.brake_chopper
+        k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
+        tf1, tf2 = front.friction_torque_n_m, rear.friction_torque_n_m
+        g = self.dt.gearhead
+        fps = gearhead.braking_force_per_shaft_torque_per_m(
+            g.ratio, g.back_driving_efficiency, robot.wheel_radius_m
+        )
+        b, emf, demand, p0f, p0r, dur, a0, a1, c0, c1, w_split = (par[i] for i in range(len(_ROWS)))
+        cf_k = tuple(par[len(_ROWS) + i] for i in range(6))
+        cr_k = tuple(par[len(_ROWS) + 6 + i] for i in range(6))
+        tw1, ts1, tw2, ts2 = node[0], node[1], node[2], node[3]
+        r1 = motor.winding_resistance_ohm(
+            tw1,
+            front.resistance_ref_ohm,
+            front.reference_temperature_c,
+            front.temperature_coefficient_per_k,
+        )
+        r2 = motor.winding_resistance_ohm(
+            tw2,
+            rear.resistance_ref_ohm,
+            rear.reference_temperature_c,
+            rear.temperature_coefficient_per_k,
+        )
+        i1 = b * gearhead.braking_current_a(demand - short, fps, tf1 + tf2 + k2 * i2, k1)
+        peak = emf / (r2 + chop.resistance_ohm)
+        # the chopper's τ/T at the winding's temperature
+        ratio = rear.inductance_h * chop.pwm_frequency_hz / (r2 + chop.resistance_ohm)
+        mean_pp, rms_pp, _ = channels.chopper_shape(u, ratio)
+        out_w = channels.converter_output_power_w(
+            emf, i1, r1, conv.forward_voltage_v, conv.conduction_resistance_ohm, conv.efficiency
+        )
+        cf = a0 + a1 * share
+        cr = c0 + c1 * share
+        p1 = thermal.heat_input_w(r1, i1 * i1 + cf * cf, p0f)
+        p2 = thermal.heat_input_w(r2, peak * peak * rms_pp + cr * cr, p0r)
+        tw1n, ts1n = thermal.held_loss_step(cf_k, tw1, ts1, p1, ambient)
+        tw2n, ts2n = thermal.held_loss_step(cr_k, tw2, ts2, p2, ambient)
+        rows = [
+            next_node[0] - tw1n,
+            next_node[1] - ts1n,
+            next_node[2] - tw2n,
+            next_node[3] - ts2n,
+            i2 - peak * mean_pp,
+            i1,  # within [0, cap] on braking segments
+            i1 - channels.regen_circuit_current_a(emf, r1, robot.battery.internal_resistance_ohm),
+            i1
+            - channels.converter_zero_power_current_a(
+                emf, r1, conv.forward_voltage_v, conv.conduction_resistance_ohm
+            ),
+            out_w,  # charge acceptance
+            peak * peak * rms_pp,  # rear RMS² ≤ derated rating²
+        ]
+        split_penalty = SERVO_COPPER_WEIGHT * w_split * (r1 * cf * cf + r2 * cr * cr) * dur
+        return _SegmentTerms(rows, out_w * dur, split_penalty, i1 + cf, i2 + cr)
 
     def _step_coefficients(self, unit: str, duration_s: float) -> tuple[float, ...]:
         key = (unit, duration_s)
@@ -257,6 +286,60 @@ class WindowNLP:
         )
         return lam_x, lam_g
 
+    def _variable_bounds(
+        self, table: SegmentTable, start: int, end: int, state: list[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The decision vector's bounds: the first node's state fixed, the rear's mean current
+        within its cap, the duty within the chopper's, a shortfall only where the chopper can
+        brake, the shares within their windows, the slacks non-negative."""
+        n, used = self.n, end - start
+        inf = math.inf
+        lbx_b = [np.full(4 * (n + 1), -inf)]
+        ubx_b = [np.full(4 * (n + 1), inf)]
+        lbx_b[0][:4] = ubx_b[0][:4] = state
+        pad = np.zeros(n - used)
+        rear_cap = np.concatenate((table.rear_cap_a[start:end], np.full(n - used, inf)))
+        lbx_b += [np.full(n, -inf), np.zeros(n), np.zeros(n)]
+        short_hi = np.concatenate((np.where(table.max_duty[start:end] > 0, inf, 0.0), pad))
+        ubx_b += [rear_cap, np.concatenate((table.max_duty[start:end], pad)), short_hi]
+        lbx_b.append(np.concatenate((table.share_lower[start:end], pad)))
+        ubx_b.append(np.concatenate((table.share_upper[start:end], pad)))
+        lbx_b += [np.zeros(n + 1), np.zeros(n + 1)]
+        ubx_b += [np.full(n + 1, inf), np.full(n + 1, inf)]
+        return np.concatenate(lbx_b), np.concatenate(ubx_b)
+
+    def _constraint_bounds(
+        self,
+        table: SegmentTable,
+        start: int,
+        end: int,
+        braking: np.ndarray,
+        limits: WindowLimits,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The constraints' bounds: the dynamics exact, the channels' limits on braking
+        segments (free elsewhere), the ΔT bound and the thermal limits at every node."""
+        n, used = self.n, end - start
+        inf = math.inf
+        lbg: list[float] = []
+        ubg: list[float] = []
+        cap = np.concatenate((table.front_cap_a[start:end], np.full(n - used, inf)))
+        rated_sq = self.rated_rear_a**2
+        for k in range(n):
+            on = bool(braking[k])
+            lbg += [0.0] * 5 + [0.0 if on else -inf] + [-inf] * 4
+            ubg += [0.0] * 5 + [
+                cap[k],
+                0.0 if on else inf,
+                0.0 if on else inf,
+                limits.charge_power_w if on else inf,
+                rated_sq if on else inf,
+            ]
+        bound, wl, hl = limits.bound_k, limits.winding_limit_c, limits.housing_limit_c
+        for _ in range(n + 1):
+            lbg += [-inf, -bound, -inf, -inf, -inf, -inf]
+            ubg += [bound, inf, wl, wl, hl, hl]
+        return np.asarray(lbg), np.asarray(ubg)
+
     def solve(
         self,
         table: SegmentTable,
@@ -281,37 +364,9 @@ class WindowNLP:
             rows[len(_ROWS) : len(_ROWS) + 6, k] = self._step_coefficients("front", durations[k])
             rows[len(_ROWS) + 6 :, k] = self._step_coefficients("rear", durations[k])
         p = np.concatenate((rows.ravel(order="F"), limits.ambients_c(start, end, n)))
-        inf = math.inf
-        lbx_b = [np.full(4 * (n + 1), -inf)]
-        ubx_b = [np.full(4 * (n + 1), inf)]
-        lbx_b[0][:4] = ubx_b[0][:4] = state
-        pad = np.zeros(n - used)
-        rear_cap = np.concatenate((table.rear_cap_a[start:end], np.full(n - used, inf)))
-        lbx_b += [np.full(n, -inf), np.zeros(n), np.zeros(n)]
-        short_hi = np.concatenate((np.where(table.max_duty[start:end] > 0, inf, 0.0), pad))
-        ubx_b += [rear_cap, np.concatenate((table.max_duty[start:end], pad)), short_hi]
-        lbx_b.append(np.concatenate((table.share_lower[start:end], pad)))
-        ubx_b.append(np.concatenate((table.share_upper[start:end], pad)))
-        lbx_b += [np.zeros(n + 1), np.zeros(n + 1)]
-        ubx_b += [np.full(n + 1, inf), np.full(n + 1, inf)]
+        lbx, ubx = self._variable_bounds(table, start, end, state)
         braking = rows[0] > 0.5
-        lbg, ubg = [], []
-        cap = np.concatenate((table.front_cap_a[start:end], np.full(n - used, inf)))
-        rated_sq = self.rated_rear_a**2
-        for k in range(n):
-            on = bool(braking[k])
-            lbg += [0.0] * 5 + [0.0 if on else -inf] + [-inf] * 4
-            ubg += [0.0] * 5 + [
-                cap[k],
-                0.0 if on else inf,
-                0.0 if on else inf,
-                limits.charge_power_w if on else inf,
-                rated_sq if on else inf,
-            ]
-        bound, wl, hl = limits.bound_k, limits.winding_limit_c, limits.housing_limit_c
-        for _ in range(n + 1):
-            lbg += [-inf, -bound, -inf, -inf, -inf, -inf]
-            ubg += [bound, inf, wl, wl, hl, hl]
+        lbg, ubg = self._constraint_bounds(table, start, end, braking, limits)
         x0 = self.guess(table, start, state) if initial is None else initial
         duals = {}
         if multipliers is not None:
@@ -320,10 +375,10 @@ class WindowNLP:
             **duals,
             x0=x0,
             p=p,
-            lbx=np.concatenate(lbx_b),
-            ubx=np.concatenate(ubx_b),
-            lbg=np.asarray(lbg),
-            ubg=np.asarray(ubg),
+            lbx=lbx,
+            ubx=ubx,
+            lbg=lbg,
+            ubg=ubg,
         )
         stats = self._solver.stats()
         v = np.asarray(sol["x"]).ravel()

@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from linewalk.control.optimal.limits import adhesion_currents_a
 from linewalk.core.models import battery, channels, gearhead
-from linewalk.core.models import robot as robot_model
 from linewalk.core.units import GRAVITY_M_PER_S2
 
 if TYPE_CHECKING:
@@ -69,7 +69,6 @@ def segment_table(
     robot = dt.robot
     front, rear = dt.front, dt.rear
     k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
-    tf1, tf2 = front.friction_torque_n_m, rear.friction_torque_n_m
     g = dt.gearhead
     fps = gearhead.braking_force_per_shaft_torque_per_m(
         g.ratio, g.back_driving_efficiency, robot.wheel_radius_m
@@ -99,27 +98,12 @@ def segment_table(
             rows["emf_v"][k] = emf
             rows["demand_n"][k] = demand
             max_duty[k] = chop.max_duty
-            # normal loads with the wheels braking the whole demand (braking loads the rear)
+            # the adhesion caps, the wheels braking the whole demand (braking loads the rear)
             slope = float(route.slope_angle_rad[k])
-            tangential = -demand - robot.rolling_resistance_coefficient * weight * math.cos(slope)
-            n_front, n_rear = robot_model.normal_loads_n(
-                robot.mass_kg,
-                slope,
-                tangential,
-                robot.wheelbase_m,
-                robot.centre_of_mass_below_wire_m,
-            )
-            adh_f = max(
-                gearhead.braking_current_a(robot_model.adhesion_limit_n(mu, n_front), fps, tf1, k1),
-                0.0,
-            )
-            rear_cap[k] = max(
-                gearhead.braking_current_a(robot_model.adhesion_limit_n(mu, n_rear), fps, tf2, k2),
-                0.0,
-            )
+            adh_f, rear_cap[k] = adhesion_currents_a(dt, mu, weight, fps, demand, slope)
             front_cap[k] = min(conv.max_input_current_a, rated_front_a, adh_f)
             d_total = gearhead.braking_current_a(
-                demand, fps, tf1 + tf2, 1.0
+                demand, fps, front.friction_torque_n_m + rear.friction_torque_n_m, 1.0
             )  # k_1·I_1 + k_2·i_2 [N·m]
             mpp = channels.front_max_power_current_a(
                 emf, r1n, conv.forward_voltage_v, conv.conduction_resistance_ohm

@@ -34,14 +34,16 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from linewalk.control.braking import BrakingModel
+from linewalk.control.braking import BrakingModel, brake_threshold_n
 from linewalk.control.safety.envelope_map import MEANS_NAMES as MEANS_NAMES
 from linewalk.control.safety.envelope_map import EnvelopeMap, Means
 from linewalk.control.safety.envelope_map import Stretch as Stretch
+from linewalk.control.servo_split import servo_currents_a
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.battery import open_circuit_voltage_v
@@ -118,8 +120,6 @@ def _servo_capacity_n(
 def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     """(battery power [W], speed [m/s]) to run a segment of ``slope`` backwards: driven at the
     servo speed where the reverse climbs, braked unpowered (the auxiliaries only) elsewhere."""
-    from linewalk.control.servo_split import servo_currents_a
-
     dt = model.dt
     robot = dt.robot
     back = -slope
@@ -140,6 +140,138 @@ def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     return power, speed
 
 
+def _steepest_slopes(
+    line: LineSection, edges: np.ndarray, mids: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The steepest descent and climb [rad] over each segment between ``edges``.
+
+    The slope changes along a segment (a span steepens toward its towers): a climb's need is
+    taken where it is largest, at either end (inside the segment's span) or the middle (``mids``).
+    On a loaded line the slope also jumps inside a segment, where a wheel crosses a tower, and is
+    steepest on one side of the jump: both sides count too."""
+    n = len(edges) - 1
+    inset = 1e-6 * np.maximum(edges[1:] - edges[:-1], 1.0)
+    at_start = np.asarray(line.profile(edges[:-1] + inset).slope_angle_rad, dtype=float)
+    at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
+    steepest_down = np.minimum(np.minimum(at_start, at_end), mids)
+    steepest_up = np.maximum(np.maximum(at_start, at_end), mids)
+    jumps = np.asarray(line.slope_jumps_m, dtype=float)
+    for side in (-1e-6, 1e-6):
+        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
+        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
+        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
+        np.minimum.at(steepest_down, inside, beside)
+        np.maximum.at(steepest_up, inside, beside)
+    return steepest_down, steepest_up
+
+
+@dataclass(frozen=True)
+class _Capacities:
+    """What every segment's capacities are evaluated with: the controller's model and its
+    unrated twin, the hottest winding, the bus at the reserve, the adhesion coefficient, the
+    speed band and the winding grid."""
+
+    model: BrakingModel
+    unrated: BrakingModel
+    hot_c: float
+    bus_low_v: float
+    mu: float
+    speed_tolerance: float
+    brake_servo_max_n: float
+
+    @classmethod
+    def of(cls, model: BrakingModel, mu: float, speed_tolerance: float) -> _Capacities:
+        dt = model.dt
+        robot = dt.robot
+        unrated = BrakingModel(
+            dt, model.ambient_c, model.speed_time_constant_s, continuous_rating=False
+        )
+        hot = max(dt.front.max_winding_temperature_c, dt.rear.max_winding_temperature_c)
+        b = robot.battery
+        bus_low = open_circuit_voltage_v(
+            b.min_state_of_charge, b.cells_in_series, b.cell_voltage_empty_v, b.cell_voltage_full_v
+        )
+        brake_servo_max = sum(
+            servo_force_n(u, dt, robot.servo_amplifier.max_current_a, True)
+            for u in (dt.front, dt.rear)
+        )
+        return cls(model, unrated, hot, bus_low, mu, speed_tolerance, brake_servo_max)
+
+    def braking(self, slope: float, ref: float) -> tuple[float, ...]:
+        """(need, nominal, unpowered, servo, decel) on a descent the strategies brake on, at
+        the reference speed ``ref``.
+
+        Within the rating the capacity is not monotone: where the rated RMS current caps the
+        rear, a faster or cooler motor brakes less (a higher peak current leaves it a shorter
+        duty); the strategy must hold at every speed of the band and every winding temperature,
+        so the smallest margin over a grid of both counts."""
+        model, dt, tol = self.model, self.model.dt, self.speed_tolerance
+        v = ref * (1.0 + tol)
+        need = -model.required_force_n(slope, v)
+        grip = sum(adhesion_limits_n(dt, slope, -need, self.mu))
+        ambient = model.ambient_c
+        winding_grid = (ambient, 0.5 * (ambient + self.hot_c), self.hot_c)
+        nominal = (
+            min(
+                model.capacity_n(ref * (1.0 + f * tol), t)
+                + model.required_force_n(slope, ref * (1.0 + f * tol))
+                for f in (0.0, 0.5, 1.0)
+                for t in winding_grid
+            )
+            + need
+        )
+        nominal = min(nominal, grip)
+        unpowered = min(self.unrated.capacity_n(v, self.hot_c), grip)
+        servo = _servo_capacity_n(dt, slope, need, True, self.mu, v, self.hot_c, self.bus_low_v)
+        held = -model.required_force_n(slope, ref)
+        decel = max(servo - held, 0.0) / dt.effective_mass_kg
+        return need, nominal, unpowered, servo, decel
+
+    def driving(self, slope: float, ref: float) -> tuple[float, ...]:
+        """(need, nominal, unpowered, servo, decel) in servo drive: a climb, a flat, or a
+        descent too gentle to brake on (to stop, the drives brake and gravity and rolling help
+        on a climb)."""
+        dt = self.model.dt
+        need = self.model.required_force_n(slope, ref)
+        servo = _servo_capacity_n(
+            dt, slope, abs(need), need < 0.0, self.mu, ref, self.hot_c, self.bus_low_v
+        )
+        decel = max(self.brake_servo_max_n + need, 0.0) / dt.effective_mass_kg
+        return abs(need), servo, servo, servo, decel
+
+
+def _means(
+    need: float, nominal: float, unpowered: float, servo: float, braking: bool, servo_margin: float
+) -> int:
+    """The mildest means that holds a segment. The margin is for a descent, where too little
+    braking runs away; a climb the drives only just make stalls at worst (the supervisor's
+    watchdog)."""
+    if need > servo * (1.0 - servo_margin if braking else 1.0):
+        return Means.BEYOND
+    if braking and need > unpowered:
+        return Means.POWERED_BRAKING
+    if braking and need > nominal:
+        return Means.ABOVE_RATING
+    return Means.NOMINAL
+
+
+def _approach(means: np.ndarray, decel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """From the end: each segment's next BEYOND segment and the least deceleration to it."""
+    n = len(means)
+    nxt = np.full(n, n, dtype=int)
+    approach = np.full(n, np.inf)
+    for k in range(n - 2, -1, -1):
+        if means[k] == Means.BEYOND:
+            nxt[k] = k
+        elif means[k + 1] == Means.BEYOND:
+            nxt[k], approach[k] = k + 1, decel[k]
+        else:
+            nxt[k], approach[k] = nxt[k + 1], min(decel[k], approach[k + 1])
+    if means[n - 1] == Means.BEYOND:
+        nxt[n - 1] = n - 1
+    return nxt, approach
+
+
 def build_envelope(
     line: LineSection,
     model: BrakingModel,
@@ -154,101 +286,36 @@ def build_envelope(
 
     ``descent_speed_m_per_s``: the strategy's reference speed per segment of
     :func:`segment_edges_m` on descents (the optimal strategy may descend faster than the
-    robot's descent speed); None: the robot's descent speed."""
-    from linewalk.control.braking import brake_threshold_n
-
-    dt = model.dt
-    unrated = BrakingModel(
-        dt, model.ambient_c, model.speed_time_constant_s, continuous_rating=False
-    )
-    robot = dt.robot
+    robot's descent speed); None: the robot's descent speed. A descent's need is taken at the
+    segment's middle (the speed band covers the rest of the segment, and the supervisor's
+    unplanned escalation what a model error leaves), a climb's where it is steepest."""
     edges = segment_edges_m(line, segment_m)
     n = len(edges) - 1
     prof = line.profile(0.5 * (edges[:-1] + edges[1:]))
     slopes = np.asarray(prof.slope_angle_rad, dtype=float)
-    # the slope changes along a segment (a span steepens toward its towers): a climb's need is
-    # taken where it is largest, at either end (inside the segment's span) or the middle; a
-    # descent's at the middle (the speed band covers the rest of the segment, and the
-    # supervisor's unplanned escalation what a model error leaves)
-    inset = 1e-6 * np.maximum(edges[1:] - edges[:-1], 1.0)
-    at_start = np.asarray(line.profile(edges[:-1] + inset).slope_angle_rad, dtype=float)
-    at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
-    steepest_down = np.minimum(np.minimum(at_start, at_end), slopes)
-    steepest_up = np.maximum(np.maximum(at_start, at_end), slopes)
-    # on a loaded line the slope also jumps inside a segment, where a wheel crosses a tower,
-    # and is steepest on one side of the jump: both sides count too
-    jumps = np.asarray(line.slope_jumps_m, dtype=float)
-    for side in (-1e-6, 1e-6):
-        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
-        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
-        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
-        np.minimum.at(steepest_down, inside, beside)
-        np.maximum.at(steepest_up, inside, beside)
-    hot = max(dt.front.max_winding_temperature_c, dt.rear.max_winding_temperature_c)
+    steepest_down, steepest_up = _steepest_slopes(line, edges, slopes)
     threshold = brake_threshold_n(model)
-    b = robot.battery
-    bus_low = open_circuit_voltage_v(
-        b.min_state_of_charge, b.cells_in_series, b.cell_voltage_empty_v, b.cell_voltage_full_v
-    )
-    out = {
-        name: np.zeros(n)
-        for name in ("speed", "need", "nominal", "unpowered", "servo", "decel", "back", "slope")
-    }
+    caps = _Capacities.of(model, adhesion_coefficient, speed_tolerance)
+    names = ("need", "nominal", "unpowered", "servo", "decel")
+    out = {name: np.zeros(n) for name in (*names, "speed", "back", "slope")}
     braking = np.zeros(n, dtype=bool)
     means = np.zeros(n, dtype=int)
-    brake_servo_max = sum(
-        servo_force_n(u, dt, robot.servo_amplifier.max_current_a, True) for u in (dt.front, dt.rear)
-    )
-    mu = adhesion_coefficient
-    ambient = model.ambient_c
-    winding_grid = (ambient, 0.5 * (ambient + hot), hot)
     for k, mid in enumerate(slopes.tolist()):
         ref = model.reference_speed_m_per_s(mid)
-        if -model.required_force_n(mid, ref) > threshold:  # a descent the strategies brake on
+        braking[k] = -model.required_force_n(mid, ref) > threshold  # the strategies brake here
+        if braking[k]:
             slope = mid
-            braking[k] = True
             if descent_speed_m_per_s is not None:
                 ref = max(float(descent_speed_m_per_s[k]), ref)
-            v = ref * (1.0 + speed_tolerance)
-            need = -model.required_force_n(slope, v)
-            grip = sum(adhesion_limits_n(dt, slope, -need, mu))
-            # within the rating the capacity is not monotone: where the rated RMS current caps
-            # the rear, a faster or cooler motor brakes less (a higher peak current leaves it a
-            # shorter duty); the strategy must hold at every speed of the band and every
-            # winding temperature, so the smallest margin over a grid of both counts
-            nominal = (
-                min(
-                    model.capacity_n(ref * (1.0 + f * speed_tolerance), t)
-                    + model.required_force_n(slope, ref * (1.0 + f * speed_tolerance))
-                    for f in (0.0, 0.5, 1.0)
-                    for t in winding_grid
-                )
-                + need
-            )
-            nominal = min(nominal, grip)
-            unpowered = min(unrated.capacity_n(v, hot), grip)
-            servo = _servo_capacity_n(dt, slope, need, True, mu, v, hot, bus_low)
-            held = -model.required_force_n(slope, ref)
-            out["decel"][k] = max(servo - held, 0.0) / dt.effective_mass_kg
-        else:  # servo drive: a climb, a flat, or a descent too gentle to brake on
+            values = caps.braking(slope, ref)
+        else:
             slope = float(steepest_up[k]) if mid >= 0.0 else float(steepest_down[k])
-            need = model.required_force_n(slope, ref)
-            nominal = unpowered = servo = _servo_capacity_n(
-                dt, slope, abs(need), need < 0.0, mu, ref, hot, bus_low
-            )
-            # to stop, the drives brake and gravity and rolling help on a climb
-            out["decel"][k] = max(brake_servo_max + need, 0.0) / dt.effective_mass_kg
-            need = abs(need)
-        out["speed"][k], out["need"][k], out["slope"][k] = ref, need, slope
-        out["nominal"][k], out["unpowered"][k], out["servo"][k] = nominal, unpowered, servo
-        # the margin is for a descent, where too little braking runs away; a climb the drives
-        # only just make stalls at worst (the supervisor's watchdog)
-        if need > servo * (1.0 - servo_margin if braking[k] else 1.0):
-            means[k] = Means.BEYOND
-        elif braking[k] and need > unpowered:
-            means[k] = Means.POWERED_BRAKING
-        elif braking[k] and need > nominal:
-            means[k] = Means.ABOVE_RATING
+            values = caps.driving(slope, ref)
+        for name, value in zip(names, values, strict=True):
+            out[name][k] = value
+        out["speed"][k], out["slope"][k] = ref, slope
+        need, nominal, unpowered, servo = values[:4]
+        means[k] = _means(need, nominal, unpowered, servo, bool(braking[k]), servo_margin)
         power, v_back = _return_power_w(model, slope)
         out["back"][k] = power * (edges[k + 1] - edges[k]) / v_back
     spans = np.asarray(prof.span_index, dtype=int)
@@ -258,17 +325,7 @@ def build_envelope(
             back[k] += back[k - 1]
     # the stop before a BEYOND segment plans with half of the deceleration the model gives
     decel = STOP_DECELERATION_SHARE * out["decel"]
-    nxt = np.full(n, n, dtype=int)
-    approach = np.full(n, np.inf)
-    for k in range(n - 2, -1, -1):  # from the end: the next BEYOND, the least deceleration to it
-        if means[k] == Means.BEYOND:
-            nxt[k] = k
-        elif means[k + 1] == Means.BEYOND:
-            nxt[k], approach[k] = k + 1, decel[k]
-        else:
-            nxt[k], approach[k] = nxt[k + 1], min(decel[k], approach[k + 1])
-    if means[n - 1] == Means.BEYOND:
-        nxt[n - 1] = n - 1
+    nxt, approach = _approach(means, decel)
     return EnvelopeMap(
         start_m=edges[:-1],
         end_m=edges[1:],

@@ -58,7 +58,6 @@ from linewalk.control.safety.envelope import MEANS_NAMES, EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervisor_records import (
     BLIND_STOP_FACTOR,
-    CLAMP_SPEED_FRACTION,
     SHORT_BINDINGS,
     Halt,
     _Watch,
@@ -79,9 +78,9 @@ from linewalk.core.interface import (
 )
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.battery import energy_between_j
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION, SupervisorParams
 from linewalk.core.params.safety import NEAR_MAX_SPEED_FRACTION as NEAR_MAX_SPEED_FRACTION
 from linewalk.core.params.safety import SPEED_SLACK_M_PER_S as SPEED_SLACK_M_PER_S
-from linewalk.core.params.safety import SupervisorParams
 from linewalk.core.vocabulary import Binding
 
 
@@ -242,10 +241,6 @@ class Supervisor:
         command: Command,
         thermal: SafetyState,
     ) -> Command:
-        env = self.envelope
-        p = self.params
-        pos = m.position_m
-        v = max(m.speed_m_per_s, 0.0)
         if self.halt is not None:
             return self._halt_command(m, halt_binding(self.halt))
         why = self._watchdog(m, command, thermal)
@@ -261,38 +256,54 @@ class Supervisor:
                 energy_left_j=left,
                 reserve_j=need,
             )
-        k = env.index_at(pos)
-        beyond = env.next_beyond(pos)
-        if beyond is not None:
-            if beyond <= k:  # on it already (a start there): hold, never release the clamp
-                return self._set_halt(
-                    m,
-                    Halt.CANNOT_PROCEED,
-                    self._stretch_reason(beyond),
-                    stretch_start_m=float(env.start_m[beyond]),
-                )
-            stop_at = float(env.start_m[beyond]) - p.stop_margin_m
-            decel = env.approach_deceleration_at(k)
-            lead = v * (self.period_s + self.model.dt.robot.servo_amplifier.speed_time_constant_s)
-            braking_distance = v * v / (2.0 * decel) if decel > 0.0 else math.inf
-            if self.halting or stop_at - pos <= lead + braking_distance + 0.05:
-                self.halting = True
-                self._leave_escalation()
-                if m.clamped or v <= CLAMP_SPEED_FRACTION * self.clamp_speed_m_per_s:
-                    return self._set_halt(
-                        m,
-                        Halt.CANNOT_PROCEED,
-                        self._stretch_reason(beyond),
-                        stretch_start_m=float(env.start_m[beyond]),
-                    )
-                return self._halt_command(m, Binding.STOP_BEFORE)
+        k = self.envelope.index_at(m.position_m)
+        stop = self._stop_before_beyond(m, k)
+        if stop is not None:
+            return stop
         if thermal is not SafetyState.RUN or command.binding == Binding.THERMAL_STOP:
             self._leave_escalation()
             return command  # the thermal stop-and-cool: already braking to standstill
+        return self._escalate(t_s, m, est, command, k)
+
+    def _stop_before_beyond(self, m: Measurement, k: int) -> Command | None:
+        """Before a stretch the robot cannot pass: brake to a halt in time (with the lead of
+        a control period and the amplifiers' time constant) and hold there; on it already (a
+        start there): hold, never release the clamp. None where no such stretch is near."""
+        env = self.envelope
+        pos, v = m.position_m, max(m.speed_m_per_s, 0.0)
+        beyond = env.next_beyond(pos)
+        if beyond is None:
+            return None
+        start_m = float(env.start_m[beyond])
+        if beyond <= k:
+            return self._set_halt(
+                m, Halt.CANNOT_PROCEED, self._stretch_reason(beyond), stretch_start_m=start_m
+            )
+        stop_at = start_m - self.params.stop_margin_m
+        decel = env.approach_deceleration_at(k)
+        lead = v * (self.period_s + self.model.dt.robot.servo_amplifier.speed_time_constant_s)
+        braking_distance = v * v / (2.0 * decel) if decel > 0.0 else math.inf
+        if not (self.halting or stop_at - pos <= lead + braking_distance + 0.05):
+            return None
+        self.halting = True
+        self._leave_escalation()
+        if m.clamped or v <= CLAMP_SPEED_FRACTION * self.clamp_speed_m_per_s:
+            return self._set_halt(
+                m, Halt.CANNOT_PROCEED, self._stretch_reason(beyond), stretch_start_m=start_m
+            )
+        return self._halt_command(m, Binding.STOP_BEFORE)
+
+    def _escalate(
+        self, t_s: float, m: Measurement, est: WindingEstimate, command: Command, k: int
+    ) -> Command:
+        """The means the map asks for over the preview (or an unplanned need): powered braking
+        with the servo amplifiers, unpowered braking beyond the rating, or the strategy's own
+        command."""
+        env, p = self.envelope, self.params
+        v = max(m.speed_m_per_s, 0.0)
         ref_k, _ = env.reference_at(k)
-        worst, j = preview_worst(env, k, pos, v, p.preview_s)
+        worst, j = preview_worst(env, k, m.position_m, v, p.preview_s)
         reference = min(ref_k, env.reference_at(j)[0])
-        out = command
         level = Means.NOMINAL
         if worst >= Means.POWERED_BRAKING or self._unplanned_needed(t_s, m, command, k):
             level = Means.POWERED_BRAKING
@@ -302,16 +313,16 @@ class Supervisor:
         if level is not self.escalation or unplanned != self.unplanned:
             self._enter(m, level, unplanned, j if not unplanned else k)
         if level is Means.POWERED_BRAKING:
-            out = Command(
+            return Command(
                 Mode.SERVO, speed_setpoint_m_per_s=reference, binding=Binding.POWERED_BRAKING
             )
-        elif (
+        if (
             level is Means.ABOVE_RATING
             and command.mode is Mode.BRAKE
             and command.binding in SHORT_BINDINGS
         ):
-            out = self._above_rating(m, est, command, reference)
-        return out
+            return self._above_rating(m, est, command, reference)
+        return command
 
     def _unplanned_needed(self, t_s: float, m: Measurement, command: Command, k: int) -> bool:
         """Powered braking the map did not plan: the robot runs above the reference speed (by

@@ -15,9 +15,6 @@ from linewalk.core.interface import EventKind
 from linewalk.core.params.safety import SPEED_SLACK_M_PER_S
 from linewalk.core.vocabulary import Binding
 
-#: below this fraction of the clamp's engage speed a halting robot engages the clamp
-CLAMP_SPEED_FRACTION = 0.8
-
 
 def braking_short(
     speed: float, speed_prev: float, reference: float, tolerance: float, braking_steps: int

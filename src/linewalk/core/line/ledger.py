@@ -82,6 +82,9 @@ class _Row:
 
 
 def _header_problems(names: list[str]) -> list[str]:
+    """What is wrong with a ledger's header: unknown (with a did-you-mean) and duplicate
+    columns, the span columns' choices, missing required columns; with the columns found and
+    accepted when anything is."""
     problems: list[str] = []
     for name in names:
         if name not in LEDGER_COLUMNS:
@@ -95,21 +98,7 @@ def _header_problems(names: list[str]) -> list[str]:
     missing = [n for n in ("tower_id", "attachment_elevation_m") if n not in have]
     if not have & {"chainage_m", "span_length_m"}:
         missing.append("chainage_m or span_length_m")
-    if "catenary_constant_m" in have:
-        extra = [n for n in _SPAN_COLUMNS[1:] if n in have]
-        if extra:
-            problems.append(
-                f"give either 'catenary_constant_m' or tension with weight/mass, "
-                f"not both (also found {', '.join(map(repr, extra))})"
-            )
-    else:
-        if "horizontal_tension_n" not in have:
-            missing.append("catenary_constant_m or horizontal_tension_n")
-        weights = [n for n in _SPAN_COLUMNS[2:] if n in have]
-        if not weights:
-            missing.append("wire_weight_n_per_m or wire_mass_kg_per_m")
-        elif len(weights) == 2:
-            problems.append("give either 'wire_weight_n_per_m' or 'wire_mass_kg_per_m', not both")
+    _span_column_problems(have, problems, missing)
     if missing:
         problems.append(f"missing required column(s): {'; '.join(missing)}")
     if problems:
@@ -117,6 +106,26 @@ def _header_problems(names: list[str]) -> list[str]:
             f"columns found: {', '.join(map(repr, names))}; accepted: {', '.join(LEDGER_COLUMNS)}"
         )
     return problems
+
+
+def _span_column_problems(have: set[str], problems: list[str], missing: list[str]) -> None:
+    """The wire's columns: a catenary constant, or a tension with a weight or a mass (one of
+    the two), not both ways (appended to ``problems`` and ``missing``)."""
+    if "catenary_constant_m" in have:
+        extra = [n for n in _SPAN_COLUMNS[1:] if n in have]
+        if extra:
+            problems.append(
+                f"give either 'catenary_constant_m' or tension with weight/mass, "
+                f"not both (also found {', '.join(map(repr, extra))})"
+            )
+        return
+    if "horizontal_tension_n" not in have:
+        missing.append("catenary_constant_m or horizontal_tension_n")
+    weights = [n for n in _SPAN_COLUMNS[2:] if n in have]
+    if not weights:
+        missing.append("wire_weight_n_per_m or wire_mass_kg_per_m")
+    elif len(weights) == 2:
+        problems.append("give either 'wire_weight_n_per_m' or 'wire_mass_kg_per_m', not both")
 
 
 def _span_constant_m(row: _Row) -> float:

@@ -26,6 +26,13 @@ def effective_mass_kg(
     )
 
 
+def rolling_resistance_n(
+    rolling_resistance_coefficient: float, weight_n: float, slope_angle_rad: float
+) -> float:
+    """Rolling resistance on the wire [N]: f·W·cos θ (the wheels' load normal to the wire)."""
+    return rolling_resistance_coefficient * weight_n * math.cos(slope_angle_rad)
+
+
 def resistive_force_n(
     mass_kg: float,
     slope_angle_rad: float,
@@ -36,7 +43,7 @@ def resistive_force_n(
 ) -> float:
     """Gravity + rolling + drag force opposing forward motion [N] (negative = pushes forward)."""
     weight = mass_kg * GRAVITY_M_PER_S2
-    rolling = rolling_resistance_coefficient * weight * math.cos(slope_angle_rad)
+    rolling = rolling_resistance_n(rolling_resistance_coefficient, weight, slope_angle_rad)
     if speed_m_per_s < 0.0:
         rolling = -rolling
     drag = 0.5 * air_density_kg_per_m3 * drag_area_m2 * speed_m_per_s * abs(speed_m_per_s)

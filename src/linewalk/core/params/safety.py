@@ -61,6 +61,9 @@ class SupervisorParams(Record):
 
 
 #: absolute slack on the speed tolerance [m/s] (sensor resolution at low speed)
+#: below this fraction of the clamp's engage speed a stopping or halting robot engages the
+#: clamp (the mission controller's stop, the supervisor's halt, the robot runtime's operator stop)
+CLAMP_SPEED_FRACTION = 0.8
 SPEED_SLACK_M_PER_S = 0.02
 
 

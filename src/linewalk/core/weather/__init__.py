@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from datetime import timedelta
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,48 +65,14 @@ def load_weather(
 ) -> Weather:
     """The :class:`Weather` a ``[weather]`` table describes; a csv path is relative to
     ``base_dir`` (the mission file's folder)."""
-    site = params.site
     if params.csv is not None:
         path = Path(params.csv)
         if base_dir is not None and not path.is_absolute():
             path = base_dir / path
-        table = read_weather_csv(
-            path,
-            max_gap_s=params.max_gap_s,
-            start=site.start_time if site else None,
-            need_irradiance=site is None,
-        )
-        if "irradiance_w_per_m2" in table.values:
-            if site is not None:
-                raise WeatherError(
-                    f"{path}: column 'irradiance_w_per_m2' and a [weather.site] table both give "
-                    f"the sunshine: drop one"
-                )
-            irradiance = table.values["irradiance_w_per_m2"]
-        else:
-            assert site is not None  # the header check asked for the column otherwise
-            if table.instants is None:  # pragma: no cover - a site always dates the rows
-                raise WeatherError(f"{path}: the rows have no date for the sun")
-            irradiance = clear_sky_irradiance_on_housing_w_per_m2(
-                site.latitude_deg,
-                site.longitude_deg,
-                params.altitude_m,
-                table.instants,
-                params.line_azimuth_deg,
-                site.albedo,
-            )
-        return Weather(
-            table.time_s,
-            table.values["ambient_temperature_c"],
-            table.values["wind_speed_m_per_s"],
-            table.values["wind_direction_deg"],
-            irradiance,
-            params.line_azimuth_deg,
-            params.altitude_m,
-            str(path),
-        )
+        return _weather_from_csv(params, path)
     assert params.ambient_temperature_c is not None  # the record's own check
     assert params.wind_speed_m_per_s is not None and params.wind_direction_deg is not None
+    site = params.site
     if site is None:
         assert params.irradiance_w_per_m2 is not None
         return Weather.constant(
@@ -122,14 +89,7 @@ def load_weather(
     if time_s[-1] < site.duration_s:
         time_s = np.append(time_s, site.duration_s)
     instants = [site.start_time + timedelta(seconds=float(t)) for t in time_s]
-    irradiance = clear_sky_irradiance_on_housing_w_per_m2(
-        site.latitude_deg,
-        site.longitude_deg,
-        params.altitude_m,
-        instants,
-        params.line_azimuth_deg,
-        site.albedo,
-    )
+    irradiance = _clear_sky(params, instants)
     n = len(time_s)
     return Weather(
         time_s,
@@ -140,4 +100,52 @@ def load_weather(
         params.line_azimuth_deg,
         params.altitude_m,
         f"{source} (clear sky at {site.latitude_deg:g}°, {site.longitude_deg:g}°)",
+    )
+
+
+def _clear_sky(params: WeatherParams, instants: Any) -> np.ndarray:
+    """The clear-sky irradiance on the housings at the site's ``instants`` [W/m²]."""
+    site = params.site
+    assert site is not None
+    return clear_sky_irradiance_on_housing_w_per_m2(
+        site.latitude_deg,
+        site.longitude_deg,
+        params.altitude_m,
+        instants,
+        params.line_azimuth_deg,
+        site.albedo,
+    )
+
+
+def _weather_from_csv(params: WeatherParams, path: Path) -> Weather:
+    """The weather of a csv file: its sunshine from its own column or, with a
+    ``[weather.site]``, the clear sky at the site (not both)."""
+    site = params.site
+    table = read_weather_csv(
+        path,
+        max_gap_s=params.max_gap_s,
+        start=site.start_time if site else None,
+        need_irradiance=site is None,
+    )
+    if "irradiance_w_per_m2" in table.values:
+        if site is not None:
+            raise WeatherError(
+                f"{path}: column 'irradiance_w_per_m2' and a [weather.site] table both give "
+                f"the sunshine: drop one"
+            )
+        irradiance = table.values["irradiance_w_per_m2"]
+    else:
+        assert site is not None  # the header check asked for the column otherwise
+        if table.instants is None:  # pragma: no cover - a site always dates the rows
+            raise WeatherError(f"{path}: the rows have no date for the sun")
+        irradiance = _clear_sky(params, table.instants)
+    return Weather(
+        table.time_s,
+        table.values["ambient_temperature_c"],
+        table.values["wind_speed_m_per_s"],
+        table.values["wind_direction_deg"],
+        irradiance,
+        params.line_azimuth_deg,
+        params.altitude_m,
+        str(path),
     )

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from linewalk.edge.io.sweep_store import SweepStore
+from linewalk.running.sweep.store import SweepStore
 
 #: plan totals: column → how sections add up
 PLAN_COLUMNS: dict[str, str] = {

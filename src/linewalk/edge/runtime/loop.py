@@ -41,6 +41,7 @@ from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.mission import Mission
 from linewalk.core.params.paper import PaperStrategyParams
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION
 from linewalk.core.vocabulary import Binding, EventKind
 from linewalk.edge.runtime.hardware import Hardware
 from linewalk.edge.runtime.loop_records import RuntimeRecords, alarm_item
@@ -55,8 +56,6 @@ log = logging.getLogger("linewalk.edge.runtime")
 COMMAND_COUNTER_KEY = "last_command_counter"
 #: 1 while an operator stop is in force (kept in the outbox database across restarts)
 OPERATOR_STOP_KEY = "operator_stop"
-#: below this fraction of the clamp's engage speed the gate engages the clamp (as the controller)
-CLAMP_SPEED_FRACTION = 0.8
 
 
 class OperatorGate:

@@ -90,24 +90,52 @@ def _flows(row: np.ndarray) -> EnergyFlows:
 
 def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) -> BatchResult:
     index, scenario = packed.items[j]
-    x, s, ev = out["X"][j], out["S"][j], out["EV"][j]
+    x, s = out["X"][j], out["S"][j]
     names = packed.span_names[j]
-    h = scenario.time_step_s
     per_span = [_flows(s[k]) for k in range(len(names))]
     total = EnergyFlows()
     for f in per_span:
         total.add(f)
     recovered = tuple(float(s[k, L.S_RECOVERED]) for k in range(len(names)))
     audit = EnergyAudit(total, tuple(zip(names, per_span, strict=True)), recovered)
+    events = _events(packed, j, out["EV"][j], int(x[L.X_N_EVENTS]))
+    summary = _summary(packed, j, x, audit, events)
+    spans = _spans(s, audit, events)
+    signals = None
+    if traces:
+        tr = out["TR"][j][: int(x[L.X_STEPS]) + 1]
+        signals = {name: tr[:, col] for name, col in _TRACE_COLUMNS}
+    return BatchResult(index, scenario.name, "kernel", summary, spans, signals=signals)
+
+
+#: the kernel's trace columns by the reference's signal names
+_TRACE_COLUMNS = (
+    ("time_s", kernel_run.T_TIME),
+    ("position_m", kernel_run.T_POS),
+    ("speed_m_per_s", kernel_run.T_SPEED),
+    ("winding_temperature_front_c", kernel_run.T_TWF),
+    ("winding_temperature_rear_c", kernel_run.T_TWR),
+    ("housing_temperature_front_c", kernel_run.T_TSF),
+    ("housing_temperature_rear_c", kernel_run.T_TSR),
+    ("state_of_charge", kernel_run.T_SOC),
+    ("mode_code", kernel_run.T_MODE),
+    ("estimated_winding_temperature_front_c", kernel_run.T_EST_WF),
+    ("estimated_winding_temperature_rear_c", kernel_run.T_EST_WR),
+)
+
+
+def _events(packed: Packed, j: int, ev: np.ndarray, count: int) -> list[dict[str, Any]]:
+    """Scenario ``j``'s first ``count`` event rows as the reference's event records."""
+    scenario, names = packed.items[j][1], packed.span_names[j]
     events: list[dict[str, Any]] = []
     stop_s = math.nan  # when the last thermal stop began
-    for e in ev[: int(x[L.X_N_EVENTS])]:
+    for e in ev[:count]:
         kind = RUN_EVENT_KINDS[int(e[1])]
         if kind is EventKind.THERMAL_STOP:
             stop_s = float(e[0])
         events.append(
             {
-                "step": round(float(e[0]) / h),
+                "step": round(float(e[0]) / scenario.time_step_s),
                 "kind": str(kind),
                 "time_s": float(e[0]),
                 "position_m": float(e[2]),
@@ -115,6 +143,14 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
                 "detail": event_detail(packed, j, kind, e, stop_s),
             }
         )
+    return events
+
+
+def _summary(
+    packed: Packed, j: int, x: np.ndarray, audit: EnergyAudit, events: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """The run's summary, as the reference's ``SimulationResult.summary()``."""
+    scenario, total = packed.items[j][1], audit.total
     kinds = [e["kind"] for e in events]
     end = float(x[L.X_T])
     stops = [e["time_s"] for e in events if e["kind"] == EventKind.THERMAL_STOP]
@@ -122,12 +158,11 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
     stop_time = 0.0
     for i, t in enumerate(stops):
         stop_time += (resumes[i] if i < len(resumes) else end) - t
-    mission = packed.missions[j]
-    summary: dict[str, Any] = {
-        "mission": mission.config.name,
+    return {
+        "mission": packed.missions[j].config.name,
         "strategy": scenario.strategy_name,
         "ambient_temperature_c": scenario.ambient_temperature_c,
-        "step_s": h,
+        "step_s": scenario.time_step_s,
         "completed": EventKind.MISSION_COMPLETE in kinds,
         "peak_winding_temperature_front_c": float(x[L.X_PEAK_TWF]),
         "peak_winding_temperature_rear_c": float(x[L.X_PEAK_TWR]),
@@ -149,10 +184,18 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
         "end": next((k for k in reversed(kinds) if k in ENDINGS), ""),
         "events": events,
     }
+
+
+def _finite(value: float) -> float:
+    return float(value) if math.isfinite(value) else math.nan
+
+
+def _spans(s: np.ndarray, audit: EnergyAudit, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each span's audit row with its peaks, largest ΔT, time and thermal stops."""
     spans = []
     for k, row in enumerate(audit.to_dict()["per_span"]):
         peaks = {
-            f"peak_{name}": (float(s[k, col]) if math.isfinite(s[k, col]) else math.nan)
+            f"peak_{name}": _finite(s[k, col])
             for name, col in (
                 ("winding_temperature_front_c", L.S_PEAK_TWF),
                 ("winding_temperature_rear_c", L.S_PEAK_TWR),
@@ -160,40 +203,18 @@ def _result(packed: Packed, j: int, out: dict[str, np.ndarray], traces: bool) ->
                 ("housing_temperature_rear_c", L.S_PEAK_TSR),
             )
         }
-        diff = float(s[k, L.S_MAX_DIFF])
+        stops = [e for e in events if e["kind"] == EventKind.THERMAL_STOP]
         spans.append(
             {
                 "span_index": k,
                 **row,
                 **peaks,
-                "max_abs_winding_temperature_difference_k": diff
-                if math.isfinite(diff)
-                else math.nan,
+                "max_abs_winding_temperature_difference_k": _finite(s[k, L.S_MAX_DIFF]),
                 "time_in_span_s": float(s[k, L.S_TIME]),
-                "thermal_stop_count": sum(
-                    1
-                    for e in events
-                    if e["kind"] == EventKind.THERMAL_STOP and e["span"] == row["span"]
-                ),
+                "thermal_stop_count": sum(1 for e in stops if e["span"] == row["span"]),
             }
         )
-    signals = None
-    if traces:
-        tr = out["TR"][j][: int(x[L.X_STEPS]) + 1]
-        signals = {
-            "time_s": tr[:, kernel_run.T_TIME],
-            "position_m": tr[:, kernel_run.T_POS],
-            "speed_m_per_s": tr[:, kernel_run.T_SPEED],
-            "winding_temperature_front_c": tr[:, kernel_run.T_TWF],
-            "winding_temperature_rear_c": tr[:, kernel_run.T_TWR],
-            "housing_temperature_front_c": tr[:, kernel_run.T_TSF],
-            "housing_temperature_rear_c": tr[:, kernel_run.T_TSR],
-            "state_of_charge": tr[:, kernel_run.T_SOC],
-            "mode_code": tr[:, kernel_run.T_MODE],
-            "estimated_winding_temperature_front_c": tr[:, kernel_run.T_EST_WF],
-            "estimated_winding_temperature_rear_c": tr[:, kernel_run.T_EST_WR],
-        }
-    return BatchResult(index, scenario.name, "kernel", summary, spans, signals=signals)
+    return spans
 
 
 def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s: float) -> str:
@@ -209,27 +230,12 @@ def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s:
         return details.FLANGE_LIMIT if a == L.STOP_FLANGE else details.WINDING_LIMIT
     if kind is EventKind.THERMAL_RESUME:  # the kernel's stops end by the hysteresis only
         return details.thermal_resume(t - stop_s, details.COOLED)
-    if kind is EventKind.OVERSPEED:
-        return details.overspeed(a)
+    if kind in _ONE_VALUE:
+        return _ONE_VALUE[kind](a)
     if kind is EventKind.BRAKING_CAPACITY_SHORTFALL:
         return details.braking_shortfall(a, b)
-    # a motor's limit: the front's event is emitted before its edge flag (c) is raised, the
-    # rear's after the front's flag is set to where the front is now
-    if kind is EventKind.WINDING_LIMIT_EXCEEDED:
-        front = c == 0.0 and a > p[L.P_F_TWMAX]
-        return details.winding_limit("front" if front else "rear", a if front else b)
-    if kind is EventKind.ENCODER_LIMIT_EXCEEDED:
-        front = c == 0.0 and a > p[L.P_ENC_MAX]
-        return details.encoder_limit("front" if front else "rear", a if front else b)
-    if kind is EventKind.THERMAL_RUNAWAY:
-        front = c == 0.0 and math.sqrt(a) > p[L.P_RUNAWAY_F]
-        if front:
-            return details.thermal_runaway("front", math.sqrt(a), float(p[L.P_RUNAWAY_F]))
-        return details.thermal_runaway("rear", math.sqrt(b), float(p[L.P_RUNAWAY_R]))
-    if kind is EventKind.BATTERY_EMPTY:
-        return details.battery_empty(a)
-    if kind is EventKind.STALLED:
-        return details.stalled(a)
+    if kind in _MOTOR_LIMITS:
+        return _motor_limit_detail(kind, p, a, b, c)
     if kind is EventKind.TIMEOUT:
         return details.timeout(packed.missions[j].config.simulation.max_time_s)
     if kind in (EventKind.POWERED_BRAKING, EventKind.ABOVE_RATING):
@@ -240,6 +246,33 @@ def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s:
             k = preview_worst(env, k, pos, max(a, 0.0), p[L.P_SP_PREVIEW])[1]
         return escalation_detail(env, unplanned, a, k)
     return ""
+
+
+#: the events whose detail is one function of the event's first value
+_ONE_VALUE = {
+    EventKind.OVERSPEED: details.overspeed,
+    EventKind.BATTERY_EMPTY: details.battery_empty,
+    EventKind.STALLED: details.stalled,
+}
+_MOTOR_LIMITS = (
+    EventKind.WINDING_LIMIT_EXCEEDED,
+    EventKind.ENCODER_LIMIT_EXCEEDED,
+    EventKind.THERMAL_RUNAWAY,
+)
+
+
+def _motor_limit_detail(kind: EventKind, p: np.ndarray, a: float, b: float, c: float) -> str:
+    """A motor's limit: the front's event is emitted before its edge flag (``c``) is raised,
+    the rear's after the front's flag is set to where the front is now."""
+    if kind is EventKind.WINDING_LIMIT_EXCEEDED:
+        front = c == 0.0 and a > p[L.P_F_TWMAX]
+        return details.winding_limit("front" if front else "rear", a if front else b)
+    if kind is EventKind.ENCODER_LIMIT_EXCEEDED:
+        front = c == 0.0 and a > p[L.P_ENC_MAX]
+        return details.encoder_limit("front" if front else "rear", a if front else b)
+    if c == 0.0 and math.sqrt(a) > p[L.P_RUNAWAY_F]:
+        return details.thermal_runaway("front", math.sqrt(a), float(p[L.P_RUNAWAY_F]))
+    return details.thermal_runaway("rear", math.sqrt(b), float(p[L.P_RUNAWAY_R]))
 
 
 def run_kernel(

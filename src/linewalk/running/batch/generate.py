@@ -229,40 +229,14 @@ def compile_functions(
     ``substitutes`` replaces a called function by name (e.g. a fallback that needs scipy,
     which compiled code cannot call); ``records_of`` are dataclasses to write as namedtuples
     besides those the functions construct (the parameter records they read)."""
-    substitutes = dict(substitutes or {})
-    emitted: dict[str, str] = {}
-    order: list[str] = []
-    constants: dict[str, Any] = {}
-    records: dict[str, tuple[str, ...]] = {}
-    origin: dict[str, Any] = {}
+    collected = _Collected(dict(substitutes or {}))
     for cls in records_of:
-        records[cls.__name__] = _record_fields(cls)
-
-    def add(fn: Callable[..., Any], name: str) -> None:
-        if name in emitted:
-            if origin[name] is not fn:
-                raise ValueError(f"two functions named {name!r} ({origin[name]}, {fn})")
-            return
-        origin[name] = fn
-        emitted[name] = ""
-        g = fn.__globals__
-        for ref in sorted(_free_globals(fn)):
-            if ref not in g or ref in _NAMESPACE_NAMES:
-                continue  # an attribute name, a builtin, or the namespace (rewritten away)
-            value = substitutes.get(ref, g[ref])
-            kind = _kind(name, ref, value, ref in substitutes)
-            if kind == "record":
-                records[ref] = _record_fields(value)
-            elif kind == "constant":
-                constants[ref] = value
-            elif kind == "function":
-                add(value, ref)
-        emitted[name] = float_source(fn, name)
-        order.append(name)
-
+        collected.records[cls.__name__] = _record_fields(cls)
     for fn in functions:
-        add(fn, fn.__name__)
-    source = _module_text(order, emitted, constants, records, parallel)
+        collected.add(fn, fn.__name__)
+    source = _module_text(
+        collected.order, collected.emitted, collected.constants, collected.records, parallel
+    )
     digest = hashlib.sha1(source.encode("utf-8")).hexdigest()[:16]
     path = _cache_dir() / f"lw_{tag}_{digest}.py"
     if not path.exists():
@@ -278,3 +252,39 @@ def compile_functions(
         sys.modules[modname] = module
         spec.loader.exec_module(module)
     return CompiledModule(path, source, module)
+
+
+@dataclasses.dataclass
+class _Collected:
+    """What the generated module holds: each function's float source in dependency order, the
+    constants and records they read; ``substitutes`` replace called functions by name."""
+
+    substitutes: dict[str, Callable[..., Any]]
+    emitted: dict[str, str] = dataclasses.field(default_factory=dict)
+    order: list[str] = dataclasses.field(default_factory=list)
+    constants: dict[str, Any] = dataclasses.field(default_factory=dict)
+    records: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    origin: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def add(self, fn: Callable[..., Any], name: str) -> None:
+        """``fn`` as ``name``, after everything of linewalk it calls."""
+        if name in self.emitted:
+            if self.origin[name] is not fn:
+                raise ValueError(f"two functions named {name!r} ({self.origin[name]}, {fn})")
+            return
+        self.origin[name] = fn
+        self.emitted[name] = ""
+        g = fn.__globals__
+        for ref in sorted(_free_globals(fn)):
+            if ref not in g or ref in _NAMESPACE_NAMES:
+                continue  # an attribute name, a builtin, or the namespace (rewritten away)
+            value = self.substitutes.get(ref, g[ref])
+            kind = _kind(name, ref, value, ref in self.substitutes)
+            if kind == "record":
+                self.records[ref] = _record_fields(value)
+            elif kind == "constant":
+                self.constants[ref] = value
+            elif kind == "function":
+                self.add(value, ref)
+        self.emitted[name] = float_source(fn, name)
+        self.order.append(name)

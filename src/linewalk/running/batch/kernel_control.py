@@ -15,6 +15,7 @@ from linewalk.core.models.channels import (
     chopper_waveform,
     rear_rms_from_mean_a,
 )
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION
 from linewalk.running.batch.kernel_braking import (
     allocate,
     braking_demand_n,
@@ -219,7 +220,7 @@ def controller_step(p, x, line, nspan, pos, speed, slope_measured, clamped, rate
     x[X_LB_SET] = 0.0
     if state == SAFETY_STOPPING:
         x[X_BRAKING] = 0.0
-        if clamped or abs(speed) <= 0.8 * p[P_CLAMP_V]:
+        if clamped or abs(speed) <= CLAMP_SPEED_FRACTION * p[P_CLAMP_V]:
             return MODE_HOLD, 0.0, 0.0, 0.0, B_THERMAL_STOP, slope
         return MODE_SERVO, 0.0, 0.0, 0.0, B_THERMAL_STOP, slope
     if state == SAFETY_HOLDING:

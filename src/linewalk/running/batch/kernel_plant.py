@@ -21,7 +21,7 @@ from linewalk.core.models.channels import (
     front_current_limit_a,
 )
 from linewalk.core.models.gearhead import braking_force_n
-from linewalk.core.models.robot import normal_loads_n
+from linewalk.core.models.robot import normal_loads_n, rolling_resistance_n
 from linewalk.core.units import GRAVITY_M_PER_S2
 from linewalk.running.batch.kernel_books import battery, battery_ocv, heat, sensors
 from linewalk.running.batch.kernel_braking import (
@@ -143,7 +143,7 @@ def brake(p, x, fl, front_a, duty_cmd, v0, slope, r_f, r_r, h):
     b2 = braking_force_n(c2, fps, 0.0, k2)
     d2 = braking_force_n(0.0, fps, tf2, k2)
     weight = p[P_MASS] * GRAVITY_M_PER_S2
-    rolling = p[P_ROLLING] * weight * math.cos(slope)
+    rolling = rolling_resistance_n(p[P_ROLLING], weight, slope)
     gravity = weight * math.sin(slope)
     kd = p[P_K_DRAG]
     a0 = (-gravity - rolling + kd * v0 * v0 + f1 - d2) / p[P_M_EFF]
@@ -198,7 +198,7 @@ def servo(p, x, fl, vset_cmd, v0, slope, wheel_f, wheel_r, r_f, r_r, h):
     v_mid = 0.5 * (v0 + v_goal)
     moving = v_mid > 0.0
     weight = p[P_MASS] * GRAVITY_M_PER_S2
-    rolling = p[P_ROLLING] * weight * math.cos(slope) if moving else 0.0
+    rolling = rolling_resistance_n(p[P_ROLLING], weight, slope) if moving else 0.0
     gravity = weight * math.sin(slope)
     drag = p[P_K_DRAG] * v_mid * v_mid
     resist = gravity + rolling + drag

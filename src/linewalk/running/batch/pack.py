@@ -14,6 +14,7 @@ import numpy as np
 from linewalk.control.assemble import estimator_name, mission_envelope
 from linewalk.control.braking import BrakingModel
 from linewalk.control.safety.envelope import EnvelopeMap, Means
+from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.line.loaded.section import LoadedSection
 from linewalk.core.mission import Mission
 from linewalk.core.models.battery import open_circuit_voltage_v
@@ -138,8 +139,19 @@ def parameter_row(
     mission: Mission, strategy: str, ambient_c: float, h: float
 ) -> tuple[np.ndarray, BrakingModel]:
     """A scenario's parameter row (``P_`` columns) and the controller's braking model."""
-    cfg = mission.config
     dt = mission.drivetrain()
+    model = BrakingModel(dt, ambient_c)
+    p = np.zeros(L.P_SIZE)
+    _motor(p, "F", dt.front)
+    _motor(p, "R", dt.rear)
+    values = {**_robot_values(dt), **_run_values(mission, dt, model, strategy, ambient_c, h)}
+    for name, value in values.items():
+        p[getattr(L, f"P_{name}")] = value
+    return p, model
+
+
+def _robot_values(dt: Drivetrain) -> dict[str, float]:
+    """The robot's columns of the parameter row (gearhead, body, battery, channels, sensor)."""
     robot = dt.robot
     b, conv, amp, chop, sensor = (
         robot.battery,
@@ -148,15 +160,7 @@ def parameter_row(
         robot.brake_chopper,
         robot.flange_sensor,
     )
-    model = BrakingModel(dt, ambient_c)
-    p = np.zeros(L.P_SIZE)
-    _motor(p, "F", dt.front)
-    _motor(p, "R", dt.rear)
-    line = mission.line
-    min_speed = min(robot.descent_speed_m_per_s, robot.servo_speed_m_per_s)
-    max_steps = math.ceil(cfg.simulation.max_time_s / h)
-    budget_s = BUDGET_LENGTHS * line.total_arc_length_m / min_speed + BUDGET_STOPS_S
-    values = {
+    return {
         "G_RATIO": dt.gearhead.ratio,
         "G_EFF": dt.gearhead.efficiency,
         "G_BACK": dt.gearhead.back_driving_efficiency,
@@ -199,6 +203,20 @@ def parameter_row(
         "S_TAU": sensor.time_constant_s,
         "S_PERIOD": sensor.sample_period_s,
         "S_RES": sensor.resolution_k,
+    }
+
+
+def _run_values(
+    mission: Mission, dt: Drivetrain, model: BrakingModel, strategy: str, ambient_c: float, h: float
+) -> dict[str, float]:
+    """The run's columns of the parameter row (limits, supervisor, paper rule, strategy, ambient,
+    step, budgets, ratings, the line)."""
+    cfg = mission.config
+    robot, line = dt.robot, mission.line
+    min_speed = min(robot.descent_speed_m_per_s, robot.servo_speed_m_per_s)
+    max_steps = math.ceil(cfg.simulation.max_time_s / h)
+    budget_s = BUDGET_LENGTHS * line.total_arc_length_m / min_speed + BUDGET_STOPS_S
+    return {
         "FLANGE_STOP": cfg.safety.flange_stop_c,
         "FLANGE_RESUME": cfg.safety.flange_resume_c,
         "WIND_STOP": cfg.safety.winding_stop_c,
@@ -229,9 +247,6 @@ def parameter_row(
         "MS_WINDOW": math.exp(-h / time_constants_s(dt.front.thermal)[0]),
         "N_SPANS": len(line.spans),
     }
-    for name, value in values.items():
-        p[getattr(L, f"P_{name}")] = value
-    return p, model
 
 
 def initial_state(p: np.ndarray, mission: Mission) -> np.ndarray:
@@ -280,6 +295,55 @@ def _envelope_robot(mission: Mission) -> str:
     return repr(sorted(data.items()))
 
 
+def _envelope_key(mission: Mission, line_key: bytes, ambient: float) -> tuple[Any, ...]:
+    """What a scenario's envelope depends on: scenarios that share it share one map."""
+    return (
+        line_key,
+        _envelope_robot(mission),
+        mission.front_motor.model_dump_json(),
+        mission.rear_motor.model_dump_json(),
+        mission.gearhead.model_dump_json(),
+        mission.config.supervisor.model_dump_json(),
+        ambient,
+    )
+
+
+def _line_arrays(
+    lines: dict[bytes, tuple[int, Any]],
+) -> tuple[np.ndarray, np.ndarray, dict[int, list[str]]]:
+    """The lines' table rows (a loaded line's lookup table after its spans' rows), each line's
+    row count and its span names, by the line's index."""
+    max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
+    tables = {k: _lookup_table(line) for k, line in lines.values()}
+    flat = max((len(t) for t in tables.values()), default=0)
+    rows_needed = max_spans + -(-flat // L.L_SIZE)
+    line_arr = np.zeros((max(len(lines), 1), rows_needed, L.L_SIZE))
+    nspans = np.ones(max(len(lines), 1), dtype=np.int64)
+    names: dict[int, list[str]] = {}
+    for k, line in lines.values():
+        table = _line_table(line)
+        line_arr[k, : len(table)] = table
+        nspans[k] = len(table)
+        if isinstance(line, LoadedSection):
+            at = max_spans * L.L_SIZE
+            line_arr[k, 0, L.L_TABLE] = at
+            line_arr[k].reshape(-1)[at : at + len(tables[k])] = tables[k]
+        ids = line.tower_ids
+        names[k] = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
+    return line_arr, nspans, names
+
+
+def _envelope_arrays(envs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The scenarios' envelope tables padded to one length, and each one's segment count."""
+    max_seg = max((len(e) for e in envs), default=1)
+    env_arr = np.zeros((len(envs), max_seg, L.V_SIZE))
+    nsegs = np.ones(len(envs), dtype=np.int64)
+    for j, e in enumerate(envs):
+        env_arr[j, : len(e)] = e
+        nsegs[j] = len(e)
+    return env_arr, nsegs
+
+
 def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Scenario, str]]]:
     """The kernel's arrays for the scenarios it covers, and the others with the reason."""
     rows, states, envs, line_keys, noise_keys = [], [], [], [], []
@@ -301,15 +365,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         h, ambient = s.time_step_s, s.ambient_temperature_c
         p, model = parameter_row(mission, strategy, ambient, h)
         line_key = _line_key(mission.line)
-        key = (
-            line_key,
-            _envelope_robot(mission),
-            mission.front_motor.model_dump_json(),
-            mission.rear_motor.model_dump_json(),
-            mission.gearhead.model_dump_json(),
-            mission.config.supervisor.model_dump_json(),
-            ambient,
-        )
+        key = _envelope_key(mission, line_key, ambient)
         env = env_cache.get(key)
         if env is None:
             env = env_cache[key] = mission_envelope(mission, model)
@@ -332,30 +388,8 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         missions.append(mission)
         envelopes.append(env)
     n = len(kept)
-    max_spans = max((len(line.spans) for _, line in lines.values()), default=1)
-    # a loaded line's table after the spans' rows
-    tables = {k: _lookup_table(line) for k, line in lines.values()}
-    flat = max((len(t) for t in tables.values()), default=0)
-    rows_needed = max_spans + -(-flat // L.L_SIZE)
-    line_arr = np.zeros((max(len(lines), 1), rows_needed, L.L_SIZE))
-    nspans = np.ones(max(len(lines), 1), dtype=np.int64)
-    names: dict[int, list[str]] = {}
-    for k, line in lines.values():
-        table = _line_table(line)
-        line_arr[k, : len(table)] = table
-        nspans[k] = len(table)
-        if isinstance(line, LoadedSection):
-            at = max_spans * L.L_SIZE
-            line_arr[k, 0, L.L_TABLE] = at
-            line_arr[k].reshape(-1)[at : at + len(tables[k])] = tables[k]
-        ids = line.tower_ids
-        names[k] = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
-    max_seg = max((len(e) for e in envs), default=1)
-    env_arr = np.zeros((n, max_seg, L.V_SIZE))
-    nsegs = np.ones(n, dtype=np.int64)
-    for j, e in enumerate(envs):
-        env_arr[j, : len(e)] = e
-        nsegs[j] = len(e)
+    line_arr, nspans, names = _line_arrays(lines)
+    env_arr, nsegs = _envelope_arrays(envs)
     noise_arr = np.zeros((max(len(noises), 1), noise_len))
     for (seed, std), k in noises.items():
         noise_arr[k] = noise_stream(seed, std, noise_len)

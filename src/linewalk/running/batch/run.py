@@ -67,7 +67,6 @@ def run_batch(
     if workers < 1:
         raise ParameterError(f"workers = {workers}; expected at least 1")
     jobs = [(i, s, engine, traces) for i, s in enumerate(scenarios)]
-    results: list[BatchResult] = []
     if engine != "reference" and workers == 1 and not _kernel_missing():
         from linewalk.running.batch.engine import run_kernel
 
@@ -79,6 +78,16 @@ def run_batch(
             if on_result is not None:
                 on_result(r)
         return results
+    return _run_each(jobs, workers, on_result)
+
+
+def _run_each(
+    jobs: list[tuple[int, Scenario, str, bool]],
+    workers: int,
+    on_result: Callable[[BatchResult], None] | None,
+) -> list[BatchResult]:
+    """Each job on its own, in ``workers`` processes (1: in this one), in order."""
+    results: list[BatchResult] = []
     if workers == 1:
         mapped: Any = map(_one, jobs)
     else:

@@ -34,12 +34,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from linewalk.control.assemble import build_controller, controller_setup
-from linewalk.control.safety.envelope import MEANS_NAMES, Means
+from linewalk.control.safety.envelope import MEANS_NAMES, Means, Stretch
 from linewalk.core.interface import EventKind
 from linewalk.core.mission import Mission
+from linewalk.core.models.battery import energy_between_j
 from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
+from linewalk.core.weather.air import STOP_ALLOWANCE, MotorAir, expected_duration_s
+from linewalk.core.weather.forecast import worst_within
 from linewalk.running.sim.result import SimulationResult
+from linewalk.running.sim.simulator import simulate
 
 EXIT_FEASIBLE = 0
 EXIT_NEEDS_HELP = 3
@@ -148,61 +152,37 @@ def forecast_lateness_s(mission: Mission) -> float:
     """How late the check allows the robot to be against its twin run [s]: the expected
     time's allowance beyond driving the line at the slower reference speed
     (:func:`linewalk.core.weather.air.expected_duration_s`)."""
-    from linewalk.core.weather.air import STOP_ALLOWANCE, expected_duration_s
-
     expected = expected_duration_s(mission.line, mission.robot)
     return expected * (STOP_ALLOWANCE - 1.0) / STOP_ALLOWANCE
 
 
-def check_mission(
-    mission: Mission,
-    *,
-    ambient_c: float | None = None,
-    strategy: str | None = None,
-    run: SimulationResult | None = None,
-    simulate_run: bool = True,
-    late_s: float | None = None,
-) -> CheckResult:
-    """Check ``mission`` with ``strategy`` (default: the mission's) at ``ambient_c``.
-
-    ``run``: a simulation of the same mission, strategy and ambient to take the thermal and
-    energy prediction from (else one is made when ``simulate_run``, with a ``[weather]`` in
-    the forecast's worst over ``late_s`` [s] later: default :func:`forecast_lateness_s`, 0 for
-    the forecast as it is)."""
-    from linewalk.running.sim.simulator import simulate
-
-    cfg = mission.config
-    strategy = strategy or cfg.strategy
-    ambient = run_ambient_c(cfg, ambient_c, "check_mission(ambient_c=...)")
-    if run is not None and run.envelope is not None:
-        env = run.envelope
-    else:
-        # the forecast's design point where the mission has [weather], as the run's controllers
-        setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
-        env = build_controller(strategy, setup).supervisor.envelope
-    margin = cfg.supervisor.stop_margin_m
-    found = env.stretches(Means.ABOVE_RATING)
-    first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
-    prediction: dict[str, Any] = {}
+def _twin_run(
+    mission: Mission, strategy: str, ambient: float, ambient_c: float | None, late_s: float | None
+) -> tuple[SimulationResult, float | None]:
+    """The twin run the check takes its thermal and energy prediction from, and the lateness
+    [s] its ``[weather]`` allowed for (None without one): with a ``[weather]``, the forecast's
+    worst over ``late_s`` later (default :func:`forecast_lateness_s`)."""
+    air = mission.motor_air(ambient_c)
     lateness = None
-    if run is None and simulate_run:
-        air = mission.motor_air(ambient_c)
-        if air is not None:
-            from linewalk.core.weather.air import MotorAir
-            from linewalk.core.weather.forecast import worst_within
+    if air is not None:
+        lateness = forecast_lateness_s(mission) if late_s is None else late_s
+        air = MotorAir(
+            worst_within(air.weather, lateness),
+            air.surface,
+            robot_speed_cooling=air.robot_speed_cooling,
+            offset_s=air.offset_s,
+        )
+    return simulate(mission, strategy, ambient_c=ambient, air=air), lateness
 
-            lateness = forecast_lateness_s(mission) if late_s is None else late_s
-            air = MotorAir(
-                worst_within(air.weather, lateness),
-                air.surface,
-                robot_speed_cooling=air.robot_speed_cooling,
-                offset_s=air.offset_s,
-            )
-        run = simulate(mission, strategy, ambient_c=ambient, air=air)
-    cutoff = first_beyond  # the robot never gets past this
-    if run is not None and run.events_of(EventKind.BATTERY_RESERVE):
-        cutoff = min(cutoff, float(run.signals["position_m"][-1]))
-    stretches: list[CheckStretch] = []
+
+def _envelope_stretches(
+    mission: Mission, found: list[Stretch], first_beyond: float, cutoff: float
+) -> list[CheckStretch]:
+    """The envelope's stretches above the rating as the check lists them; those before
+    ``cutoff`` (where the robot stops for good) are reached, the first BEYOND one carries the
+    halt point."""
+    margin = mission.config.supervisor.stop_margin_m
+    stretches = []
     for st in found:
         data: dict[str, Any] = {
             "slope_deg": st.steepest_slope_deg,
@@ -226,25 +206,66 @@ def check_mission(
                 data,
             )
         )
+    return stretches
+
+
+def _encoder_stretch(mission: Mission, ambient: float) -> CheckStretch:
+    """The whole line beyond the encoder: the flanges cannot cool below the air, so at an
+    ambient at or above the encoder's limit every moment of the mission is beyond it, whatever
+    the strategy."""
     encoder_c = mission.robot.encoder_max_temperature_c
-    if ambient >= encoder_c:
-        # the flanges cannot cool below the air: every moment of the mission is beyond the
-        # encoder, whatever the strategy
-        stretches.append(
-            CheckStretch(
-                0.0,
-                float(mission.line.total_arc_length_m),
-                _span_name(mission, 0),
-                "encoder_limit",
-                f"ambient {ambient:g} °C is at or above the robot's encoder limit "
-                f"(encoder_max_temperature_c = {encoder_c:g} °C): the flanges cannot be kept "
-                "below it",
-                data={"ambient_temperature_c": ambient, "encoder_max_temperature_c": encoder_c},
-            )
-        )
+    return CheckStretch(
+        0.0,
+        float(mission.line.total_arc_length_m),
+        _span_name(mission, 0),
+        "encoder_limit",
+        f"ambient {ambient:g} °C is at or above the robot's encoder limit "
+        f"(encoder_max_temperature_c = {encoder_c:g} °C): the flanges cannot be kept "
+        "below it",
+        data={"ambient_temperature_c": ambient, "encoder_max_temperature_c": encoder_c},
+    )
+
+
+def check_mission(
+    mission: Mission,
+    *,
+    ambient_c: float | None = None,
+    strategy: str | None = None,
+    run: SimulationResult | None = None,
+    simulate_run: bool = True,
+    late_s: float | None = None,
+) -> CheckResult:
+    """Check ``mission`` with ``strategy`` (default: the mission's) at ``ambient_c``.
+
+    ``run``: a simulation of the same mission, strategy and ambient to take the thermal and
+    energy prediction from (else one is made when ``simulate_run``, with a ``[weather]`` in
+    the forecast's worst over ``late_s`` [s] later: default :func:`forecast_lateness_s`, 0 for
+    the forecast as it is)."""
+    cfg = mission.config
+    strategy = strategy or cfg.strategy
+    ambient = run_ambient_c(cfg, ambient_c, "check_mission(ambient_c=...)")
+    if run is not None and run.envelope is not None:
+        env = run.envelope
+    else:
+        # the forecast's design point where the mission has [weather], as the run's controllers
+        setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
+        env = build_controller(strategy, setup).supervisor.envelope
+    found = env.stretches(Means.ABOVE_RATING)
+    first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
+    lateness = None
+    if run is None and simulate_run:
+        run, lateness = _twin_run(mission, strategy, ambient, ambient_c, late_s)
+    cutoff = first_beyond  # the robot never gets past this
+    if run is not None and run.events_of(EventKind.BATTERY_RESERVE):
+        cutoff = min(cutoff, float(run.signals["position_m"][-1]))
+    stretches = _envelope_stretches(mission, found, first_beyond, cutoff)
+    too_hot = ambient >= mission.robot.encoder_max_temperature_c
+    if too_hot:
+        stretches.append(_encoder_stretch(mission, ambient))
+    prediction: dict[str, Any] = {}
     if run is not None:
         from_run = _from_run(mission, run)
-        if ambient >= encoder_c:  # told once, by the air
+        if too_hot:  # told once, by the air
             from_run = [s for s in from_run if s.kind != "encoder_limit"]
         stretches.extend(from_run)
         prediction = _prediction(mission, run)
@@ -318,7 +339,6 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
 def _prediction(mission: Mission, run: SimulationResult) -> dict[str, Any]:
     summary = run.summary()
     b = mission.robot.battery
-    from linewalk.core.models.battery import energy_between_j
 
     usable = energy_between_j(
         b.min_state_of_charge,

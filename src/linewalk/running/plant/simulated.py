@@ -18,23 +18,38 @@ __all__ = ["EnergyFlows", "PlantState", "SimulatedPlant", "StepFlows"]  # the re
 
 import math
 import random
+from typing import NamedTuple
 
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
 from linewalk.core.interface import Command, Measurement, Mode
 from linewalk.core.line.section import LineSection
 from linewalk.core.models.battery import charge_acceptance_power_w
 from linewalk.core.models.channels import (
+    ChopperWaveform,
     charge_limited_current_a,
     chopper_waveform,
     front_current_limit_a,
 )
 from linewalk.core.models.gearhead import braking_force_n, braking_force_per_shaft_torque_per_m
-from linewalk.core.models.robot import normal_loads_n
+from linewalk.core.models.robot import normal_loads_n, rolling_resistance_n
 from linewalk.core.units import GRAVITY_M_PER_S2
 from linewalk.running.plant import simulated_books as books
 from linewalk.running.plant.motion import exp_motion, servo_current
 from linewalk.running.plant.records import EnergyFlows, PlantState, StepFlows
 from linewalk.running.plant.simulated_books import PlantBooks
+
+
+class RearChopper(NamedTuple):
+    """The rear chopper over one braking step: the duty, its waveform, the peak current per
+    speed [A·s/m], the mean current per speed [A·s/m], the wheel force per speed [N·s/m] and the
+    friction's force [N]."""
+
+    duty: float
+    wave: ChopperWaveform
+    peak_per_speed: float
+    mean_per_speed_a: float
+    force_per_speed: float
+    friction_n: float
 
 
 class SimulatedPlant(PlantBooks):
@@ -150,44 +165,23 @@ class SimulatedPlant(PlantBooks):
         r_rear: float,
         h: float,
     ) -> tuple[float, float]:
+        """Unpowered braking over the step: the front's controlled current into the converter,
+        the rear's chopper waveform (mean current ∝ speed), the motion m dv/dt = a0 − β·v in
+        closed form; books every loss."""
         front, rear = self.dt.front, self.dt.rear
         robot = self.dt.robot
-        conv = robot.regen_converter
-        chop = robot.brake_chopper
-        wv = self._w_per_v
         spinning = v0 > 0.0
-        # front: controlled current, bounded by eq. 13 and the converter
-        emf0 = front.torque_constant_n_m_per_a * wv * max(v0, 0.0)
-        limit = front_current_limit_a(
-            emf0,
-            r_front,
-            robot.battery.internal_resistance_ohm,
-            conv.forward_voltage_v,
-            conv.conduction_resistance_ohm,
-            conv.max_input_current_a,
-        )
-        limit = min(limit, self._charge_limited_current_a(emf0, r_front))
-        i1 = min(max(command.front_current_a, 0.0), limit)
-        out.front_current_limited = command.front_current_a > limit + 1e-9
+        i1 = self._front_brake_current_a(out, command, v0, r_front)
         tf1 = front.friction_torque_n_m if spinning else 0.0
         tf2 = rear.friction_torque_n_m if spinning else 0.0
-        fps = self._fps
-        f1 = -braking_force_n(i1, fps, tf1, front.torque_constant_n_m_per_a)
-        # rear: u sets the waveform; mean current = c2·v
-        duty = min(max(command.rear_duty, 0.0), chop.max_duty)
-        loop = r_rear + chop.resistance_ohm
-        wave = chopper_waveform(duty, rear.inductance_h / loop, 1.0 / chop.pwm_frequency_hz)
-        k2 = rear.torque_constant_n_m_per_a
-        peak_per_v = k2 * wv / loop
-        c2 = wave.mean_per_peak * peak_per_v
-        b2 = braking_force_n(c2, fps, 0.0, k2)  # the rear's force per m/s (current ∝ v)
-        d2 = braking_force_n(0.0, fps, tf2, k2)  # and its friction's
+        f1 = -braking_force_n(i1, self._fps, tf1, front.torque_constant_n_m_per_a)
+        chopper = self._rear_chopper(command, r_rear, tf2)
         # motion: m dv/dt = a0 − beta·v
-        rolling = robot.rolling_resistance_coefficient * self._weight * math.cos(slope)
+        rolling = rolling_resistance_n(robot.rolling_resistance_coefficient, self._weight, slope)
         gravity = self._weight * math.sin(slope)
         kd = self._k_drag
-        a0 = (-gravity - rolling + kd * v0 * v0 + f1 - d2) / self._m_eff
-        beta = (2.0 * kd * v0 + b2) / self._m_eff
+        a0 = (-gravity - rolling + kd * v0 * v0 + f1 - chopper.friction_n) / self._m_eff
+        beta = (2.0 * kd * v0 + chopper.force_per_speed) / self._m_eff
         if not spinning and a0 <= 0.0:
             # at rest and nothing pulls it forward: electrical braking has nothing to act on
             out.stalled = True
@@ -198,7 +192,71 @@ class SimulatedPlant(PlantBooks):
         fl = out.flows
         fl.rolling_j += rolling * distance
         fl.drag_j += 2.0 * kd * v0 * int_v2 - kd * v0 * v0 * distance
-        # front chain
+        conv_out_j = self._book_front_brake(fl, i1, f1, tf1, r_front, distance, tt)
+        rms_sq_int, resistor_j = self._book_rear_brake(fl, chopper, r_rear, tf2, distance, int_v2)
+        out.current_front_a = i1 * tt / h
+        out.current_rms_front_a = i1 * math.sqrt(tt / h)
+        out.current_rear_a = chopper.mean_per_speed_a * distance / h
+        out.current_rms_rear_a = math.sqrt(rms_sq_int / h)
+        out.rear_duty, out.power_brake_resistor_w = chopper.duty, resistor_j / h
+        out.wheel_force_front_n = f1
+        out.wheel_force_rear_n = -(chopper.force_per_speed * (distance / h) + chopper.friction_n)
+        self._pending_battery_j = conv_out_j
+        out.recovered_j = conv_out_j
+        return distance, v1
+
+    def _front_brake_current_a(
+        self, out: StepFlows, command: Command, v0: float, r_front: float
+    ) -> float:
+        """The front's braking current: the command, bounded by eq. 13, the converter and the
+        battery's charge acceptance (flagged in ``out`` when it bounds)."""
+        front, robot = self.dt.front, self.dt.robot
+        conv = robot.regen_converter
+        emf0 = front.torque_constant_n_m_per_a * self._w_per_v * max(v0, 0.0)
+        limit = front_current_limit_a(
+            emf0,
+            r_front,
+            robot.battery.internal_resistance_ohm,
+            conv.forward_voltage_v,
+            conv.conduction_resistance_ohm,
+            conv.max_input_current_a,
+        )
+        limit = min(limit, self._charge_limited_current_a(emf0, r_front))
+        out.front_current_limited = command.front_current_a > limit + 1e-9
+        return min(max(command.front_current_a, 0.0), limit)
+
+    def _rear_chopper(self, command: Command, r_rear: float, tf2: float) -> RearChopper:
+        """The rear's chopper at the commanded duty u: its waveform sets the mean current per
+        speed (current ∝ v) and so the force per speed; the friction adds its own."""
+        rear, chop = self.dt.rear, self.dt.robot.brake_chopper
+        duty = min(max(command.rear_duty, 0.0), chop.max_duty)
+        loop = r_rear + chop.resistance_ohm
+        wave = chopper_waveform(duty, rear.inductance_h / loop, 1.0 / chop.pwm_frequency_hz)
+        k2 = rear.torque_constant_n_m_per_a
+        peak_per_v = k2 * self._w_per_v / loop
+        c2 = wave.mean_per_peak * peak_per_v
+        return RearChopper(
+            duty,
+            wave,
+            peak_per_v,
+            c2,
+            braking_force_n(c2, self._fps, 0.0, k2),
+            braking_force_n(0.0, self._fps, tf2, k2),
+        )
+
+    def _book_front_brake(
+        self,
+        fl: EnergyFlows,
+        i1: float,
+        f1: float,
+        tf1: float,
+        r_front: float,
+        distance: float,
+        tt: float,
+    ) -> float:
+        """Book the front chain (gear, no-load, copper, converter); the energy [J] it delivers
+        to the battery."""
+        front, conv, wv = self.dt.front, self.dt.robot.regen_converter, self._w_per_v
         wheel_front_j = -f1 * distance
         shaft_front_j = wheel_front_j * self._eta_back
         fl.gear_loss_j += wheel_front_j - shaft_front_j
@@ -213,11 +271,25 @@ class SimulatedPlant(PlantBooks):
         conv_out_j = conv.efficiency * conv_in_j
         fl.converter_loss_j += conv_drop_j + conv_in_j - conv_out_j
         fl.copper_loss_front_j += copper_front_j
-        # rear chain
-        wheel_rear_j = b2 * int_v2 + d2 * distance
+        return conv_out_j
+
+    def _book_rear_brake(
+        self,
+        fl: EnergyFlows,
+        chopper: RearChopper,
+        r_rear: float,
+        tf2: float,
+        distance: float,
+        int_v2: float,
+    ) -> tuple[float, float]:
+        """Book the rear chain (gear, no-load, copper, resistor, snubber); (∫I_rms² dt [A²s],
+        the resistor's energy [J])."""
+        rear, chop, wv = self.dt.rear, self.dt.robot.brake_chopper, self._w_per_v
+        wheel_rear_j = chopper.force_per_speed * int_v2 + chopper.friction_n * distance
         shaft_rear_j = wheel_rear_j * self._eta_back
         fl.gear_loss_j += wheel_rear_j - shaft_rear_j
         fl.no_load_loss_j += tf2 * wv * distance
+        wave, peak_per_v = chopper.wave, chopper.peak_per_speed
         rms_sq_int = wave.rms_sq_per_peak_sq * peak_per_v * peak_per_v * int_v2  # ∫I_rms² dt
         fl.copper_loss_rear_j += r_rear * rms_sq_int
         resistor_j = chop.resistance_ohm * rms_sq_int
@@ -229,16 +301,7 @@ class SimulatedPlant(PlantBooks):
             * (wave.turn_off_per_peak * peak_per_v) ** 2
             * int_v2
         )
-        out.current_front_a = i1 * tt / h
-        out.current_rms_front_a = i1 * math.sqrt(tt / h)
-        out.current_rear_a = c2 * distance / h
-        out.current_rms_rear_a = math.sqrt(rms_sq_int / h)
-        out.rear_duty, out.power_brake_resistor_w = duty, resistor_j / h
-        out.wheel_force_front_n = f1
-        out.wheel_force_rear_n = -(b2 * (distance / h) + d2)
-        self._pending_battery_j = conv_out_j
-        out.recovered_j = conv_out_j
-        return distance, v1
+        return rms_sq_int, resistor_j
 
     def _charge_limited_current_a(self, emf: float, r_front: float) -> float:
         """Front current at which the battery's charge acceptance is reached [A]."""
@@ -272,6 +335,9 @@ class SimulatedPlant(PlantBooks):
         r_rear: float,
         h: float,
     ) -> tuple[float, float]:
+        """Servo drive (or powered braking) over the step: the speed loop's first-order answer
+        sets the force, split between the drives (their currents within the amplifiers' and the
+        bus's limits), the motion at constant acceleration; books every loss."""
         robot = self.dt.robot
         amp = robot.servo_amplifier
         vset = max(command.speed_setpoint_m_per_s, 0.0)
@@ -279,7 +345,9 @@ class SimulatedPlant(PlantBooks):
         v_mid = 0.5 * (v0 + v_goal)
         moving = v_mid > 0.0
         rolling = (
-            robot.rolling_resistance_coefficient * self._weight * math.cos(slope) if moving else 0.0
+            rolling_resistance_n(robot.rolling_resistance_coefficient, self._weight, slope)
+            if moving
+            else 0.0
         )
         gravity = self._weight * math.sin(slope)
         drag = self._k_drag * v_mid * v_mid
@@ -287,40 +355,9 @@ class SimulatedPlant(PlantBooks):
         if not moving and gravity + rolling <= 0.0 and vset == 0.0:
             out.stalled = True
         force = self._m_eff * (v_goal - v0) / h + resist
-        normal_front, normal_rear = normal_loads_n(  # each wheel on its own slope
-            self._m, wheel_slopes[0], force - rolling, *self._pitch_arm_m, wheel_slopes[1]
+        currents, forces = self._servo_split(
+            command, force, force - rolling, wheel_slopes, (r_front, r_rear), v_mid, moving
         )
-        commanded = command.servo_front_share
-        split = math.isfinite(commanded)
-        share = (
-            min(max(commanded, 0.0), 1.0) if split else normal_front / (normal_front + normal_rear)
-        )
-        ocv = self._battery_ocv()
-        v_bus = ocv  # amplifier supply; its internal drop is small beside the margin below
-        forces = []
-        currents = []
-        for unit, r_w, part in (
-            (self.dt.front, r_front, share),
-            (self.dt.rear, r_rear, 1.0 - share),
-        ):
-            wheel_force = force * part
-            i, achieved = self._servo_current(unit, r_w, wheel_force, v_mid, v_bus, moving)
-            forces.append(achieved)
-            currents.append(i)
-        if split:
-            # a commanded split is a torque distribution behind one speed loop: what a
-            # saturated drive cannot deliver the other one takes, within its own limits
-            wanted = (force * share, force * (1.0 - share))
-            missing = force - forces[0] - forces[1]
-            if abs(missing) > 1e-9:
-                for idx, (unit, r_w) in enumerate(
-                    ((self.dt.front, r_front), (self.dt.rear, r_rear))
-                ):
-                    if abs(forces[idx] - wanted[idx]) <= 1e-9:  # not saturated: take the rest
-                        currents[idx], forces[idx] = self._servo_current(
-                            unit, r_w, wanted[idx] + missing, v_mid, v_bus, moving
-                        )
-                        break
         total = forces[0] + forces[1]
         accel = (total - resist) / self._m_eff
         # saturated so far that the drives cannot even hold the speed (not just accelerate)
@@ -332,14 +369,73 @@ class SimulatedPlant(PlantBooks):
             tt = v0 / -accel if accel < 0.0 else 0.0
             v1 = 0.0
         distance = 0.5 * (v0 + v1) * tt
-        fl = out.flows
-        fl.rolling_j += rolling * distance
-        fl.drag_j += drag * distance
-        wv = self._w_per_v
+        out.flows.rolling_j += rolling * distance
+        out.flows.drag_j += drag * distance
+        self._book_servo(out, currents, forces, (r_front, r_rear), distance, moving, h)
+        return distance, v1
+
+    def _servo_split(
+        self,
+        command: Command,
+        force: float,
+        pitch_force: float,
+        wheel_slopes: tuple[float, float],
+        resistances: tuple[float, float],
+        v_mid: float,
+        moving: bool,
+    ) -> tuple[list[float], list[float]]:
+        """(currents [A], wheel forces [N]) of the two drives for the total ``force``: split as
+        commanded, else by the normal loads (each wheel on its own slope, shifted by
+        ``pitch_force``)."""
+        normal_front, normal_rear = normal_loads_n(
+            self._m, wheel_slopes[0], pitch_force, *self._pitch_arm_m, wheel_slopes[1]
+        )
+        commanded = command.servo_front_share
+        split = math.isfinite(commanded)
+        share = (
+            min(max(commanded, 0.0), 1.0) if split else normal_front / (normal_front + normal_rear)
+        )
+        v_bus = (
+            self._battery_ocv()
+        )  # amplifier supply; its internal drop is small beside the margin
+        units = ((self.dt.front, resistances[0]), (self.dt.rear, resistances[1]))
+        forces = []
+        currents = []
+        for (unit, r_w), part in zip(units, (share, 1.0 - share), strict=True):
+            i, achieved = self._servo_current(unit, r_w, force * part, v_mid, v_bus, moving)
+            forces.append(achieved)
+            currents.append(i)
+        if split:
+            # a commanded split is a torque distribution behind one speed loop: what a
+            # saturated drive cannot deliver the other one takes, within its own limits
+            wanted = (force * share, force * (1.0 - share))
+            missing = force - forces[0] - forces[1]
+            if abs(missing) > 1e-9:
+                for idx, (unit, r_w) in enumerate(units):
+                    if abs(forces[idx] - wanted[idx]) <= 1e-9:  # not saturated: take the rest
+                        currents[idx], forces[idx] = self._servo_current(
+                            unit, r_w, wanted[idx] + missing, v_mid, v_bus, moving
+                        )
+                        break
+        return currents, forces
+
+    def _book_servo(
+        self,
+        out: StepFlows,
+        currents: list[float],
+        forces: list[float],
+        resistances: tuple[float, float],
+        distance: float,
+        moving: bool,
+        h: float,
+    ) -> None:
+        """Book both servo drives' losses (no-load, gear, copper, amplifier) and the battery's
+        energy of the step."""
+        fl, wv, amp = out.flows, self._w_per_v, self.dt.robot.servo_amplifier
         electrical_j = 0.0
         copper = [0.0, 0.0]
-        for idx, (unit, r_w) in enumerate(((self.dt.front, r_front), (self.dt.rear, r_rear))):
-            i = currents[idx]
+        for idx, unit in enumerate((self.dt.front, self.dt.rear)):
+            i, r_w = currents[idx], resistances[idx]
             wheel_j = forces[idx] * distance  # > 0 driving
             tf = unit.friction_torque_n_m if moving else 0.0
             em_j = unit.torque_constant_n_m_per_a * i * wv * distance  # E·I integrated
@@ -364,7 +460,6 @@ class SimulatedPlant(PlantBooks):
         out.current_rear_a = out.current_rms_rear_a = abs(currents[1])
         out.wheel_force_front_n = forces[0]
         out.wheel_force_rear_n = forces[1]
-        return distance, v1
 
     def _servo_current(
         self, unit: MotorUnit, r_w: float, wheel_force: float, v: float, v_bus: float, moving: bool

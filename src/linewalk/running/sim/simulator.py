@@ -16,24 +16,32 @@ too); the record lives in :mod:`linewalk.running.sim.record`, the event detectio
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, NamedTuple
 
 from linewalk.control.assemble import (
+    ControllerSetup,
     build_controller,
     build_estimator,
     controller_setup,
     estimator_name,
     supervise,
 )
-from linewalk.control.closed_loop import ClosedLoop
+from linewalk.control.closed_loop import ClosedLoop, LoopStep
 from linewalk.control.controller import StrategyController
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervised import Supervised
 from linewalk.core import event_details as details
-from linewalk.core.interface import Command, Estimator, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import (
+    Command,
+    ControlEvent,
+    Estimator,
+    Measurement,
+    Mode,
+    WindingEstimate,
+)
 from linewalk.core.mission import Mission
-from linewalk.core.params.mission import run_ambient_c
+from linewalk.core.params.mission import SimulationSettings, run_ambient_c
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.plant.simulated import EnergyFlows, SimulatedPlant
 from linewalk.running.sim.record import (
@@ -128,6 +136,110 @@ class _Endings:
         return None
 
 
+class _Run:
+    """One run's books: the event log, the energy by span, the record, the truth watch and the
+    endings, fed once per step (:meth:`book`) and closed into a result (:meth:`close`)."""
+
+    def __init__(
+        self, mission: Mission, plant: SimulatedPlant, supervised: Supervised, h: float
+    ) -> None:
+        ids = mission.line.tower_ids
+        self.span_names = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
+        self.log = EventLog(self.span_names)
+        self.per_span = [EnergyFlows() for _ in self.span_names]
+        self.recovered = [0.0 for _ in self.span_names]
+        self.recorder = Recorder()
+        self.plant = plant
+        self.supervised = supervised
+        sup = supervised.supervisor
+        self.watch = TruthWatch(self.log, plant.dt, sup.envelope, sup.params.speed_tolerance, h)
+        self.endings = _Endings(plant, supervised, h)
+        self.episode = Episode()
+
+    def book(
+        self,
+        step: LoopStep,
+        before: tuple[float, float, int],
+        holding: bool,
+        estimator_events: Callable[[], Iterable[ControlEvent]],
+    ) -> None:
+        """Book one step: what the supervisor decided, where it decided it (``before``: time,
+        position and span at the step's start); the estimator's own events; the energy; the
+        truth watch; the record."""
+        plant, supervised, last, t = self.plant, self.supervised, self.plant.last, step.time_s
+        if not holding:
+            book_supervisor_events(self.log, self.episode, supervised, *before)
+        for ev in estimator_events():  # the estimator's own (the observer's adaptation)
+            self.log.emit(ev.kind, ev.time_s, ev.position_m, last.span_index, ev.detail, ev.data)
+        self.per_span[last.span_index].add(last.flows)
+        self.recovered[last.span_index] += last.recovered_j
+        self.episode.add(last.flows)
+        if not holding:
+            self.watch.safety(supervised, t, plant.state.position_m, last.span_index)
+        self.watch.plant(plant, step.measurement, t)
+        self.recorder.record(
+            t,
+            plant,
+            step.measurement,
+            step.command,
+            step.estimate,
+            supervised.safety_state,
+            escalation_code(supervised.supervisor),
+        )
+
+    def close(self, t_s: float) -> EnergyAudit:
+        """End the open episode at ``t_s``; the energy audit of the run and of every span."""
+        self.episode.close(self.log, t_s, self.plant.state.position_m)
+        total = EnergyFlows()
+        for flows in self.per_span:
+            total.add(flows)
+        spans = tuple(zip(self.span_names, self.per_span, strict=True))
+        return EnergyAudit(total, spans, tuple(self.recovered))
+
+
+def _closed_loop(
+    run: _Run,
+    loop: ClosedLoop,
+    settings: SimulationSettings,
+    bar: _Progress,
+    on_step: Callable[[float, dict[str, float]], None] | None,
+    estimator_events: Callable[[], Iterable[ControlEvent]],
+) -> None:
+    """The closed loop, step by step, to an ending, the final hold's end or the time limit."""
+    plant, h = run.plant, run.endings.step_s
+    hold_until_s = math.inf  # the final hold's end, once the mission is complete
+    for _ in range(math.ceil((settings.max_time_s + settings.final_hold_s) / h)):
+        before = (loop.time_s, plant.state.position_m, plant.geometry[0])
+        step = loop.step(h)
+        t, holding = step.time_s, math.isfinite(hold_until_s)
+        run.book(step, before, holding, estimator_events)
+        bar.update(plant.state.position_m, len(run.recorder.rows))
+        if on_step is not None:
+            on_step(t, run.recorder.last())
+        if holding:
+            if t + 1e-9 >= hold_until_s:
+                return
+            continue
+        ending = run.endings.check()
+        if ending is None:
+            continue
+        if ending.kind is not None:
+            run.log.emit(
+                ending.kind, t, plant.state.position_m, plant.last.span_index, ending.detail
+            )
+        if ending.kind is not EventKind.MISSION_COMPLETE or settings.final_hold_s <= 0.0:
+            return
+        hold_until_s = t + settings.final_hold_s
+        loop.controller = _FinalHold()
+    run.log.emit(
+        EventKind.TIMEOUT,
+        loop.time_s,
+        plant.state.position_m,
+        plant.last.span_index,
+        details.timeout(settings.max_time_s),
+    )
+
+
 def simulate(
     mission: Mission,
     strategy: str | None = None,
@@ -152,7 +264,6 @@ def simulate(
     start_c = run_ambient_c(cfg, ambient_c, "simulate(ambient_c=...)")
     air = mission.motor_air(ambient_c) if air is None else air
     setup = controller_setup(mission, start_c, step_s, air, "simulate")
-    h = setup.period_s
     drivetrain = mission.drivetrain()
     plant = SimulatedPlant(
         drivetrain,
@@ -163,7 +274,6 @@ def simulate(
         cfg.simulation.seed,
         air,
     )
-    ambient = plant.ambient_c
     if estimator is None or isinstance(estimator, str):
         estimator = build_estimator(
             estimator_name(strategy, estimator or cfg.estimator), drivetrain, air
@@ -171,90 +281,48 @@ def simulate(
     supervised = (
         build_controller(strategy, setup) if controller is None else supervise(controller, setup)
     )
-    line = mission.line
-    ids = line.tower_ids
-    span_names = [f"#{ids[i]}-#{ids[i + 1]}" for i in range(len(ids) - 1)]
-    log = EventLog(span_names)
-    per_span = [EnergyFlows() for _ in span_names]
-    recovered = [0.0 for _ in span_names]
-    recorder = Recorder()
-    sup = supervised.supervisor
-    watch = TruthWatch(log, drivetrain, sup.envelope, sup.params.speed_tolerance, h)
-    endings = _Endings(plant, supervised, h)
-    episode = Episode()
-    bar = _Progress(progress, line.total_arc_length_m, f"{strategy} @ {ambient:g} °C")
+    run = _Run(mission, plant, supervised, setup.period_s)
+    bar = _Progress(
+        progress, mission.line.total_arc_length_m, f"{strategy} @ {plant.ambient_c:g} °C"
+    )
     loop = ClosedLoop(supervised, estimator, plant.step, plant.measure(0.0))
-    recorder.record(
+    run.recorder.record(
         loop.time_s, plant, loop.measurement, loop.command, loop.estimate, SafetyState.RUN
     )
-    hold_until_s = math.inf  # the final hold's end, once the mission is complete
     estimator_events = getattr(estimator, "pop_events", None) or tuple
-    for _ in range(math.ceil((cfg.simulation.max_time_s + cfg.simulation.final_hold_s) / h)):
-        t_before, pos_before, span_before = loop.time_s, plant.state.position_m, plant.geometry[0]
-        step = loop.step(h)
-        t, last = step.time_s, plant.last
-        holding = math.isfinite(hold_until_s)
-        if not holding:
-            # what the supervisor decided for this step, where it decided it
-            book_supervisor_events(log, episode, supervised, t_before, pos_before, span_before)
-        for ev in estimator_events():  # the estimator's own (the observer's adaptation)
-            log.emit(ev.kind, ev.time_s, ev.position_m, last.span_index, ev.detail, ev.data)
-        per_span[last.span_index].add(last.flows)
-        recovered[last.span_index] += last.recovered_j
-        episode.add(last.flows)
-        if not holding:
-            watch.safety(supervised, t, plant.state.position_m, last.span_index)
-        watch.plant(plant, step.measurement, t)
-        recorder.record(
-            t,
-            plant,
-            step.measurement,
-            step.command,
-            step.estimate,
-            supervised.safety_state,
-            escalation_code(sup),
-        )
-        bar.update(plant.state.position_m, len(recorder.rows))
-        if on_step is not None:
-            on_step(t, recorder.last())
-        if holding:
-            if t + 1e-9 >= hold_until_s:
-                break
-            continue
-        ending = endings.check()
-        if ending is not None:
-            if ending.kind is not None:
-                log.emit(ending.kind, t, plant.state.position_m, last.span_index, ending.detail)
-            if ending.kind is EventKind.MISSION_COMPLETE and cfg.simulation.final_hold_s > 0.0:
-                hold_until_s = t + cfg.simulation.final_hold_s
-                loop.controller = _FinalHold()
-                continue
-            break
-    else:
-        log.emit(
-            EventKind.TIMEOUT,
-            loop.time_s,
-            plant.state.position_m,
-            plant.last.span_index,
-            details.timeout(cfg.simulation.max_time_s),
-        )
-    episode.close(log, loop.time_s, plant.state.position_m)
+    _closed_loop(run, loop, cfg.simulation, bar, on_step, estimator_events)
+    audit = run.close(loop.time_s)
     bar.close()
-    total = EnergyFlows()
-    for flows in per_span:
-        total.add(flows)
-    audit = EnergyAudit(total, tuple(zip(span_names, per_span, strict=True)), tuple(recovered))
-    robot = drivetrain.robot
-    metadata = {
+    sup = supervised.supervisor
+    metadata = _metadata(
+        mission, strategy, setup, plant, estimator, run.span_names, sup.params.speed_tolerance
+    )
+    return SimulationResult(
+        run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.envelope
+    )
+
+
+def _metadata(
+    mission: Mission,
+    strategy: str,
+    setup: ControllerSetup,
+    plant: SimulatedPlant,
+    estimator: Estimator,
+    span_names: list[str],
+    speed_tolerance: float,
+) -> dict[str, object]:
+    """What the result records about its run (the ``metadata`` of :class:`SimulationResult`)."""
+    air, robot, line = plant.air, plant.dt.robot, mission.line
+    return {
         "mission": mission.config.name,
         "strategy": strategy,
-        "ambient_temperature_c": ambient,
+        "ambient_temperature_c": plant.ambient_c,
         **(
             {}
             if air is None
             else {"weather": air.weather.source, "model_ambient_c": setup.ambient_c}
         ),
-        "step_s": h,
+        "step_s": setup.period_s,
         "estimator": type(estimator).__name__,
         "robot": robot.name,
         "source": mission.source,
@@ -262,6 +330,5 @@ def simulate(
         "span_names": span_names,
         "tower_positions_m": list(line.tower_arc_positions_m),
         "max_speed_m_per_s": robot.max_speed_m_per_s,
-        "speed_tolerance": sup.params.speed_tolerance,
+        "speed_tolerance": speed_tolerance,
     }
-    return SimulationResult(recorder.signals(), tuple(log.events), audit, metadata, sup.envelope)

@@ -103,7 +103,7 @@ def run_sweep(
 
     ``numba_threads``: the kernel's threads in each batch task (1: one per worker process, the
     cores shared out by Dask; None: numba's default, every core of the worker)."""
-    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.store import SweepStore
 
     start = time.perf_counter()
     path = Path(sweep_file)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -96,12 +97,11 @@ def solve_chain(
     `weight_n_per_m` is per unstretched metre. Raises RuntimeError if Newton does not reach a
     force residual below 1e-7 of the wire's weight.
     """
-    length, rise, l0, w0, ea = (
+    length, rise, l0, w0 = (
         horizontal_length_m,
         height_difference_m,
         unstretched_length_m,
         weight_n_per_m,
-        axial_stiffness_n,
     )
     q = chain_nodes_m(l0, [p for p, _ in loads], base_link_m, fine_link_m)
     links = np.diff(q)
@@ -114,10 +114,37 @@ def solve_chain(
         k = int(np.argmin(np.abs(q - p)))
         load_nodes.append(k)
         force[k] += load
-    stiffness = ea / links
+    chain = _Chain(links, axial_stiffness_n / links, force, length, rise)
+    scale = w0 * l0
+    z = _newton(chain, _parabola_start(length, rise, l0, q), scale)
+    r = chain.unpack(z)
+    dr = np.diff(r, axis=0)
+    d = np.hypot(dr[:, 0], dr[:, 1])
+    tension = chain.stiffness * (d - links)
+    residual = np.zeros_like(r)
+    residual[:-1] -= (tension / d)[:, None] * dr
+    residual[1:] += (tension / d)[:, None] * dr
+    residual[:, 1] += force
+    worst = float(np.max(np.abs(residual[1:-1])))
+    if worst > 1e-7 * scale:
+        raise RuntimeError(f"chain: force residual {worst!r} N after Newton")
+    return ChainShape(
+        material_m=q,
+        x_m=r[:, 0],
+        y_m=r[:, 1],
+        horizontal_tension_n=tension * dr[:, 0] / d,
+        load_nodes=tuple(load_nodes),
+        energy_gravity_j=float(np.dot(node_weight, r[:, 1])),
+        energy_strain_j=float(np.sum(0.5 * chain.stiffness * (d - links) ** 2)),
+    )
 
-    # start: a parabola through the towers, 0.2 % longer than the unstretched wire, with the
-    # nodes spaced along it in proportion to their material positions (every link in tension)
+
+def _parabola_start(
+    length: float, rise: float, l0: float, q: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Newton's start: a parabola through the towers, 0.2 % longer than the unstretched wire,
+    with the nodes spaced along it in proportion to their material positions ``q`` (every link
+    in tension); the free nodes' (x, y) flattened."""
     fine_x = np.linspace(0.0, length, 4001)
 
     def parabola(sag_m: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -137,88 +164,94 @@ def solve_chain(
     along = arc(sag)
     xs = np.interp(q / l0 * along[-1], along, px)
     ys = np.interp(q / l0 * along[-1], along, py)
-    z = np.column_stack([xs[1:-1], ys[1:-1]]).ravel()
-    ends = (np.array([0.0, 0.0]), np.array([length, rise]))
+    return np.column_stack([xs[1:-1], ys[1:-1]]).ravel()
 
-    def unpack(zz: NDArray[np.float64]) -> NDArray[np.float64]:
+
+@dataclass(frozen=True)
+class _Chain:
+    """The discretised chain: each link's unstretched length and stiffness, each node's
+    vertical force, the ends at the towers; its potential energy Π, gradient and Hessian."""
+
+    links: NDArray[np.float64]
+    stiffness: NDArray[np.float64]
+    force: NDArray[np.float64]
+    length: float
+    rise: float
+
+    def unpack(self, zz: NDArray[np.float64]) -> NDArray[np.float64]:
+        ends = (np.array([0.0, 0.0]), np.array([self.length, self.rise]))
         return np.vstack([ends[0], zz.reshape(-1, 2), ends[1]])
 
-    def energy(zz: NDArray[np.float64]) -> float:
-        r = unpack(zz)
+    def energy(self, zz: NDArray[np.float64]) -> float:
+        r = self.unpack(zz)
         d = np.hypot(*np.diff(r, axis=0).T)
-        return float(np.sum(0.5 * stiffness * (d - links) ** 2) + np.dot(force, r[:, 1]))
+        return float(
+            np.sum(0.5 * self.stiffness * (d - self.links) ** 2) + np.dot(self.force, r[:, 1])
+        )
 
-    scale = w0 * l0
-    for _iteration in range(200):
-        r = unpack(z)
+    def gradient(
+        self, z: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """(∇Π over the free nodes, each link's length, each link's unit vector)."""
+        r = self.unpack(z)
         dr = np.diff(r, axis=0)
         d = np.hypot(dr[:, 0], dr[:, 1])
         e = dr / d[:, None]
-        tension = stiffness * (d - links)
+        tension = self.stiffness * (d - self.links)
         grad_nodes = np.zeros_like(r)
         grad_nodes[:-1] -= tension[:, None] * e
         grad_nodes[1:] += tension[:, None] * e
-        grad_nodes[:, 1] += force
-        grad = grad_nodes[1:-1].ravel()
-        if np.max(np.abs(grad)) < 1e-10 * scale:
-            break
-        # Hessian blocks of each link: K = k·[(1 − l/d)·I + (l/d)·e·eᵀ] (the first term clipped
-        # at zero keeps it positive semi-definite for a slack link)
+        grad_nodes[:, 1] += self.force
+        return grad_nodes[1:-1].ravel(), d, e
+
+    def hessian_banded(
+        self, d: NDArray[np.float64], e: NDArray[np.float64], m: int
+    ) -> NDArray[np.float64]:
+        """The Hessian in upper banded storage (``ab[3 + i - j, j] = A[i, j]``). Each link's
+        block is K = k·[(1 − l/d)·I + (l/d)·e·eᵀ], the first term clipped at zero to keep it
+        positive semi-definite for a slack link."""
+        links, stiffness = self.links, self.stiffness
         soft = np.maximum(1.0 - links / d, 0.0)
         kxx = stiffness * (soft + (links / d) * e[:, 0] ** 2)
         kyy = stiffness * (soft + (links / d) * e[:, 1] ** 2)
         kxy = stiffness * (links / d) * e[:, 0] * e[:, 1]
-        m = len(z)
-        ab = np.zeros((4, m))  # upper banded storage, ab[3 + i - j, j] = A[i, j]
-        diag_x = kxx[:-1] + kxx[1:]
-        diag_y = kyy[:-1] + kyy[1:]
-        diag_xy = kxy[:-1] + kxy[1:]
-        ab[3, 0::2] = diag_x
-        ab[3, 1::2] = diag_y
-        ab[2, 1::2] = diag_xy  # A[2i, 2i+1]
+        ab = np.zeros((4, m))
+        ab[3, 0::2] = kxx[:-1] + kxx[1:]
+        ab[3, 1::2] = kyy[:-1] + kyy[1:]
+        ab[2, 1::2] = kxy[:-1] + kxy[1:]  # A[2i, 2i+1]
         inner = slice(1, -1)  # links between two free nodes
         ab[1, 2::2] = -kxx[inner]  # A[2i, 2i+2]
         ab[1, 3::2] = -kyy[inner]  # A[2i+1, 2i+3]
         ab[2, 2::2] = -kxy[inner]  # A[2i+1, 2i+2]
         ab[0, 3::2] = -kxy[inner]  # A[2i, 2i+3]
+        return ab
+
+
+def _newton(chain: _Chain, z: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
+    """Newton on Π from ``z`` with a backtracking line search, to a gradient below 1e-10 of
+    ``scale`` (the wire's weight) or a step below 1e-13 of the span."""
+    for _iteration in range(200):
+        grad, d, e = chain.gradient(z)
+        if np.max(np.abs(grad)) < 1e-10 * scale:
+            return z
+        ab = chain.hessian_banded(d, e, len(z))
         try:
             step = -solveh_banded(ab, grad)
         except LinAlgError:
             step = -grad / np.max(np.abs(ab[3]))
-        base = energy(z)
+        base = chain.energy(z)
         slope = float(np.dot(grad, step))
         t = 1.0
         while t > 1e-12:
             trial = z + t * step
             # (the allowance for rounding lets Newton finish where Π no longer resolves steps)
-            if energy(trial) <= base + 1e-4 * t * slope + 1e-12 * abs(base):
+            if chain.energy(trial) <= base + 1e-4 * t * slope + 1e-12 * abs(base):
                 break
             t *= 0.5
         z = z + t * step
-        if np.max(np.abs(t * step)) < 1e-13 * length:
-            break
-    else:
-        raise RuntimeError("chain: Newton did not converge in 200 iterations")
-    r = unpack(z)
-    dr = np.diff(r, axis=0)
-    d = np.hypot(dr[:, 0], dr[:, 1])
-    tension = stiffness * (d - links)
-    residual = np.zeros_like(r)
-    residual[:-1] -= (tension / d)[:, None] * dr
-    residual[1:] += (tension / d)[:, None] * dr
-    residual[:, 1] += force
-    worst = float(np.max(np.abs(residual[1:-1])))
-    if worst > 1e-7 * scale:
-        raise RuntimeError(f"chain: force residual {worst!r} N after Newton")
-    return ChainShape(
-        material_m=q,
-        x_m=r[:, 0],
-        y_m=r[:, 1],
-        horizontal_tension_n=tension * dr[:, 0] / d,
-        load_nodes=tuple(load_nodes),
-        energy_gravity_j=float(np.dot(node_weight, r[:, 1])),
-        energy_strain_j=float(np.sum(0.5 * stiffness * (d - links) ** 2)),
-    )
+        if np.max(np.abs(t * step)) < 1e-13 * chain.length:
+            return z
+    raise RuntimeError("chain: Newton did not converge in 200 iterations")
 
 
 def ledger_material_m(

@@ -196,23 +196,7 @@ class _LoadedLineSolve:
             p = min(wj.material_m(local), wj.elastic.unstretched_length_m)
             placed[name] = (j, local, p)
             loads.setdefault(j, []).append(PointLoad(p, load))
-        solutions: dict[int, SpanSolution] = {}
-        gravity = strain = 0.0
-        for j, span_loads in loads.items():
-            span_loads.sort()
-            wj = wires[j]
-            guess = (guesses or {}).get(j)
-            if guess is None:
-                guess = elastic.lever_guess(wj.elastic, span_loads, wj.unloaded)
-            sol = elastic.solve_span(wj.elastic, span_loads, guess)
-            solutions[j] = sol
-            g_l, s_l = elastic.wire_energy_j(wj.elastic, span_loads, sol)
-            g_u, s_u = self._unloaded_energy[j]
-            gravity += g_l - g_u
-            strain += s_l - s_u
-        if guesses is not None:
-            guesses.update(solutions)
-
+        solutions, gravity, strain = self._solve_spans(loads, guesses)
         # reference point on span i
         wi = wires[i]
         local_ref = min(max(position_m - wi.span.start_arc_m, 0.0), wi.span.arc_length_m)
@@ -223,66 +207,19 @@ class _LoadedLineSolve:
         x_ref = min(
             max(x_led + loaded_ref.x_m - unloaded_ref.x_m, 0.0), wi.span.horizontal_length_m
         )
-
         contacts: dict[str, WheelContact] = {}
         sine = math.sin(slope_led)
         weight = self._front_load_n + self._rear_load_n
         for name, _, arc, load in wheels:
             span_j, local, p = placed[name]
             if span_j is None:  # on the tower beyond the section's end
-                k = 0 if name == "rear" else len(wires) - 1
-                wk = wires[k]
-                at = 0.0 if name == "rear" else wk.elastic.unstretched_length_m
-                local_t = 0.0 if name == "rear" else wk.span.arc_length_m
-                x_t, y_t, th_t = wk.ledger_point(local_t)
-                sol_k = solutions.get(k, wk.unloaded)
-                loads_k = loads.get(k, [])
-                lp = elastic.point_at(wk.elastic, loads_k, sol_k, at)
-                up = elastic.point_at(wk.elastic, (), wk.unloaded, at)
-                v_l = (
-                    lp.vertical_tension_after_n if name == "rear" else lp.vertical_tension_before_n
-                )
-                v_u = (
-                    up.vertical_tension_after_n if name == "rear" else up.vertical_tension_before_n
-                )
-                th = (
-                    th_t
-                    + math.atan(v_l / sol_k.horizontal_tension_n)
-                    - math.atan(v_u / wk.unloaded.horizontal_tension_n)
-                )
-                x_t = min(max(x_t, 0.0), wk.span.horizontal_length_m)
-                contacts[name] = WheelContact(
-                    None, arc, y_t, wk.span.start_horizontal_m + x_t, th, th, th, load
-                )
+                contacts[name] = self._tower_contact(name, arc, load, solutions, loads)
                 continue
-            wj = wires[span_j]
-            sol = solutions[span_j]
-            x_w, y_w, th_w = wj.ledger_point(local)
-            lp = elastic.point_at(wj.elastic, loads[span_j], sol, p)
-            up = elastic.point_at(wj.elastic, (), wj.unloaded, p)
-            h_l, h_u = sol.horizontal_tension_n, wj.unloaded.horizontal_tension_n
-            th_u = math.atan(up.vertical_tension_before_n / h_u)
-            before = th_w + math.atan(lp.vertical_tension_before_n / h_l) - th_u
-            after = th_w + math.atan(lp.vertical_tension_after_n / h_l) - th_u
-            x_c = min(max(x_w + lp.x_m - up.x_m, 0.0), wj.span.horizontal_length_m)
-            contacts[name] = WheelContact(
-                span_j,
-                arc,
-                y_w + lp.y_m - up.y_m,
-                wj.span.start_horizontal_m + x_c,
-                before,
-                after,
-                0.5 * (before + after),
-                load,
+            contacts[name], moving, resting = self._wire_contact(
+                span_j, arc, load, local, p, solutions[span_j], loads[span_j]
             )
             if weight > 0.0:
-                moving = elastic.load_travel_sine(
-                    h_l, lp.vertical_tension_before_n, lp.vertical_tension_after_n, wj.stiffness_n
-                )
-                resting = elastic.material_slope_sine(
-                    h_u, up.vertical_tension_before_n, wj.stiffness_n
-                )
-                sine += load / weight * (moving - resting) / wj.stretch_ratio(local)
+                sine += load / weight * (moving - resting) / wires[span_j].stretch_ratio(local)
         slope = math.asin(min(max(sine, -1.0), 1.0))
         # written as ledger + change so that a weightless robot gives the ledger's slope exactly
         return RobotOnWire(
@@ -298,6 +235,96 @@ class _LoadedLineSolve:
             wire_gravity_energy_j=gravity,
             wire_strain_energy_j=strain,
         )
+
+    def _solve_spans(
+        self, loads: dict[int, list[PointLoad]], guesses: dict[int, SpanSolution] | None
+    ) -> tuple[dict[int, SpanSolution], float, float]:
+        """Each loaded span's solution (from ``guesses`` where given, updated in place), and the
+        wire's gravity and strain energy [J] against the unloaded wire."""
+        solutions: dict[int, SpanSolution] = {}
+        gravity = strain = 0.0
+        for j, span_loads in loads.items():
+            span_loads.sort()
+            wj = self._wires[j]
+            guess = (guesses or {}).get(j)
+            if guess is None:
+                guess = elastic.lever_guess(wj.elastic, span_loads, wj.unloaded)
+            sol = elastic.solve_span(wj.elastic, span_loads, guess)
+            solutions[j] = sol
+            g_l, s_l = elastic.wire_energy_j(wj.elastic, span_loads, sol)
+            g_u, s_u = self._unloaded_energy[j]
+            gravity += g_l - g_u
+            strain += s_l - s_u
+        if guesses is not None:
+            guesses.update(solutions)
+        return solutions, gravity, strain
+
+    def _tower_contact(
+        self,
+        name: str,
+        arc: float,
+        load: float,
+        solutions: dict[int, SpanSolution],
+        loads: dict[int, list[PointLoad]],
+    ) -> WheelContact:
+        """A wheel on the tower beyond the section's end: at the end span's tower, its slope
+        the wire's there (turned by the loaded span's change of tension)."""
+        wires = self._wires
+        k = 0 if name == "rear" else len(wires) - 1
+        wk = wires[k]
+        at = 0.0 if name == "rear" else wk.elastic.unstretched_length_m
+        local_t = 0.0 if name == "rear" else wk.span.arc_length_m
+        x_t, y_t, th_t = wk.ledger_point(local_t)
+        sol_k = solutions.get(k, wk.unloaded)
+        lp = elastic.point_at(wk.elastic, loads.get(k, []), sol_k, at)
+        up = elastic.point_at(wk.elastic, (), wk.unloaded, at)
+        v_l = lp.vertical_tension_after_n if name == "rear" else lp.vertical_tension_before_n
+        v_u = up.vertical_tension_after_n if name == "rear" else up.vertical_tension_before_n
+        th = (
+            th_t
+            + math.atan(v_l / sol_k.horizontal_tension_n)
+            - math.atan(v_u / wk.unloaded.horizontal_tension_n)
+        )
+        x_t = min(max(x_t, 0.0), wk.span.horizontal_length_m)
+        return WheelContact(None, arc, y_t, wk.span.start_horizontal_m + x_t, th, th, th, load)
+
+    def _wire_contact(
+        self,
+        span_j: int,
+        arc: float,
+        load: float,
+        local: float,
+        p: float,
+        sol: SpanSolution,
+        span_loads: list[PointLoad],
+    ) -> tuple[WheelContact, float, float]:
+        """A wheel on span ``span_j`` at ``local`` [m] of arc (material position ``p``): its
+        contact (the wire's slope before and after the load), and the sines of the load's
+        travel on the loaded and the resting wire."""
+        wj = self._wires[span_j]
+        x_w, y_w, th_w = wj.ledger_point(local)
+        lp = elastic.point_at(wj.elastic, span_loads, sol, p)
+        up = elastic.point_at(wj.elastic, (), wj.unloaded, p)
+        h_l, h_u = sol.horizontal_tension_n, wj.unloaded.horizontal_tension_n
+        th_u = math.atan(up.vertical_tension_before_n / h_u)
+        before = th_w + math.atan(lp.vertical_tension_before_n / h_l) - th_u
+        after = th_w + math.atan(lp.vertical_tension_after_n / h_l) - th_u
+        x_c = min(max(x_w + lp.x_m - up.x_m, 0.0), wj.span.horizontal_length_m)
+        contact = WheelContact(
+            span_j,
+            arc,
+            y_w + lp.y_m - up.y_m,
+            wj.span.start_horizontal_m + x_c,
+            before,
+            after,
+            0.5 * (before + after),
+            load,
+        )
+        moving = elastic.load_travel_sine(
+            h_l, lp.vertical_tension_before_n, lp.vertical_tension_after_n, wj.stiffness_n
+        )
+        resting = elastic.material_slope_sine(h_u, up.vertical_tension_before_n, wj.stiffness_n)
+        return contact, moving, resting
 
     def _row(self, state: RobotOnWire, position_m: float, i: int) -> list[float]:
         wi = self._wires[i]
