@@ -186,7 +186,7 @@ def main() -> int:
             [
                 sys.executable,
                 "-m",
-                "linewalk.edge.cli.runtime",
+                "linewalk",
                 "ground",
                 "serve",
                 "--config",

@@ -257,9 +257,7 @@ def proxy(broker: Broker) -> Iterator[Proxy]:
 
 def python_cli(*args: str, **popen: object) -> subprocess.Popen[bytes]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen(
-        [sys.executable, "-m", "linewalk.edge.cli.runtime", *args], env=env, **popen
-    )  # type: ignore[call-overload]
+    return subprocess.Popen([sys.executable, "-m", "linewalk", *args], env=env, **popen)  # type: ignore[call-overload]
 
 
 @pytest.fixture

@@ -13,9 +13,7 @@ from pathlib import Path
 import pytest
 
 from linewalk.core.mission import load_mission
-from linewalk.edge.cli.main import build_parser
-from linewalk.edge.cli.main import main as linewalk_main
-from linewalk.edge.cli.runtime import ground_parser, main, robot_parser
+from linewalk.edge.cli.main import build_parser, main
 from linewalk.edge.ground import provision
 from linewalk.edge.ground.auth import UsersFile, verify_password
 from linewalk.edge.ground.station import GroundStation
@@ -185,7 +183,7 @@ def _options(parser: argparse.ArgumentParser, path: str = "") -> list[Option]:
 def test_every_option_has_help_with_its_default(capsys: pytest.CaptureFixture[str]) -> None:
     """`linewalk --help` lists every command; each option of each command says what it does and
     its default (or is required)."""
-    assert linewalk_main(["--help"]) == 0
+    assert main(["--help"]) == 0
     listed = capsys.readouterr().out
     for command in (
         "simulate",
@@ -198,12 +196,10 @@ def test_every_option_has_help_with_its_default(capsys: pytest.CaptureFixture[st
         "ground",
     ):
         assert command in listed, command
-    options = (
-        _options(build_parser())
-        + _options(robot_parser(), "robot")
-        + _options(ground_parser(), "ground")
-    )
+    options = _options(build_parser())
     assert len(options) > 40
+    assert any(name.startswith("robot ") for name, _, _ in options)
+    assert any(name.startswith("ground user add ") for name, _, _ in options)
     for name, parser, action in options:
         assert action.help, f"{name} has no help"
         if action.required:

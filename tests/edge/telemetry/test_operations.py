@@ -122,15 +122,15 @@ def test_deploy_files_start_what_the_docs_say() -> None:
     import re
     import shlex
 
-    from linewalk.edge.cli.runtime import ground_parser
+    from linewalk.edge.cli.main import build_parser
 
     from .conftest import ROOT
 
     unit = (ROOT / "deploy/systemd/linewalk-ground.service").read_text()
     exec_start = shlex.split(re.search(r"^ExecStart=(.*)$", unit, re.MULTILINE).group(1))  # type: ignore[union-attr]
     assert exec_start[0].endswith("/bin/linewalk")
-    args = ground_parser().parse_args(exec_start[2:])
-    assert exec_start[1] == "ground" and args.action == "serve"
+    args = build_parser().parse_args(exec_start[1:])
+    assert args.command_name == "ground" and args.action == "serve"
     assert str(args.config).endswith("/ground.toml")
     broker = (ROOT / "deploy/systemd/linewalk-broker.service").read_text()
     assert (
@@ -141,8 +141,12 @@ def test_deploy_files_start_what_the_docs_say() -> None:
     commands = [json.loads(m) for m in re.findall(r"^\s+command: (\[.*\])$", compose, re.MULTILINE)]
     assert [c[0] for c in commands] == ["mosquitto", "linewalk"]
     assert commands[0][2].endswith("/broker/mosquitto.conf")
-    args = ground_parser().parse_args(commands[1][2:])
-    assert args.action == "serve" and str(args.config).endswith("/ground.toml")
+    args = build_parser().parse_args(commands[1][1:])
+    assert (
+        args.command_name == "ground"
+        and args.action == "serve"
+        and str(args.config).endswith("/ground.toml")
+    )
 
 
 def test_charts_sample_the_whole_history_and_exports_read_in_pages(

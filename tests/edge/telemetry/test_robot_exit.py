@@ -78,6 +78,7 @@ def test_an_exception_in_the_loop_leaves_the_outputs_safe(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, keep_signals: None
 ) -> None:
     from linewalk.edge.cli import robot as cli_robot
+    from linewalk.edge.cli.main import main
 
     mission = load_mission(REFERENCE)
     hw = LinuxHardware(fake_sysfs(tmp_path), mission.line, sensor_thread=False)
@@ -93,6 +94,6 @@ def test_an_exception_in_the_loop_leaves_the_outputs_safe(
     argv = ["--backend", "linux", "--mission", str(REFERENCE), "--bundle", str(bundle)]
     argv += ["--speedup", "0", "--max-time-s", "30", "--outbox", str(tmp_path / "o.db")]
     with pytest.raises(RuntimeError, match="something broke"):
-        cli_robot.robot_main(argv)
+        main(["robot", *argv])
     assert exploding.live_when_raised
     assert outputs_safe(tmp_path)

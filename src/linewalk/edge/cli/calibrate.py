@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from linewalk.edge.cli.common import EXIT_OK, DefaultsHelpFormatter, _BadInput, _finite, _positive
+from linewalk.edge.cli.common import EXIT_OK, BadInput, DefaultsHelpFormatter, finite, positive
 
 
 def add_calibrate_parser(sub: Any) -> None:
@@ -29,14 +29,14 @@ def add_calibrate_parser(sub: Any) -> None:
     p.add_argument("--out", required=True, metavar="FITTED.toml", help="fitted robot file")
     p.add_argument(
         "--ambient-c",
-        type=_finite,
+        type=finite,
         metavar="X",
         help="ambient temperature [°C] (default: the log's column or its run's summary)",
     )
     p.add_argument("--robot-id", metavar="ID", help="robot in a ground-station history")
     p.add_argument(
         "--thermometer-std-k",
-        type=_positive,
+        type=positive,
         metavar="X",
         help="standard deviation of the winding thermometer's readings [K] (default: from the "
         "robot's [winding_thermometer], else 0.5 K)",
@@ -50,12 +50,12 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from linewalk.running.calibrate.output import load_robot
 
     if not str(args.out).endswith(".toml"):
-        raise _BadInput(f"--out {args.out}: expected a file name ending in .toml")
+        raise BadInput(f"--out {args.out}: expected a file name ending in .toml")
     try:
         tables = [table for path in args.logs for table in read_log(path, args.robot_id)]
         cal = calibrate(tables, args.robot, args.ambient_c, args.thermometer_std_k)
     except LogError as error:
-        raise _BadInput(str(error)) from None
+        raise BadInput(str(error)) from None
     folder = load_robot(args.robot)[3]
     written = write_calibration(cal, args.out, folder)
     print(cal.text())

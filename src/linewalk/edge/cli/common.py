@@ -1,34 +1,30 @@
-"""What the commands share: exit codes, defaults, the help formatter, argument types and the
-outputs of a run. Split out of :mod:`linewalk.edge.cli.main`."""
+"""What every command group shares: exit codes, bad input, the help formatter, the argument
+types, an operating-system error in words, and the robot's and ground's secrets and logging.
+
+The argument types (:func:`finite`, :func:`positive`, :func:`non_negative`, :func:`at_most`,
+:func:`whole`, :data:`port`, :data:`count`) are argparse ``type=`` callables: a value that is not
+what they expect is argparse's usage error (exit 2) naming the flag, the value and what was
+expected.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from linewalk.core.mission import Mission
-from linewalk.core.params import presets
-from linewalk.core.params.records import MotorParams
-from linewalk.running.sim.result import SimulationResult
-
 EXIT_OK = 0
+#: the robot or the ground station could not do what was asked (a broker out of reach)
+EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
-#: `linewalk plan`: the optimum holds only by a slack on a hard limit (the check's "not feasible")
-EXIT_PLAN_INFEASIBLE = 4
-#: ambient range of the derating curves [°C] (paper Fig. 7) and its resolution [K]
-DERATING_AMBIENT_RANGE_C = (-30.0, 140.0)
-DERATING_AMBIENT_STEP_K = 1.0
-#: default heating currents, as multiples of the motor's datasheet nominal current
-HEATING_CURRENT_MULTIPLES = (0.5, 1.0, 1.5, 2.0)
-#: default mounting factors of the derating curves (R_th2,mod = f·R_th2)
-DERATING_MOUNTING_FACTORS = (1.0, 0.5)
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
-class _BadInput(Exception):
-    """A command line value that parses but makes no sense (reported like a ParameterError)."""
+class BadInput(Exception):
+    """A value from the command line, a config or a secrets file that parses but is not usable
+    (reported like a ParameterError: one line, exit code 2)."""
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -40,10 +36,11 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-# ---------------------------------------------------------------- helpers
+# ---------------------------------------------------------------- argument types
 
 
-def _finite(text: str) -> float:
+def finite(text: str) -> float:
+    """A finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -53,25 +50,27 @@ def _finite(text: str) -> float:
     return value
 
 
-def _positive(text: str) -> float:
-    value = _finite(text)
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    value = finite(text)
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return value
 
 
-def _non_negative(text: str) -> float:
-    value = _finite(text)
+def non_negative(text: str) -> float:
+    """A finite number ≥ 0."""
+    value = finite(text)
     if value < 0.0:
         raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
     return value
 
 
-def _at_most(high: float, unit: str, why: str) -> Callable[[str], float]:
-    """An argparse type: a non-negative number at most ``high`` [unit] (``why`` says why)."""
+def at_most(high: float, unit: str, why: str) -> Callable[[str], float]:
+    """A non-negative number at most ``high`` [unit] (``why`` says why)."""
 
     def parse(text: str) -> float:
-        value = _non_negative(text)
+        value = non_negative(text)
         if value > high:
             raise argparse.ArgumentTypeError(
                 f"{text!r} {unit}: expected at most {high:g} {unit} ({why})"
@@ -81,66 +80,29 @@ def _at_most(high: float, unit: str, why: str) -> Callable[[str], float]:
     return parse
 
 
-def _progress_wanted(args: argparse.Namespace) -> bool:
-    return not args.no_progress and sys.stderr.isatty()
+def whole(low: int, high: int | None = None) -> Callable[[str], int]:
+    """A whole number from ``low`` (to ``high``)."""
+    expected = f"expected {low} to {high}" if high is not None else f"expected at least {low}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text!r}: {expected}")
+        return value
+
+    return parse
 
 
-def _paper_thresholds(mission: Mission) -> tuple[float, float]:
-    paper = mission.config.paper
-    return paper.temperature_difference_limit_k, paper.temperature_difference_release_k
+#: a TCP port
+port = whole(0, 65535)
+#: a count of at least one
+count = whole(1)
 
 
-def _run_outputs(
-    result: SimulationResult, mission: Mission, out_dir: Path, plots: bool
-) -> dict[str, Path]:
-    """write_run plus, if asked, temperatures.png and controls.png."""
-    from linewalk.edge.io.export import write_run
-
-    written = write_run(result, out_dir)
-    if plots:
-        from linewalk.edge.io.plots import plot_controls, plot_temperatures
-
-        limit, release = _paper_thresholds(mission)
-        written["temperatures.png"] = plot_temperatures(
-            result, out_dir / "temperatures.png", limit, release
-        )
-        written["controls.png"] = plot_controls(result, out_dir / "controls.png")
-    return written
-
-
-def _print_summary(result: SimulationResult, out_dir: Path) -> None:
-    s = result.summary()
-    events = ", ".join(f"{k} ×{n}" for k, n in s["event_counts"].items()) or "none"
-    print(
-        f"{s['mission']}: strategy '{s['strategy']}', ambient {s['ambient_temperature_c']:g} °C, "
-        f"step {s['step_s']:g} s — {'completed' if s['completed'] else 'NOT completed'} "
-        f"in {s['mission_time_s']:.0f} s"
-    )
-    print(
-        f"  peak winding temperature  front {s['peak_winding_temperature_front_c']:.1f} °C, "
-        f"rear {s['peak_winding_temperature_rear_c']:.1f} °C"
-    )
-    print(
-        f"  |ΔT| front − rear         max {s['max_abs_winding_temperature_difference_k']:.2f} K, "
-        f"final {s['final_abs_winding_temperature_difference_k']:.2f} K"
-    )
-    print(
-        f"  energy                    to battery {s['energy_to_battery_wh']:.3f} Wh, "
-        f"brake resistor {s['energy_dissipated_brake_resistor_wh']:.3f} Wh, "
-        f"final SOC {s['final_state_of_charge']:.3f}"
-    )
-    print(
-        f"  thermal stops             {s['thermal_stop_count']} ({s['thermal_stop_time_s']:.0f} s)"
-    )
-    print(f"  energy audit residual     {s['energy_audit_residual_percent']:.3f} %")
-    print(f"  events                    {events}")
-    print(f"  written to                {out_dir}")
-
-
-def _motor(name_or_path: str) -> MotorParams:
-    motor: MotorParams = presets.load("motor", name_or_path, Path.cwd())
-    return motor
-
+# ---------------------------------------------------------------- errors in words
 
 #: what an operating-system error means for a path the command was given
 _OS_ERRORS: tuple[tuple[type[OSError], str], ...] = (
@@ -166,3 +128,43 @@ def os_error_message(error: OSError, args: argparse.Namespace) -> str:
     if isinstance(error, FileNotFoundError):
         return f"file not found: {path or error}"
     return f"{path}: {what}" if path else what
+
+
+# ---------------------------------------------------------------- the robot's and ground's
+
+
+def read_secret(path: Path, what: str) -> str:
+    """The text of a secrets file (stripped); ``what`` is the flag or key that named its
+    folder."""
+    try:
+        text = path.read_text().strip()
+    except OSError as error:
+        raise BadInput(f"{what}: cannot read {path}: {error.strerror}") from None
+    if not text:
+        raise BadInput(f"{what}: {path} is empty")
+    return text
+
+
+def read_hex_key(path: Path, what: str) -> bytes:
+    """A key of at least 16 bytes written as hex digits in a secrets file."""
+    text = read_secret(path, what)
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise BadInput(f"{what}: {path} does not hold hex digits") from None
+    if len(key) < 16:
+        raise BadInput(f"{what}: {path} holds a key of {len(key)} bytes, expected at least 16")
+    return key
+
+
+def add_log_level(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--log-level",
+        default="INFO",
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="log level",
+    )
+
+
+def start_logging(level: str) -> None:
+    logging.basicConfig(level=level.upper(), format=LOG_FORMAT)

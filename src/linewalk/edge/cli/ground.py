@@ -1,5 +1,4 @@
-"""``linewalk ground``: the parser and its actions (init, serve, user, command, backup). Split
-out of :mod:`linewalk.edge.cli.runtime`."""
+"""``linewalk ground``: the parser and its actions (init, serve, user, command, backup)."""
 
 from __future__ import annotations
 
@@ -7,47 +6,70 @@ import argparse
 import getpass
 import os
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from linewalk.edge.cli.runtime_common import (
+from linewalk.edge.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_OK,
     BadInput,
-    _help,
-    _hex_key,
-    _log_level,
-    _logging,
-    _non_negative,
-    _port,
-    _secret,
+    DefaultsHelpFormatter,
+    add_log_level,
+    non_negative,
+    port,
+    read_hex_key,
+    read_secret,
+    start_logging,
 )
+
+HELP = DefaultsHelpFormatter
 
 # ---------------------------------------------------------------- ground
 
 
-def ground_parser() -> argparse.ArgumentParser:
-    HELP = _help()
-    p = argparse.ArgumentParser(
-        prog="linewalk ground",
+def add_ground_parser(sub: Any) -> None:
+    """The ``ground`` command's parser (on the command line's subparsers)."""
+    p = sub.add_parser(
+        "ground",
         formatter_class=HELP,
+        help="the ground station: init, serve, user, command, backup (linewalk ground --help)",
         description="The ground station: store and acknowledge the "
         "robots' telemetry, serve the HTTPS dashboard, send signed "
         "commands.",
     )
-    sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    p.set_defaults(handler=_ground_main)
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    _add_init_parser(actions)
+    serve = actions.add_parser(
+        "serve",
+        formatter_class=HELP,
+        help="subscribe, store, acknowledge, serve the HTTPS dashboard",
+    )
+    _config_flag(serve)
+    add_log_level(serve)
+    _add_user_parser(actions)
+    _add_command_parser(actions)
+    backup = actions.add_parser(
+        "backup",
+        formatter_class=HELP,
+        help="an online copy of the store (SQLite backup API) while the station runs",
+    )
+    _config_flag(backup)
+    backup.add_argument("--out", type=Path, required=True, help="the copy to write (0600)")
 
-    def config_flag(q: argparse.ArgumentParser) -> None:
-        q.add_argument(
-            "--config",
-            type=Path,
-            required=True,
-            help="the station's ground.toml (from `linewalk ground init`)",
-        )
 
-    init = sub.add_parser(
+def _config_flag(q: argparse.ArgumentParser) -> None:
+    q.add_argument(
+        "--config",
+        type=Path,
+        required=True,
+        help="the station's ground.toml (from `linewalk ground init`)",
+    )
+
+
+def _add_init_parser(actions: Any) -> None:
+    init = actions.add_parser(
         "init",
         formatter_class=HELP,
         help="make a station folder: CA, certificates, broker config, robot "
@@ -65,7 +87,7 @@ def ground_parser() -> argparse.ArgumentParser:
     )
     init.add_argument(
         "--broker-port",
-        type=_port,
+        type=port,
         default=8883,
         help="Mosquitto's TLS port (written to mosquitto.conf and ground.toml)",
     )
@@ -76,7 +98,7 @@ def ground_parser() -> argparse.ArgumentParser:
     )
     init.add_argument(
         "--http-port",
-        type=_port,
+        type=port,
         default=8443,
         help="the dashboard's HTTPS port (written to a new ground.toml)",
     )
@@ -89,15 +111,9 @@ def ground_parser() -> argparse.ArgumentParser:
         "(default: localhost, 127.0.0.1, ::1)",
     )
 
-    serve = sub.add_parser(
-        "serve",
-        formatter_class=HELP,
-        help="subscribe, store, acknowledge, serve the HTTPS dashboard",
-    )
-    config_flag(serve)
-    _log_level(serve)
 
-    user = sub.add_parser(
+def _add_user_parser(actions: Any) -> None:
+    user = actions.add_parser(
         "user",
         formatter_class=HELP,
         help="dashboard users: list, add, remove, passwd (take effect without a restart)",
@@ -110,7 +126,7 @@ def ground_parser() -> argparse.ArgumentParser:
         ("passwd", "change a user's password (stdin; its sessions end)"),
     ):
         q = user_sub.add_parser(name, help=text, formatter_class=HELP, description=text)
-        config_flag(q)
+        _config_flag(q)
         if name != "list":
             q.add_argument("--user", required=True, help="user name")
         if name == "add":
@@ -121,12 +137,14 @@ def ground_parser() -> argparse.ArgumentParser:
                 help="viewer: watch; operator: + commands; admin: + admin page",
             )
 
-    cmd = sub.add_parser(
+
+def _add_command_parser(actions: Any) -> None:
+    cmd = actions.add_parser(
         "command",
         formatter_class=HELP,
         help="send one signed command to a robot (audited as the shell user)",
     )
-    config_flag(cmd)
+    _config_flag(cmd)
     cmd.add_argument("--robot", required=True, help="robot id")
     cmd.add_argument(
         "command",
@@ -140,18 +158,9 @@ def ground_parser() -> argparse.ArgumentParser:
         help="new ΔT_max [K] (set-temperature-difference-limit only)",
     )
     cmd.add_argument(
-        "--wait-s", type=_non_negative, default=10.0, help="wait this long for the broker [s]"
+        "--wait-s", type=non_negative, default=10.0, help="wait this long for the broker [s]"
     )
-    _log_level(cmd)
-
-    backup = sub.add_parser(
-        "backup",
-        formatter_class=HELP,
-        help="an online copy of the store (SQLite backup API) while the station runs",
-    )
-    config_flag(backup)
-    backup.add_argument("--out", type=Path, required=True, help="the copy to write (0600)")
-    return p
+    add_log_level(cmd)
 
 
 def _load(config_path: Path) -> Any:
@@ -167,7 +176,7 @@ def _load(config_path: Path) -> Any:
 def _keys(secrets_dir: Path) -> dict[str, bytes]:
     if not secrets_dir.is_dir():
         raise BadInput(f"secrets_dir {secrets_dir}: not a folder")
-    return {p.stem: _hex_key(p, "secrets_dir") for p in sorted(secrets_dir.glob("*.key"))}
+    return {p.stem: read_hex_key(p, "secrets_dir") for p in sorted(secrets_dir.glob("*.key"))}
 
 
 def _address(loaded: Any, user: str) -> Any:
@@ -177,7 +186,9 @@ def _address(loaded: Any, user: str) -> Any:
     ca = loaded.path(b.ca_file)
     if not ca.is_file():
         raise BadInput(f"broker.ca_file = {str(ca)!r}: no such file")
-    password = _secret(loaded.path(loaded.config.secrets_dir) / f"{user}.password", "secrets_dir")
+    password = read_secret(
+        loaded.path(loaded.config.secrets_dir) / f"{user}.password", "secrets_dir"
+    )
     return BrokerAddress(b.host, b.port, user, password, str(ca), keepalive_s=b.keepalive_s)
 
 
@@ -261,8 +272,7 @@ def _ground_serve(args: argparse.Namespace) -> int:
     return serve(loaded, keys, _address(loaded, GROUND_USER))
 
 
-def ground_main(argv: Sequence[str]) -> int:
-    args = ground_parser().parse_args(argv)
+def _ground_main(args: argparse.Namespace) -> int:
     os.umask(0o077)
     if args.action == "init":
         from linewalk.edge.ground import provision
@@ -301,7 +311,7 @@ def ground_main(argv: Sequence[str]) -> int:
         print(f"backup written: {store.backup(args.out)}")
         store.close()
         return EXIT_OK
-    _logging(args.log_level)
+    start_logging(args.log_level)
     if args.action == "command":
         return _ground_command(args)
     return _ground_serve(args)

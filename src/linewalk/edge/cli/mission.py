@@ -1,4 +1,5 @@
-"""The mission commands: simulate, check, plan and compare. Split out of :mod:`linewalk.edge.cli.main`."""
+"""The mission commands: simulate, compare, plan, check and window (their parsers and what they
+do), and a run's outputs and printed summary."""
 
 from __future__ import annotations
 
@@ -9,17 +10,19 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from linewalk.core.mission import STRATEGIES, load_mission, run_ambient_c
+from linewalk.core.mission import ESTIMATORS, STRATEGIES, Mission, load_mission, run_ambient_c
 from linewalk.edge.cli.common import (
     EXIT_OK,
-    EXIT_PLAN_INFEASIBLE,
-    _BadInput,
-    _paper_thresholds,
-    _print_summary,
-    _progress_wanted,
-    _run_outputs,
+    BadInput,
+    DefaultsHelpFormatter,
+    finite,
+    non_negative,
+    positive,
 )
 from linewalk.running.sim.result import SimulationResult
+
+#: `linewalk plan`: the optimum holds only by a slack on a hard limit (the check's "not feasible")
+EXIT_PLAN_INFEASIBLE = 4
 
 # ---------------------------------------------------------------- commands
 
@@ -173,11 +176,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _strategy_list(text: str) -> list[str]:
     names = [part.strip() for part in text.split(",")]
     if not names or any(not n for n in names):
-        raise _BadInput(
+        raise BadInput(
             f"--strategies {text!r}: expected a comma-separated list such as {','.join(STRATEGIES)}"
         )
     if len(set(names)) != len(names):
-        raise _BadInput(f"--strategies {text!r}: a strategy is named twice")
+        raise BadInput(f"--strategies {text!r}: a strategy is named twice")
     return names
 
 
@@ -225,11 +228,11 @@ def _cmd_window(args: argparse.Namespace) -> int:
     from linewalk.running.planning.start_window import start_window
 
     if args.jobs < 1:
-        raise _BadInput(f"--jobs {args.jobs}: expected at least 1 process")
+        raise BadInput(f"--jobs {args.jobs}: expected at least 1 process")
     from linewalk.running.planning.start_window import MIN_START_EVERY_S
 
     if args.every_min * 60.0 < MIN_START_EVERY_S:
-        raise _BadInput(
+        raise BadInput(
             f"--every-min {args.every_min:g}: expected at least {MIN_START_EVERY_S / 60.0:g} "
             "minute(s) between starts (each start is a whole mission run)"
         )
@@ -239,7 +242,7 @@ def _cmd_window(args: argparse.Namespace) -> int:
         try:
             day = date.fromisoformat(args.date)
         except ValueError:
-            raise _BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
+            raise BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
     window = start_window(
         mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s, args.jobs
     )
@@ -258,10 +261,8 @@ def _cmd_window(args: argparse.Namespace) -> int:
     return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
 
 
-def add_window_parser(sub: Any) -> None:
+def _add_window_parser(sub: Any) -> None:
     """The ``window`` command's parser (on the command line's subparsers)."""
-    from linewalk.edge.cli.common import DefaultsHelpFormatter, _positive
-
     p = sub.add_parser(
         "window",
         help="when to start: the start times over a forecast day that need no thermal stop",
@@ -272,12 +273,12 @@ def add_window_parser(sub: Any) -> None:
     p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
     p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
     p.add_argument(
-        "--every-min", type=_positive, default=60.0, metavar="X", help="start every X minutes"
+        "--every-min", type=positive, default=60.0, metavar="X", help="start every X minutes"
     )
     p.add_argument(
         "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
     )
-    p.add_argument("--step-s", type=_positive, metavar="X", help="(default: the mission's)")
+    p.add_argument("--step-s", type=positive, metavar="X", help="(default: the mission's)")
     p.add_argument(
         "--jobs",
         type=int,
@@ -288,3 +289,209 @@ def add_window_parser(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
     p.add_argument("--no-plots", action="store_true", help="write window.json only")
     p.set_defaults(handler=_cmd_window)
+
+
+# ---------------------------------------------------------------- a run's outputs
+
+
+def _progress_wanted(args: argparse.Namespace) -> bool:
+    return not args.no_progress and sys.stderr.isatty()
+
+
+def _paper_thresholds(mission: Mission) -> tuple[float, float]:
+    paper = mission.config.paper
+    return paper.temperature_difference_limit_k, paper.temperature_difference_release_k
+
+
+def _run_outputs(
+    result: SimulationResult, mission: Mission, out_dir: Path, plots: bool
+) -> dict[str, Path]:
+    """write_run plus, if asked, temperatures.png and controls.png."""
+    from linewalk.edge.io.export import write_run
+
+    written = write_run(result, out_dir)
+    if plots:
+        from linewalk.edge.io.plots import plot_controls, plot_temperatures
+
+        limit, release = _paper_thresholds(mission)
+        written["temperatures.png"] = plot_temperatures(
+            result, out_dir / "temperatures.png", limit, release
+        )
+        written["controls.png"] = plot_controls(result, out_dir / "controls.png")
+    return written
+
+
+def _print_summary(result: SimulationResult, out_dir: Path) -> None:
+    s = result.summary()
+    events = ", ".join(f"{k} ×{n}" for k, n in s["event_counts"].items()) or "none"
+    print(
+        f"{s['mission']}: strategy '{s['strategy']}', ambient {s['ambient_temperature_c']:g} °C, "
+        f"step {s['step_s']:g} s — {'completed' if s['completed'] else 'NOT completed'} "
+        f"in {s['mission_time_s']:.0f} s"
+    )
+    print(
+        f"  peak winding temperature  front {s['peak_winding_temperature_front_c']:.1f} °C, "
+        f"rear {s['peak_winding_temperature_rear_c']:.1f} °C"
+    )
+    print(
+        f"  |ΔT| front − rear         max {s['max_abs_winding_temperature_difference_k']:.2f} K, "
+        f"final {s['final_abs_winding_temperature_difference_k']:.2f} K"
+    )
+    print(
+        f"  energy                    to battery {s['energy_to_battery_wh']:.3f} Wh, "
+        f"brake resistor {s['energy_dissipated_brake_resistor_wh']:.3f} Wh, "
+        f"final SOC {s['final_state_of_charge']:.3f}"
+    )
+    print(
+        f"  thermal stops             {s['thermal_stop_count']} ({s['thermal_stop_time_s']:.0f} s)"
+    )
+    print(f"  energy audit residual     {s['energy_audit_residual_percent']:.3f} %")
+    print(f"  events                    {events}")
+    print(f"  written to                {out_dir}")
+
+
+# ---------------------------------------------------------------- parsers
+
+
+def add_mission_parsers(sub: Any) -> None:
+    """The mission commands' parsers (on the command line's subparsers): simulate, compare,
+    plan, check, window."""
+    _add_simulate_parser(sub)
+    _add_compare_parser(sub)
+    _add_plan_parser(sub)
+    _add_check_parser(sub)
+    _add_window_parser(sub)
+
+
+def _ambient_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--ambient-c",
+        type=finite,
+        metavar="X",
+        help="ambient temperature [°C] (default: the mission's)",
+    )
+
+
+def _mission_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    _ambient_flag(p)
+
+
+def _mission_run_flags(p: argparse.ArgumentParser) -> None:
+    _mission_flags(p)
+    p.add_argument(
+        "--step-s",
+        type=positive,
+        metavar="X",
+        help="integration and control step [s] (default: the mission's)",
+    )
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATORS,
+        metavar="NAME",
+        help="winding-temperature estimator: "
+        + ", ".join(ESTIMATORS)
+        + " (default: the mission's)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="write data files only")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (it is shown only when stderr is a terminal)",
+    )
+
+
+def _add_simulate_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run one strategy over a mission",
+        formatter_class=DefaultsHelpFormatter,
+        description="Run one strategy over a mission; write trace.csv, "
+        "trace.parquet, summary.json, events.json, audit.json and plots.",
+    )
+    _mission_run_flags(p)
+    p.add_argument(
+        "--strategy",
+        metavar="NAME",
+        help=f"one of {', '.join(STRATEGIES)} (default: the mission's)",
+    )
+    p.set_defaults(handler=_cmd_simulate)
+
+
+def _add_compare_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "compare",
+        help="run several strategies over a mission and compare them",
+        formatter_class=DefaultsHelpFormatter,
+        description="Run every strategy, each into DIR/<strategy>/, and write "
+        "DIR/comparison.md, DIR/comparison.json and DIR/compare.png.",
+    )
+    _mission_run_flags(p)
+    p.add_argument(
+        "--strategies",
+        default=",".join(STRATEGIES),
+        metavar="A,B,...",
+        help="comma-separated strategy names (default: %(default)s)",
+    )
+    p.set_defaults(handler=_cmd_compare)
+
+
+def _add_plan_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="offline optimum: the most energy recoverable within every limit",
+        formatter_class=DefaultsHelpFormatter,
+        description=_cmd_plan.__doc__,
+    )
+    _mission_flags(p)
+    p.add_argument(
+        "--bound-k",
+        type=positive,
+        metavar="X",
+        help="front-rear winding temperature bound [K] (default: the mission's [optimal])",
+    )
+    p.add_argument(
+        "--grid-m",
+        type=positive,
+        default=10.0,
+        metavar="X",
+        help="position grid of the optimisation [m]",
+    )
+    p.set_defaults(handler=_cmd_plan)
+
+
+def _add_check_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "check",
+        help="before departure: what the mission needs beyond unpowered "
+        "braking, and what it cannot do (exit 0 feasible, 3 only with powered "
+        "braking or thermal stops, 4 not feasible)",
+        formatter_class=DefaultsHelpFormatter,
+        description=_cmd_check.__doc__,
+    )
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="write check.json and check.png here (default: print only)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="write check.json only")
+    _ambient_flag(p)
+    p.add_argument(
+        "--strategy",
+        metavar="NAME",
+        choices=STRATEGIES,
+        help=f"strategy of the twin run, one of {', '.join(STRATEGIES)} (default: the mission's)",
+    )
+    p.add_argument(
+        "--late-s",
+        type=non_negative,
+        metavar="X",
+        default=None,
+        help="with a [weather] forecast: how late the robot may be against the twin run [s]; "
+        "the twin runs in the forecast's worst over that time (default: the expected "
+        "time's allowance for stops; 0: the forecast as it is)",
+    )
+    p.set_defaults(handler=_cmd_check)

@@ -1,5 +1,5 @@
-"""The motor and preset commands: derating, heating and presets. Split out of
-:mod:`linewalk.edge.cli.main`."""
+"""The motor and preset commands: derating, heating and presets (their parsers and what they
+do)."""
 
 from __future__ import annotations
 
@@ -13,15 +13,29 @@ import numpy as np
 
 from linewalk.core.params import presets
 from linewalk.core.params.records import MotorParams
+from linewalk.core.weather.series import MAX_IRRADIANCE_W_PER_M2, MAX_WIND_SPEED_M_PER_S
 from linewalk.edge.cli.common import (
-    DERATING_AMBIENT_RANGE_C,
-    DERATING_AMBIENT_STEP_K,
-    DERATING_MOUNTING_FACTORS,
     EXIT_OK,
-    HEATING_CURRENT_MULTIPLES,
-    _BadInput,
-    _motor,
+    BadInput,
+    DefaultsHelpFormatter,
+    at_most,
+    finite,
+    non_negative,
+    positive,
 )
+
+#: ambient range of the derating curves [°C] (paper Fig. 7) and its resolution [K]
+DERATING_AMBIENT_RANGE_C = (-30.0, 140.0)
+DERATING_AMBIENT_STEP_K = 1.0
+#: default heating currents, as multiples of the motor's datasheet nominal current
+HEATING_CURRENT_MULTIPLES = (0.5, 1.0, 1.5, 2.0)
+#: default mounting factors of the derating curves (R_th2,mod = f·R_th2)
+DERATING_MOUNTING_FACTORS = (1.0, 0.5)
+
+
+def _motor(name_or_path: str) -> MotorParams:
+    motor: MotorParams = presets.load("motor", name_or_path, Path.cwd())
+    return motor
 
 
 def _weather(args: argparse.Namespace, motor: Any) -> Any:
@@ -104,22 +118,22 @@ def _check_heating_input(
 ) -> None:
     """The heating command's duration, step, their samples and currents, within bounds."""
     if args.duration_s > HEATING_MAX_DURATION_S:
-        raise _BadInput(
+        raise BadInput(
             f"--duration-s {args.duration_s:g} s: expected at most {HEATING_MAX_DURATION_S:g} s "
             "(every curve reaches its steady state, or its runaway, within hours)"
         )
     if args.step_s < HEATING_MIN_STEP_S:
-        raise _BadInput(
+        raise BadInput(
             f"--step-s {args.step_s:g} s: expected at least {HEATING_MIN_STEP_S:g} s (each step "
             "is exact; a shorter one only adds rows)"
         )
     if args.step_s > args.duration_s:
-        raise _BadInput(
+        raise BadInput(
             f"--step-s {args.step_s:g} s is longer than --duration-s {args.duration_s:g} s"
         )
     samples = math.ceil(args.duration_s / args.step_s - 1e-9)
     if samples > HEATING_MAX_SAMPLES:
-        raise _BadInput(
+        raise BadInput(
             f"--duration-s {args.duration_s:g} s / --step-s {args.step_s:g} s = {samples:,} "
             f"samples per current: expected at most {HEATING_MAX_SAMPLES:,} (a longer step)"
         )
@@ -128,7 +142,7 @@ def _check_heating_input(
     starting_a = motor.nominal_voltage_v / motor.terminal_resistance_ohm
     for current in currents:
         if current > starting_a:
-            raise _BadInput(
+            raise BadInput(
                 f"--current-a {current:g} A: expected at most {motor.name}'s starting current "
                 f"U_N/R = {motor.nominal_voltage_v:g} V / {motor.terminal_resistance_ohm:g} Ω "
                 f"= {starting_a:.3g} A (what it draws at standstill at its nominal voltage)"
@@ -204,3 +218,122 @@ def _cmd_presets(args: argparse.Namespace) -> int:
             record: Any = presets.load(kind, name)
             print(f"  {name:<16} {record.name}")
     return EXIT_OK
+
+
+# ---------------------------------------------------------------- parsers
+
+
+def add_motor_parsers(sub: Any) -> None:
+    """The motor commands' parsers (on the command line's subparsers): derating, heating,
+    presets."""
+    _add_derating_parser(sub)
+    _add_heating_parser(sub)
+    p = sub.add_parser(
+        "presets", help="list the bundled presets", formatter_class=DefaultsHelpFormatter
+    )
+    p.set_defaults(handler=_cmd_presets)
+
+
+def _motor_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--motor",
+        required=True,
+        metavar="PRESET",
+        help="motor preset name (see 'linewalk presets') or a motor TOML file",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--motor-speed-rad-per-s",
+        type=non_negative,
+        metavar="X",
+        help="motor speed for the no-load loss P_0 = k_t·I_0·ω [rad/s] "
+        "(default: the datasheet's nominal speed; 0: no P_0)",
+    )
+    p.add_argument(
+        "--wind-m-per-s",
+        type=at_most(MAX_WIND_SPEED_M_PER_S, "m/s", "beyond any line's design wind"),
+        default=0.0,
+        metavar="X",
+        help="wind across the motor axis [m/s] (CIGRE TB 601 on the housing; 0: still air)",
+    )
+    p.add_argument(
+        "--irradiance-w-per-m2",
+        type=at_most(MAX_IRRADIANCE_W_PER_M2, "W/m²", "above the solar constant, 1361 W/m²"),
+        default=0.0,
+        metavar="X",
+        help="sunshine on the housing [W/m²] (TB 601's I_T)",
+    )
+    p.add_argument(
+        "--housing", default="re40", metavar="NAME", help="housing preset (with wind or sun)"
+    )
+    p.add_argument("--no-plots", action="store_true", help="write the CSV only")
+
+
+def _add_derating_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "derating",
+        help="rated current and torque against ambient (paper Fig. 7)",
+        formatter_class=DefaultsHelpFormatter,
+        description="Write derating.csv and derating.png: I_N, M_N, k_a and k_m "
+        "against ambient for each mounting factor, and print the datasheet residual.",
+    )
+    _motor_flags(p)
+    p.add_argument(
+        "--mounting-factor",
+        type=positive,
+        action="extend",
+        nargs="+",
+        metavar="F",
+        help="R_th2,mod = F·R_th2; repeat or list several "
+        f"(default: {' '.join(f'{f:g}' for f in DERATING_MOUNTING_FACTORS)})",
+    )
+    p.set_defaults(handler=_cmd_derating)
+
+
+def _add_heating_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "heating",
+        help="winding temperature for constant currents (paper Fig. 5)",
+        formatter_class=DefaultsHelpFormatter,
+        description="Write heating.csv and heating.png: winding and housing "
+        "temperature against time for constant RMS currents.",
+    )
+    _motor_flags(p)
+    p.add_argument(
+        "--current-a",
+        type=non_negative,
+        action="extend",
+        nargs="+",
+        metavar="I",
+        help="constant RMS current(s) [A]; repeat or list several (default: "
+        f"{', '.join(f'{m:g}' for m in HEATING_CURRENT_MULTIPLES)} × nominal current)",
+    )
+    p.add_argument(
+        "--ambient-c",
+        type=finite,
+        default=25.0,
+        metavar="X",
+        help="ambient temperature [°C] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--duration-s",
+        type=positive,
+        default=7200.0,
+        metavar="X",
+        help="simulated time [s] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--step-s",
+        type=positive,
+        default=2.0,
+        metavar="X",
+        help="output step [s]; each step is exact (default: %(default)s)",
+    )
+    p.add_argument(
+        "--mounting-factor",
+        type=positive,
+        default=1.0,
+        metavar="F",
+        help="R_th2,mod = F·R_th2 (default: %(default)s)",
+    )
+    p.set_defaults(handler=_cmd_heating)

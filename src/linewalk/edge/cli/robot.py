@@ -1,5 +1,5 @@
 """``linewalk robot``: the parser, the robot's setup and its run on the simulated or the Linux
-board's hardware. Split out of :mod:`linewalk.edge.cli.runtime`."""
+board's hardware."""
 
 from __future__ import annotations
 
@@ -8,37 +8,48 @@ import logging
 import os
 import signal
 import threading
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from linewalk.edge.cli.runtime_common import (
+from linewalk.edge.cli.common import (
     EXIT_OK,
-    SIGNAL_FLUSH_S,
     BadInput,
-    _count,
-    _help,
-    _hex_key,
-    _log_level,
-    _logging,
-    _non_negative,
-    _port,
-    _positive,
-    _secret,
+    DefaultsHelpFormatter,
+    add_log_level,
+    count,
+    non_negative,
+    port,
+    positive,
+    read_hex_key,
+    read_secret,
+    start_logging,
 )
 
-# ---------------------------------------------------------------- robot
+#: how long a robot stopped by SIGTERM/SIGINT waits for its outbox to be acknowledged [s]
+SIGNAL_FLUSH_S = 2.0
+
+# ---------------------------------------------------------------- parser
 
 
-def robot_parser() -> argparse.ArgumentParser:
-    HELP = _help()
-    p = argparse.ArgumentParser(
-        prog="linewalk robot",
-        formatter_class=HELP,
+def add_robot_parser(sub: Any) -> None:
+    """The ``robot`` command's parser (on the command line's subparsers)."""
+    p = sub.add_parser(
+        "robot",
+        help="run the robot runtime (linewalk robot --help)",
+        formatter_class=DefaultsHelpFormatter,
         description="Run the robot runtime: the closed loop on a "
         "hardware layer, telemetry through a durable outbox to the "
         "broker (TLS), signed commands from the ground.",
     )
+    _run_flags(p)
+    _broker_flags(p)
+    _outbox_flags(p)
+    add_log_level(p)
+    p.set_defaults(handler=_robot_main)
+
+
+def _run_flags(p: argparse.ArgumentParser) -> None:
+    """What runs: the backend, the mission, the strategy, how fast and how long."""
     p.add_argument(
         "--backend",
         choices=("sim", "linux", "simulator"),
@@ -47,6 +58,38 @@ def robot_parser() -> argparse.ArgumentParser:
         "publish the mission simulator's own run",
     )
     p.add_argument("--mission", type=Path, required=True, help="mission TOML file")
+    p.add_argument("--strategy", default=None, help="strategy (default: the mission's)")
+    p.add_argument(
+        "--speedup",
+        type=non_negative,
+        default=1.0,
+        help="multiple of real time (0: as fast as possible)",
+    )
+    p.add_argument(
+        "--check-twin",
+        action="store_true",
+        help="the check before departure runs the digital twin too (thermal stops, "
+        "energy; seconds before the robot moves), not only the speed envelope",
+    )
+    p.add_argument(
+        "--telemetry-period-s",
+        type=positive,
+        default=None,
+        help="mission time between telemetry records [s] (default: every control period)",
+    )
+    p.add_argument(
+        "--max-time-s",
+        type=positive,
+        default=None,
+        help="end the run after this mission time [s] (default: the mission's)",
+    )
+    p.add_argument(
+        "--board-config", type=Path, default=None, help="board TOML (linux backend only)"
+    )
+
+
+def _broker_flags(p: argparse.ArgumentParser) -> None:
+    """Who the robot is and where its broker is."""
     p.add_argument(
         "--bundle",
         type=Path,
@@ -60,32 +103,11 @@ def robot_parser() -> argparse.ArgumentParser:
         default="127.0.0.1",
         help="broker host name or address; must be named in its certificate",
     )
-    p.add_argument("--broker-port", type=_port, default=8883, help="broker TLS port")
-    p.add_argument("--strategy", default=None, help="strategy (default: the mission's)")
-    p.add_argument(
-        "--speedup",
-        type=_non_negative,
-        default=1.0,
-        help="multiple of real time (0: as fast as possible)",
-    )
-    p.add_argument(
-        "--check-twin",
-        action="store_true",
-        help="the check before departure runs the digital twin too (thermal stops, "
-        "energy; seconds before the robot moves), not only the speed envelope",
-    )
-    p.add_argument(
-        "--telemetry-period-s",
-        type=_positive,
-        default=None,
-        help="mission time between telemetry records [s] (default: every control period)",
-    )
-    p.add_argument(
-        "--max-time-s",
-        type=_positive,
-        default=None,
-        help="end the run after this mission time [s] (default: the mission's)",
-    )
+    p.add_argument("--broker-port", type=port, default=8883, help="broker TLS port")
+
+
+def _outbox_flags(p: argparse.ArgumentParser) -> None:
+    """The durable outbox and how the link empties it."""
     p.add_argument(
         "--outbox",
         type=Path,
@@ -94,7 +116,7 @@ def robot_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--outbox-budget-records",
-        type=_count,
+        type=count,
         default=200_000,
         help="records the outbox holds before it drops the oldest telemetry",
     )
@@ -105,22 +127,20 @@ def robot_parser() -> argparse.ArgumentParser:
         help="outbox durability: full survives a power cut, normal a process crash",
     )
     p.add_argument(
-        "--board-config", type=Path, default=None, help="board TOML (linux backend only)"
-    )
-    p.add_argument(
         "--flush-timeout-s",
-        type=_non_negative,
+        type=non_negative,
         default=10.0,
         help="at the end, wait this long for the outbox to be acknowledged [s]",
     )
     p.add_argument(
         "--retransmit-s",
-        type=_positive,
+        type=positive,
         default=5.0,
         help="resend a batch unacknowledged this long [s] (doubling)",
     )
-    _log_level(p)
-    return p
+
+
+# ---------------------------------------------------------------- the run
 
 
 def _robot_setup(args: argparse.Namespace) -> tuple[Any, str, Any, bytes]:
@@ -143,8 +163,8 @@ def _robot_setup(args: argparse.Namespace) -> tuple[Any, str, Any, bytes]:
         raise BadInput(str(error)) from None
     except OSError as error:
         raise BadInput(f"--mission {args.mission}: {error.strerror or error}") from None
-    password = _secret(bundle / "mqtt.password", "--bundle")
-    key = _hex_key(bundle / "command.key", "--bundle")
+    password = read_secret(bundle / "mqtt.password", "--bundle")
+    key = read_hex_key(bundle / "command.key", "--bundle")
     ca = bundle / "ca.crt"
     if not ca.is_file():
         raise BadInput(f"--bundle: {ca} is missing (the CA certificate that verifies the broker)")
@@ -152,9 +172,8 @@ def _robot_setup(args: argparse.Namespace) -> tuple[Any, str, Any, bytes]:
     return mission, robot_id, address, key
 
 
-def robot_main(argv: Sequence[str]) -> int:
-    args = robot_parser().parse_args(argv)
-    _logging(args.log_level)
+def _robot_main(args: argparse.Namespace) -> int:
+    start_logging(args.log_level)
     os.umask(0o077)
     mission, robot_id, address, command_key = _robot_setup(args)
     hardware = None if args.backend == "simulator" else _hardware(args, mission)
@@ -173,6 +192,20 @@ def _close(hardware: Any) -> None:
     logging.getLogger("linewalk.edge.runtime").info("hardware closed: outputs off, clamp engaged")
 
 
+class _SignalStop:
+    """SIGTERM, SIGINT and SIGHUP end the run: a flag, and the runtime's stop once it exists
+    (the outputs go safe on the way out)."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.runtime: Any = None
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.event.set()
+        if self.runtime is not None:
+            self.runtime.stop()
+
+
 def _robot_run(
     args: argparse.Namespace,
     mission: Any,
@@ -181,7 +214,7 @@ def _robot_run(
     command_key: bytes,
     hardware: Any,
 ) -> int:
-    from linewalk.edge.runtime.loop import RobotRuntime, line_profile
+    from linewalk.edge.runtime.loop import line_profile
     from linewalk.edge.telemetry.link import RobotLink
     from linewalk.edge.telemetry.outbox import Outbox
 
@@ -196,16 +229,9 @@ def _robot_run(
         profile=line_profile(mission, robot_id),
         telemetry_period_s=period,
     )
-    runtime: RobotRuntime | None = None
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        stop.set()
-        if runtime is not None:
-            runtime.stop()
-
+    stop = _SignalStop()
     for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
-        signal.signal(signum, on_signal)  # each ends the loop: the outputs go safe on the way out
+        signal.signal(signum, stop)
     log = logging.getLogger("linewalk.edge.runtime")
     log.info(
         "robot %s: boot %s, outbox %s holds %d records",
@@ -215,63 +241,90 @@ def _robot_run(
         len(outbox),
     )
     if hardware is None:  # the simulator backend
-        from linewalk.edge.telemetry.simbridge import SimulationPublisher
-        from linewalk.running.sim.simulator import simulate
-
-        link.start()
-        publisher = SimulationPublisher(
-            mission,
-            outbox,
-            period_s=args.telemetry_period_s or 0.0,
-            speedup=args.speedup,
-            on_record=link.wake,
-        )
-        simulate(mission, args.strategy, on_step=publisher)
-        log.info("robot %s: simulation published, %d records", robot_id, publisher.records)
+        _publish_simulation(args, mission, robot_id, outbox, link)
     else:
-        runtime = RobotRuntime(
-            mission,
-            hardware,
-            outbox,
-            robot_id,
-            command_key=command_key,
-            strategy=args.strategy,
-            speedup=args.speedup,
-            telemetry_period_s=args.telemetry_period_s,
-            max_time_s=args.max_time_s,
-            on_record=link.wake,
-            check_twin=args.check_twin,
-        )
-        if runtime.gate.stopped:
-            log.warning(
-                "robot %s: an operator stop is in force (kept from before this start): "
-                "holding until an authenticated resume",
-                robot_id,
-            )
-        link.on_command = runtime.on_command
-        link.start()
-        if stop.is_set():
-            runtime.stop()
-        try:
-            reason = runtime.run()
-        finally:
-            _close(hardware)  # before the flush below, which may take seconds
-        log.info(
-            "robot %s: runtime ended (%s) after %d steps, %d overruns",
-            robot_id,
-            reason,
-            runtime.stats.steps,
-            runtime.stats.overruns,
-        )
+        _run_runtime(args, mission, robot_id, command_key, hardware, outbox, link, stop)
     # stopped by a signal: a short flush only (what is left is sent by the next start)
     link.stop(
         flush_timeout_s=min(args.flush_timeout_s, SIGNAL_FLUSH_S)
-        if stop.is_set()
+        if stop.event.is_set()
         else args.flush_timeout_s
     )
     log.info("robot %s: %d records left in the outbox; link %s", robot_id, len(outbox), link.stats)
     outbox.close()
     return EXIT_OK
+
+
+def _publish_simulation(
+    args: argparse.Namespace, mission: Any, robot_id: str, outbox: Any, link: Any
+) -> None:
+    """The simulator backend: the mission simulator's own run, published as it goes."""
+    from linewalk.edge.telemetry.simbridge import SimulationPublisher
+    from linewalk.running.sim.simulator import simulate
+
+    link.start()
+    publisher = SimulationPublisher(
+        mission,
+        outbox,
+        period_s=args.telemetry_period_s or 0.0,
+        speedup=args.speedup,
+        on_record=link.wake,
+    )
+    simulate(mission, args.strategy, on_step=publisher)
+    logging.getLogger("linewalk.edge.runtime").info(
+        "robot %s: simulation published, %d records", robot_id, publisher.records
+    )
+
+
+def _run_runtime(
+    args: argparse.Namespace,
+    mission: Any,
+    robot_id: str,
+    command_key: bytes,
+    hardware: Any,
+    outbox: Any,
+    link: Any,
+    stop: _SignalStop,
+) -> None:
+    """The robot runtime on ``hardware`` (simulated or the board's), commands from the link."""
+    from linewalk.edge.runtime.loop import RobotRuntime
+
+    log = logging.getLogger("linewalk.edge.runtime")
+    runtime = RobotRuntime(
+        mission,
+        hardware,
+        outbox,
+        robot_id,
+        command_key=command_key,
+        strategy=args.strategy,
+        speedup=args.speedup,
+        telemetry_period_s=args.telemetry_period_s,
+        max_time_s=args.max_time_s,
+        on_record=link.wake,
+        check_twin=args.check_twin,
+    )
+    stop.runtime = runtime
+    if runtime.gate.stopped:
+        log.warning(
+            "robot %s: an operator stop is in force (kept from before this start): "
+            "holding until an authenticated resume",
+            robot_id,
+        )
+    link.on_command = runtime.on_command
+    link.start()
+    if stop.event.is_set():
+        runtime.stop()
+    try:
+        reason = runtime.run()
+    finally:
+        _close(hardware)  # before the flush, which may take seconds
+    log.info(
+        "robot %s: runtime ended (%s) after %d steps, %d overruns",
+        robot_id,
+        reason,
+        runtime.stats.steps,
+        runtime.stats.overruns,
+    )
 
 
 def _hardware(args: argparse.Namespace, mission: Any) -> Any:

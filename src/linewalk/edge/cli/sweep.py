@@ -5,21 +5,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
-from linewalk.edge.cli.common import EXIT_OK, DefaultsHelpFormatter
+from linewalk.edge.cli.common import EXIT_OK, BadInput, DefaultsHelpFormatter, count
 
 #: the shell's code for a command ended by Ctrl-C (128 + SIGINT)
 EXIT_INTERRUPTED = 130
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number of at least 1")
-    return value
-
-
-def add_sweep_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_sweep_commands(sub: Any) -> None:
+    """The ``sweep`` and ``sweep-report`` commands' parsers (on the command line's subparsers)."""
     p = sub.add_parser(
         "sweep",
         help="run a sweep of scenarios on Dask (a LocalCluster, or --scheduler)",
@@ -32,13 +27,13 @@ def add_sweep_commands(sub: argparse._SubParsersAction[argparse.ArgumentParser])
     )
     p.add_argument(
         "--workers",
-        type=_positive_int,
+        type=count,
         metavar="N",
         help="worker processes of the LocalCluster (default: one per core)",
     )
     p.add_argument(
         "--limit",
-        type=_positive_int,
+        type=count,
         metavar="N",
         help="run at most N of the scenarios not yet done (the rest on a later run)",
     )
@@ -62,9 +57,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from linewalk.running.sweep.cluster import describe, run_sweep
 
     if args.scheduler is not None and args.workers is not None:
-        from linewalk.edge.cli.common import _BadInput
-
-        raise _BadInput("--workers applies to the LocalCluster; not with --scheduler")
+        raise BadInput("--workers applies to the LocalCluster; not with --scheduler")
     try:
         run = run_sweep(
             args.sweep,
