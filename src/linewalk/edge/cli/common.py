@@ -168,3 +168,20 @@ def add_log_level(p: argparse.ArgumentParser) -> None:
 
 def start_logging(level: str) -> None:
     logging.basicConfig(level=level.upper(), format=LOG_FORMAT)
+
+
+def ambient_flag(p: argparse.ArgumentParser) -> None:
+    """``--ambient-c X`` (the mission's ambient if not given)."""
+    p.add_argument(
+        "--ambient-c",
+        type=finite,
+        metavar="X",
+        help="ambient temperature [°C] (default: the mission's)",
+    )
+
+
+def mission_flags(p: argparse.ArgumentParser) -> None:
+    """A mission command's ``MISSION.toml``, ``--out DIR`` and ``--ambient-c X``."""
+    p.add_argument("mission", metavar="MISSION.toml", help="mission file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    ambient_flag(p)

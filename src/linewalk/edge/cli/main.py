@@ -2,7 +2,8 @@
 presets | calibrate | robot | ground | sweep | sweep-report``.
 
 One argparse tree: each command group builds its own sub-parsers and handlers —
-:mod:`linewalk.edge.cli.mission` (simulate, compare, plan, check, window),
+:mod:`linewalk.edge.cli.mission` (simulate, compare, check; plan and window from
+:mod:`linewalk.edge.cli.planning`),
 :mod:`linewalk.edge.cli.motor` (derating, heating, presets), :mod:`linewalk.edge.cli.calibrate`,
 :mod:`linewalk.edge.cli.robot`, :mod:`linewalk.edge.cli.ground` and :mod:`linewalk.edge.cli.sweep`;
 what they share is in :mod:`linewalk.edge.cli.common`.

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -15,14 +14,13 @@ from linewalk.edge.cli.common import (
     EXIT_OK,
     BadInput,
     DefaultsHelpFormatter,
-    finite,
+    ambient_flag,
+    mission_flags,
     non_negative,
     positive,
 )
+from linewalk.edge.cli.planning import add_plan_parser, add_window_parser
 from linewalk.running.sim.result import SimulationResult
-
-#: `linewalk plan`: the optimum holds only by a slack on a hard limit (the check's "not feasible")
-EXIT_PLAN_INFEASIBLE = 4
 
 # ---------------------------------------------------------------- commands
 
@@ -50,8 +48,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _write_check(check, out)
     if not args.no_plots:
         from linewalk.edge.io.plots import plot_envelope
+        from linewalk.edge.io.plots.setting import RunSetting
 
-        plot_envelope(result, check, out / "check.png", mission.line)
+        plot_envelope(result, check, out / "check.png", RunSetting.of(mission), mission.line)
     for line in check.lines():
         print(f"  check: {line}")
     return EXIT_OK
@@ -97,80 +96,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(f"  written to {_write_check(check, out)}")
         if check.run is not None and not args.no_plots:
             from linewalk.edge.io.plots import plot_envelope
+            from linewalk.edge.io.plots.setting import RunSetting
 
-            print(
-                f"  written to {plot_envelope(check.run, check, out / 'check.png', mission.line)}"
-            )
+            setting = RunSetting.of(mission)
+            path = plot_envelope(check.run, check, out / "check.png", setting, mission.line)
+            print(f"  written to {path}")
     return check.exit_code
-
-
-def _cmd_plan(args: argparse.Namespace) -> int:
-    """The offline optimum: the most energy this robot can recover on this section with every
-    limit and the ΔT bound held (perfect knowledge, a CasADi/IPOPT trajectory optimisation)."""
-    import csv
-
-    from linewalk.running.planning.offline import offline_optimum
-
-    mission = load_mission(args.mission)
-    bound = (
-        mission.config.optimal.temperature_difference_bound_k
-        if args.bound_k is None
-        else args.bound_k
-    )
-    from linewalk.running.planning.check import check_mission
-
-    # what the supervisor will do on this line, from the same check as `linewalk check`
-    check = check_mission(
-        mission, ambient_c=args.ambient_c, strategy="offline-optimum", simulate_run=False
-    )
-    halts = [st for st in check.of_kind("cannot_proceed") if st.reached]
-    if halts and halts[0].data.get("halt_m", 0.0) <= 0.0:
-        for line in check.lines():
-            print(f"  check: {line}")
-        print(
-            "linewalk plan: nothing to plan: the robot cannot leave the first tower",
-            file=sys.stderr,
-        )
-        return EXIT_PLAN_INFEASIBLE
-    result = offline_optimum(mission, args.ambient_c, bound, args.grid_m)
-    summary = result.summary()
-    status = result.status(mission.line)
-    summary["status"] = status
-    summary["feasible"] = not result.infeasibilities(mission.line)
-    width = max(len(k) for k in summary)
-    for key, value in summary.items():
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"  {key:<{width}}  {shown}")
-    for line in check.lines():
-        print(f"  check: {line}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    columns = result.to_columns()
-    length = max(len(v) for v in columns.values())
-    with open(out / "plan.csv", "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(list(columns))
-        for i in range(length):
-            writer.writerow([f"{v[i]:.6g}" if i < len(v) else "" for v in columns.values()])
-    (out / "plan.json").write_text(
-        json.dumps(
-            {
-                **summary,
-                "infeasible": result.infeasibilities(mission.line),
-                "bound_not_held": result.bound_exceptions(mission.line),
-                "check": check.to_dict(),
-            },
-            indent=2,
-            ensure_ascii=False,
-        )
-        + "\n",
-        encoding="utf-8",
-    )
-    print(f"written to {out}")
-    if not summary["feasible"]:
-        print(f"linewalk plan: the plan is not feasible: {status}", file=sys.stderr)
-        return EXIT_PLAN_INFEASIBLE
-    return EXIT_OK
 
 
 def _strategy_list(text: str) -> list[str]:
@@ -210,85 +141,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     write_compare_report(results, out)
     if not args.no_plots:
         from linewalk.edge.io.plots import plot_compare
+        from linewalk.edge.io.plots.setting import RunSetting
 
-        plot_compare(results, out / "compare.png", _paper_thresholds(mission)[0])
+        limit_k = _paper_thresholds(mission)[0]
+        plot_compare(results, out / "compare.png", RunSetting.of(mission), limit_k)
     print(f"{mission.config.name}: ambient {ambient:g} °C")
     print(format_comparison_table(results))
     print(f"written to {out}")
     return EXIT_OK
-
-
-def _cmd_window(args: argparse.Namespace) -> int:
-    """When to start: the mission run from every start time over the forecast's day, reference
-    simulator with the mission's strategy (or --strategy); a start is clear when the run needs
-    no thermal stop. Writes window.json and window.png; exit 0 if some start is clear, 3 if
-    none is."""
-    from datetime import date
-
-    from linewalk.running.planning.start_window import start_window
-
-    if args.jobs < 1:
-        raise BadInput(f"--jobs {args.jobs}: expected at least 1 process")
-    from linewalk.running.planning.start_window import MIN_START_EVERY_S
-
-    if args.every_min * 60.0 < MIN_START_EVERY_S:
-        raise BadInput(
-            f"--every-min {args.every_min:g}: expected at least {MIN_START_EVERY_S / 60.0:g} "
-            "minute(s) between starts (each start is a whole mission run)"
-        )
-    mission = load_mission(args.mission)
-    day = None
-    if args.date is not None:
-        try:
-            day = date.fromisoformat(args.date)
-        except ValueError:
-            raise BadInput(f"--date {args.date!r}: expected a date YYYY-MM-DD") from None
-    window = start_window(
-        mission, args.weather, day, args.every_min * 60.0, args.strategy, args.step_s, args.jobs
-    )
-    for line in window.lines():
-        print(line)
-    if args.out is not None:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "window.json").write_text(
-            json.dumps(window.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
-        )
-        if not args.no_plots:
-            from linewalk.edge.io.plots_window import plot_start_window
-
-            plot_start_window(window, out / "window.png")
-    return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
-
-
-def _add_window_parser(sub: Any) -> None:
-    """The ``window`` command's parser (on the command line's subparsers)."""
-    p = sub.add_parser(
-        "window",
-        help="when to start: the start times over a forecast day that need no thermal stop",
-        formatter_class=DefaultsHelpFormatter,
-        description=_cmd_window.__doc__,
-    )
-    p.add_argument("mission", metavar="MISSION.toml", help="mission file (with a [weather] table)")
-    p.add_argument("--weather", required=True, metavar="FORECAST.csv", help="weather forecast CSV")
-    p.add_argument("--date", metavar="D", help="the day to start on, YYYY-MM-DD (ISO forecasts)")
-    p.add_argument(
-        "--every-min", type=positive, default=60.0, metavar="X", help="start every X minutes"
-    )
-    p.add_argument(
-        "--strategy", metavar="NAME", choices=STRATEGIES, help="(default: the mission's)"
-    )
-    p.add_argument("--step-s", type=positive, metavar="X", help="(default: the mission's)")
-    p.add_argument(
-        "--jobs",
-        type=int,
-        default=min(2, os.cpu_count() or 1),
-        metavar="N",
-        help="runs at a time (processes)",
-    )
-    p.add_argument("--out", metavar="DIR", help="write window.json and window.png here")
-    p.add_argument("--no-plots", action="store_true", help="write window.json only")
-    p.set_defaults(handler=_cmd_window)
 
 
 # ---------------------------------------------------------------- a run's outputs
@@ -312,12 +172,14 @@ def _run_outputs(
     written = write_run(result, out_dir)
     if plots:
         from linewalk.edge.io.plots import plot_controls, plot_temperatures
+        from linewalk.edge.io.plots.setting import RunSetting
 
+        setting = RunSetting.of(mission)
         limit, release = _paper_thresholds(mission)
         written["temperatures.png"] = plot_temperatures(
-            result, out_dir / "temperatures.png", limit, release
+            result, out_dir / "temperatures.png", setting, limit, release
         )
-        written["controls.png"] = plot_controls(result, out_dir / "controls.png")
+        written["controls.png"] = plot_controls(result, out_dir / "controls.png", setting)
     return written
 
 
@@ -358,28 +220,13 @@ def add_mission_parsers(sub: Any) -> None:
     plan, check, window."""
     _add_simulate_parser(sub)
     _add_compare_parser(sub)
-    _add_plan_parser(sub)
+    add_plan_parser(sub)
     _add_check_parser(sub)
-    _add_window_parser(sub)
-
-
-def _ambient_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--ambient-c",
-        type=finite,
-        metavar="X",
-        help="ambient temperature [°C] (default: the mission's)",
-    )
-
-
-def _mission_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("mission", metavar="MISSION.toml", help="mission file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    _ambient_flag(p)
+    add_window_parser(sub)
 
 
 def _mission_run_flags(p: argparse.ArgumentParser) -> None:
-    _mission_flags(p)
+    mission_flags(p)
     p.add_argument(
         "--step-s",
         type=positive,
@@ -437,30 +284,6 @@ def _add_compare_parser(sub: Any) -> None:
     p.set_defaults(handler=_cmd_compare)
 
 
-def _add_plan_parser(sub: Any) -> None:
-    p = sub.add_parser(
-        "plan",
-        help="offline optimum: the most energy recoverable within every limit",
-        formatter_class=DefaultsHelpFormatter,
-        description=_cmd_plan.__doc__,
-    )
-    _mission_flags(p)
-    p.add_argument(
-        "--bound-k",
-        type=positive,
-        metavar="X",
-        help="front-rear winding temperature bound [K] (default: the mission's [optimal])",
-    )
-    p.add_argument(
-        "--grid-m",
-        type=positive,
-        default=10.0,
-        metavar="X",
-        help="position grid of the optimisation [m]",
-    )
-    p.set_defaults(handler=_cmd_plan)
-
-
 def _add_check_parser(sub: Any) -> None:
     p = sub.add_parser(
         "check",
@@ -478,7 +301,7 @@ def _add_check_parser(sub: Any) -> None:
         help="write check.json and check.png here (default: print only)",
     )
     p.add_argument("--no-plots", action="store_true", help="write check.json only")
-    _ambient_flag(p)
+    ambient_flag(p)
     p.add_argument(
         "--strategy",
         metavar="NAME",

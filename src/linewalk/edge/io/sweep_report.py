@@ -2,7 +2,7 @@
 
 A scenario is one deployment (a line, or a section of one); a *plan* is everything a design does
 with a strategy at an ambient: its sections added up (energies, times, stops; the largest |ΔT|
-and whether every section was completed). The figures (:mod:`linewalk.edge.io.plots_sweep`) and the
+and whether every section was completed). The figures (:mod:`linewalk.edge.io.plots.sweep`) and the
 summary (``summary.md``) are drawn from these plan totals.
 """
 
@@ -210,7 +210,7 @@ def write_sweep_report(root: str | Path, plots: bool = True) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     if plots and not plan.empty:
-        from linewalk.edge.io.plots_sweep import plot_front, plot_heat_maps, plot_stop_positions
+        from linewalk.edge.io.plots.sweep import plot_front, plot_heat_maps, plot_stop_positions
 
         order = ambient_order(plan, store.manifest())
         written += plot_heat_maps(plan, order, out)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from linewalk.edge.io.plots_common import FRONT_COLOUR, REAR_COLOUR, _figure, _save
+from linewalk.edge.io.plots.figure import FRONT_COLOUR, REAR_COLOUR, new_figure, save_figure
 from linewalk.running.planning.start_window import StartWindow
 
 CLEAR_COLOUR = "#2a9d8f"
@@ -17,7 +17,7 @@ STOP_COLOUR = "#e76f51"
 def plot_start_window(window: StartWindow, path: str | Path) -> Path:
     """Air temperature, wind and sunshine of the forecast (top) and, per start, the energy
     recovered, green where no thermal stop was needed, red where one was (bottom)."""
-    fig = _figure(9.0, 6.0)
+    fig = new_figure(9.0, 6.0)
     top, bottom = fig.subplots(2, 1, sharex=True)
     weather = window.weather
     hours = np.asarray(weather.time_s) / 3600.0
@@ -42,4 +42,4 @@ def plot_start_window(window: StartWindow, path: str | Path) -> Path:
     bottom.set_ylim(bottom=0.95 * low)
     bottom.set_ylabel("energy recovered [Wh]")
     bottom.set_xlabel("start [h after the forecast's origin]; red: thermal stops (count above)")
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from linewalk.edge.io.plots_common import _figure, _save
+from linewalk.edge.io.plots.figure import new_figure, save_figure
 from linewalk.edge.io.sweep_report import axes_of, grid
 
 #: heat-map metric → (title, unit, colour map)
@@ -32,7 +32,7 @@ def plot_heat_maps(plan: pd.DataFrame, order: list[str], out: Path) -> list[Path
     written = []
     strategies = sorted(plan["strategy"].unique())
     for axis in axes_of(plan) or ["design"]:
-        fig = _figure(4.6 * len(HEAT_METRICS), 0.9 + 2.6 * len(strategies))
+        fig = new_figure(4.6 * len(HEAT_METRICS), 0.9 + 2.6 * len(strategies))
         grid_axes = fig.subplots(len(strategies), len(HEAT_METRICS), squeeze=False)
         for r, strategy in enumerate(strategies):
             for c, (metric, (title, unit, cmap)) in enumerate(HEAT_METRICS.items()):
@@ -52,7 +52,7 @@ def plot_heat_maps(plan: pd.DataFrame, order: list[str], out: Path) -> list[Path
                             j, i, f"{v:.3g}", ha="center", va="center", fontsize=5.5, bbox=_LABEL
                         )
                 fig.colorbar(image, ax=ax, label=unit, shrink=0.85)
-        written.append(_save(fig, out / f"heatmap-{_label(axis)}.png"))
+        written.append(save_figure(fig, out / f"heatmap-{_label(axis)}.png"))
     return written
 
 
@@ -63,7 +63,7 @@ def plot_stop_positions(
     per strategy; a marker per design, the sections' first towers as faint lines."""
     ok = scenarios[scenarios["status"] == "ok"]
     strategies = sorted(ok["strategy"].unique())
-    fig = _figure(10.0, 1.2 + 2.4 * len(strategies))
+    fig = new_figure(10.0, 1.2 + 2.4 * len(strategies))
     axes = fig.subplots(len(strategies), 1, squeeze=False)
     stops = pd.DataFrame()
     if not events.empty:
@@ -93,7 +93,7 @@ def plot_stop_positions(
         ax.set_xlabel("position along the line [km]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", title="design", title_fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def pareto(points: np.ndarray) -> np.ndarray:
@@ -111,7 +111,7 @@ def pareto(points: np.ndarray) -> np.ndarray:
 def plot_front(plan: pd.DataFrame, path: Path) -> Path:
     """Energy recovered vs mission time of every plan, a colour per design and a marker per
     strategy; the front of plans that nothing beats on both."""
-    fig = _figure(7.5, 5.0)
+    fig = new_figure(7.5, 5.0)
     ax = fig.subplots()
     designs = sorted(plan["design"].unique())
     strategies = sorted(plan["strategy"].unique())
@@ -144,4 +144,4 @@ def plot_front(plan: pd.DataFrame, path: Path) -> Path:
     ax.set_title("energy vs mission time across designs (a point per ambient)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncols=2)
-    return _save(fig, path)
+    return save_figure(fig, path)

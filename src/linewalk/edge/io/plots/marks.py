@@ -1,16 +1,13 @@
-"""What the figures share: colours and styles, the figure and its file, and a run's annotations
-(drive modes, escalations, towers). Split out of :mod:`linewalk.edge.io.plots`."""
+"""What a run's figures mark on their axes: the drive modes, the supervisor's escalations and
+halts, the towers, the ΔT thresholds and the title."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from linewalk.edge.io.plots.setting import TemperatureLimits
 from linewalk.running.sim.result import SimulationResult
 
 #: mode_code → (label, shading colour), as recorded by the simulator (0 brake, 1 servo, 2 hold).
@@ -20,24 +17,6 @@ MODE_STYLE: dict[int, tuple[str, str]] = {
     2: ("holding (clamped)", "#adb5bd"),
 }
 MODE_ALPHA = 0.18
-FRONT_COLOUR = "#d62828"
-REAR_COLOUR = "#1d3557"
-DIFFERENCE_COLOUR = "#6a4c93"
-PROFILE_COLOUR = "#7f7f7f"
-DPI = 130
-
-
-def _figure(width_in: float, height_in: float) -> Figure:
-    fig = Figure(figsize=(width_in, height_in), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
 
 
 # ---------------------------------------------------------------- run annotations
@@ -206,7 +185,8 @@ def mark_towers_in_position(ax: Axes, result: SimulationResult, label: bool) -> 
             )
 
 
-def _title(result: SimulationResult) -> str:
+def run_title(result: SimulationResult) -> str:
+    """The mission, strategy, ambient and step of a run, for a figure's title."""
     md = result.metadata
     return (
         f"{md.get('mission', '')} — strategy '{md.get('strategy', '')}', ambient "
@@ -214,7 +194,8 @@ def _title(result: SimulationResult) -> str:
     )
 
 
-def _difference_limits(ax: Axes, limit_k: float | None, release_k: float | None) -> None:
+def difference_limits(ax: Axes, limit_k: float | None, release_k: float | None) -> None:
+    """The ±ΔT_max [K] and ±release [K] lines (each if given) and the zero line."""
     if limit_k is not None:
         for sign in (1.0, -1.0):
             ax.axhline(
@@ -234,3 +215,26 @@ def _difference_limits(ax: Axes, limit_k: float | None, release_k: float | None)
                 label=f"release ±{release_k:g} K" if sign > 0 else None,
             )
     ax.axhline(0.0, color="0.5", linewidth=0.6)
+
+
+#: the colour of the windings' limit lines and of the flanges'
+WINDING_LIMIT_COLOUR = "#9d0208"
+FLANGE_LIMIT_COLOUR = "#bc6c25"
+
+
+def mark_temperature_limits(
+    ax: Axes, limits: TemperatureLimits, parts: tuple[str, ...] = ("winding", "flange")
+) -> None:
+    """Horizontal lines at the limits of ``parts`` (``winding``, ``flange``): each rated limit
+    solid, each stop to cool dashed, labelled with its value [°C]."""
+    colours = {"winding": WINDING_LIMIT_COLOUR, "flange": FLANGE_LIMIT_COLOUR}
+    for part, kind, value_c, label in limits.lines():
+        if part in parts:
+            ax.axhline(
+                value_c,
+                color=colours[part],
+                linestyle="-" if kind == "limit" else "--",
+                linewidth=0.9,
+                alpha=0.8,
+                label=label,
+            )

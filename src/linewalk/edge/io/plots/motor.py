@@ -10,10 +10,7 @@ import pandas as pd
 
 from linewalk.core.params.records import MotorParams
 from linewalk.edge.io.export import derating_table, heating_table
-from linewalk.edge.io.plots_common import (
-    _figure,
-    _save,
-)
+from linewalk.edge.io.plots.figure import new_figure, save_figure
 
 # ---------------------------------------------------------------- motor curves
 
@@ -34,7 +31,7 @@ def plot_derating(
         table = derating_table(
             motor, mountings, np.arange(-30.0, 140.0 + 1e-9, 1.0), motor_speed_rad_per_s
         )
-    fig = _figure(13.0, 5.5)
+    fig = new_figure(13.0, 5.5)
     ax_a, ax_m = fig.subplots(1, 2, sharex=True)
     colours = ["#264653", "#e76f51", "#2a9d8f", "#f4a261", "#6a4c93", "#8d99ae"]
     ref_a = (
@@ -96,7 +93,7 @@ def plot_derating(
         f"{motor.nominal_current_a:g} A datasheet",
         fontsize=10,
     )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_heating(
@@ -118,7 +115,7 @@ def plot_heating(
         table = heating_table(
             motor, currents_a, ambient_c, duration_s, 2.0, mounting_factor, motor_speed_rad_per_s
         )
-    fig = _figure(11.0, 6.5)
+    fig = new_figure(11.0, 6.5)
     ax = fig.subplots()
     t_max = motor.max_winding_temperature_c
     runaway_a = float(table["runaway_current_a"].iloc[0])
@@ -152,4 +149,4 @@ def plot_heating(
         f"{runaway_a:.2f} A",
         fontsize=10,
     )
-    return _save(fig, path)
+    return save_figure(fig, path)
