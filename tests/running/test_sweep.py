@@ -283,7 +283,7 @@ def test_an_interrupted_sweep_command_says_how_to_resume(tmp_path, capsys, monke
 
 
 def test_the_front_keeps_the_plans_nothing_beats_on_time_and_energy():
-    from linewalk.edge.io.plots.sweep import pareto
+    from linewalk.edge.io.sweep_ranking import pareto
 
     # (time, energy): 1 beats 3 (faster, more energy); 0 and 1 trade; 2 is beaten by 1
     points = np.array([[10.0, 5.0], [12.0, 8.0], [13.0, 7.0], [14.0, 7.5], [12.0, 6.0]])

@@ -8,12 +8,14 @@ summary (``summary.md``) are drawn from these plan totals.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from linewalk.edge.io.sweep_ranking import feasibility, outcomes, reasons_text
 from linewalk.edge.io.sweep_store import SweepStore
 
 #: plan totals: column → how sections add up
@@ -44,15 +46,24 @@ def plan_keys(frame: pd.DataFrame) -> list[str]:
 
 
 def plans(scenarios: pd.DataFrame) -> pd.DataFrame:
-    """One row per plan (see the module's docstring), from the ok scenarios."""
-    ok = scenarios[scenarios["status"] == "ok"].copy()
-    if ok.empty:
-        return ok
-    ok["completed"] = ok["completed"].astype(bool)
-    keys = plan_keys(ok)
-    out = ok.groupby(keys, dropna=False).agg(
-        **{c: (c, how) for c, how in PLAN_COLUMNS.items()}, sections=("section", "count")
+    """One row per plan (see the module's docstring), from the scenarios that ran (a failed
+    one is a section not completed): the totals, ``sections``, ``sections_completed``,
+    ``completed_share`` and ``incomplete`` (why the others were not, e.g. ``cannot_proceed
+    ×5``)."""
+    rows = outcomes(scenarios)
+    if rows.empty:
+        return rows
+    for column in PLAN_COLUMNS:
+        if column not in rows:
+            rows[column] = np.nan
+    keys = plan_keys(rows)
+    out = rows.groupby(keys, dropna=False).agg(
+        **{c: (c, how) for c, how in PLAN_COLUMNS.items()},
+        sections=("section", "count"),
+        sections_completed=("completed", "sum"),
+        incomplete=("reason", reasons_text),
     )
+    out["completed_share"] = out["sections_completed"] / out["sections"]
     return out.reset_index()
 
 
@@ -145,7 +156,9 @@ def _markdown_table(frame: pd.DataFrame) -> list[str]:
     return out
 
 
-def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame) -> list[str]:
+def summary_lines(
+    store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame, ranking: dict[str, Any]
+) -> list[str]:
     manifest = store.manifest() or {}
     name = manifest.get("sweep", {}).get("name", store.root.name)
     total = manifest.get("scenario_count", len(scenarios))
@@ -180,6 +193,7 @@ def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame
         out += [f"- {r.scenario_id}: {r.error}" for r in errors.head(5).itertuples()]
     if plan.empty:
         return out
+    out += ["", *recommendation_lines(ranking)]
     t, label = hottest(plan)
     out += ["", f"## At the hottest ambient, {_named(t, label)}", "", *answer(plan), ""]
     by = (
@@ -189,6 +203,8 @@ def summary_lines(store: SweepStore, scenarios: pd.DataFrame, plan: pd.DataFrame
             thermal_stops=("thermal_stop_count", "sum"),
             thermal_stop_time_h=("thermal_stop_time_s", lambda s: s.sum() / 3600.0),
             mission_time_h=("mission_time_s", lambda s: s.sum() / 3600.0),
+            sections_completed=("sections_completed", "sum"),
+            sections=("sections", "sum"),
             plans_completed=("completed", "sum"),
             plans=("completed", "count"),
         )
@@ -206,22 +222,75 @@ def write_sweep_report(root: str | Path, plots: bool = True) -> list[Path]:
     if scenarios.empty:
         raise FileNotFoundError(f"{root}/scenarios: no scenario rows (run `linewalk sweep` first)")
     plan = plans(scenarios)
+    order = ambient_order(plan, store.manifest()) if not plan.empty else []
+    ranking = feasibility(scenarios, order)
     out = Path(root) / "report"
     out.mkdir(parents=True, exist_ok=True)
     written = []
     if plots and not plan.empty:
         from linewalk.edge.io.plots.sweep import plot_front, plot_heat_maps, plot_stop_positions
 
-        order = ambient_order(plan, store.manifest())
         written += plot_heat_maps(plan, order, out)
         events = store.read("events")
         stops = out / "thermal-stops-along-line.png"
         written.append(plot_stop_positions(scenarios, events, order, stops))
         written.append(plot_front(plan, out / "energy-time-front.png"))
-    summary = summary_lines(store, scenarios, plan)
+    summary = summary_lines(store, scenarios, plan, ranking)
     if written:
         summary += ["## Figures", "", *[f"- `{p.name}`" for p in written], ""]
     path = out / "summary.md"
     path.write_text("\n".join(summary), encoding="utf-8")
+    doc = out / "summary.json"
+    doc.write_text(json.dumps(ranking, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     plan.to_csv(out / "plans.csv", index=False)
-    return [path, out / "plans.csv", *written]
+    return [path, doc, out / "plans.csv", *written]
+
+
+def recommendation_lines(ranking: dict[str, Any]) -> list[str]:
+    """The recommended design and the rankings of the designs, strategies and months, and
+    each month's and section's recommended design, as markdown."""
+    best = ranking["designs"][0]
+    out = [
+        f"## Recommended design: **{ranking['recommended_design']}**",
+        "",
+        f"It completes {best['sections_completed']} of {best['sections']} sections "
+        f"({best['completed_share']:.0%}), {best['energy_to_battery_wh']:.1f} Wh to the battery, "
+        f"{best['mission_time_s'] / 3600.0:.1f} h. Ranked by {ranking['ranking']}; a section "
+        "not completed counts against a choice whatever energy it recovered on the way.",
+        "",
+    ]
+    for key in ("designs", "strategies", "months"):
+        name = key.removesuffix("s") if key != "strategies" else "strategy"
+        out += [f"### {key.capitalize()}", "", *_ranking_table(ranking[key], name), ""]
+    for key, label in (("per_month", "month"), ("per_section", "section")):
+        out += [f"### Recommended design per {label}", ""]
+        out += [
+            "| " + label + " | design | sections done | energy [Wh] | others |",
+            "|---|---|---|---|---|",
+        ]
+        for group in ranking[key]:
+            first, *rest = group["designs"]
+            where = group["month"] if label == "month" else f"{group['line']} #{group['section']}"
+            others = ", ".join(
+                f"{d['design']} {d['sections_completed']}/{d['sections']}" for d in rest
+            )
+            out.append(
+                f"| {where} | {first['design']} | {first['sections_completed']} of "
+                f"{first['sections']} | {first['energy_to_battery_wh']:.1f} | {others} |"
+            )
+        out.append("")
+    return out
+
+
+def _ranking_table(entries: list[dict[str, Any]], name: str) -> list[str]:
+    out = [
+        f"| rank | {name} | sections done | energy to battery [Wh] | mission time [h] | not completed |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, e in enumerate(entries, start=1):
+        out.append(
+            f"| {k} | {e[name]} | {e['sections_completed']} of {e['sections']} "
+            f"({e['completed_share']:.0%}) | {e['energy_to_battery_wh']:.1f} | "
+            f"{e['mission_time_s'] / 3600.0:.1f} | {e['incomplete'] or '—'} |"
+        )
+    return out
