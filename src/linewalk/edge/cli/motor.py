@@ -57,6 +57,18 @@ def _weather_text(args: argparse.Namespace) -> str:
     )
 
 
+def _conditions(args: argparse.Namespace) -> str:
+    """The wind and sun of a motor curve, for its figure's title."""
+    from linewalk.edge.io.plots.motor import STILL_AIR
+
+    if args.wind_m_per_s == 0.0 and args.irradiance_w_per_m2 == 0.0:
+        return STILL_AIR
+    return (
+        f"wind {args.wind_m_per_s:g} m/s across the axis, sun {args.irradiance_w_per_m2:g} W/m² "
+        f"(housing {args.housing})"
+    )
+
+
 def _cmd_derating(args: argparse.Namespace) -> int:
     from linewalk.edge.io.export import derating_table, motor_datasheet_residual, write_table_csv
     from linewalk.edge.io.plots import plot_derating
@@ -70,7 +82,14 @@ def _cmd_derating(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_table_csv(table, out / "derating.csv")
     if not args.no_plots:
-        plot_derating(motor, out / "derating.png", factors, table, args.motor_speed_rad_per_s)
+        plot_derating(
+            motor,
+            out / "derating.png",
+            factors,
+            table,
+            args.motor_speed_rad_per_s,
+            _conditions(args),
+        )
     residual = motor_datasheet_residual(motor, args.motor_speed_rad_per_s)
     p0 = float(table["no_load_loss_w"].iloc[0])
     print(
@@ -178,6 +197,7 @@ def _cmd_heating(args: argparse.Namespace) -> int:
             table,
             args.motor_speed_rad_per_s,
             args.mounting_factor,
+            _conditions(args),
         )
     runaway_a = float(table["runaway_current_a"].iloc[0])
     print(

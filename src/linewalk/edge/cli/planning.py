@@ -86,6 +86,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         + "\n",
         encoding="utf-8",
     )
+    if not args.no_plots:
+        from linewalk.edge.io.plots.plan import plot_plan
+        from linewalk.edge.io.plots.setting import RunSetting
+
+        setting = RunSetting.of(mission)
+        plot_plan(result, mission.line, out / "plan.png", setting, mission.config.name)
     print(f"written to {out}")
     if not summary["feasible"]:
         print(f"linewalk plan: the plan is not feasible: {status}", file=sys.stderr)
@@ -115,6 +121,7 @@ def add_plan_parser(sub: Any) -> None:
         metavar="X",
         help="position grid of the optimisation [m]",
     )
+    p.add_argument("--no-plots", action="store_true", help="write plan.csv and plan.json only")
     p.set_defaults(handler=_cmd_plan)
 
 
@@ -155,9 +162,12 @@ def _cmd_window(args: argparse.Namespace) -> int:
             json.dumps(window.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
         )
         if not args.no_plots:
+            from linewalk.edge.io.plots.setting import RunSetting, TemperatureLimits, wire_text
             from linewalk.edge.io.plots.window import plot_start_window
 
-            plot_start_window(window, out / "window.png")
+            forecast = f"forecast {Path(args.weather).name}"
+            setting = RunSetting(forecast, wire_text(mission), TemperatureLimits.of(mission))
+            plot_start_window(window, out / "window.png", setting)
     return EXIT_OK if window.clear else EXIT_PLAN_INFEASIBLE
 
 

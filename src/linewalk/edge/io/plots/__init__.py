@@ -12,9 +12,11 @@ draws the limits it is judged against (:class:`linewalk.edge.io.plots.setting.Te
 - :func:`plot_envelope` — where the supervisor escalated or halted, with the check's stretches;
 - :func:`plot_derating` — k_A and k_M against ambient for several mountings (paper Fig. 7);
 - :func:`plot_heating` — winding temperature for constant currents (paper Fig. 5).
+- :func:`~linewalk.edge.io.plots.plan.plot_plan` — the offline optimum (``linewalk plan``);
+- :func:`~linewalk.edge.io.plots.window.plot_start_window` — the start window (``linewalk window``).
 
 The modules: :mod:`~linewalk.edge.io.plots.run` (one run), :mod:`~linewalk.edge.io.plots.compare`,
-:mod:`~linewalk.edge.io.plots.envelope` (``linewalk check``),
+:mod:`~linewalk.edge.io.plots.envelope` (``linewalk check``), :mod:`~linewalk.edge.io.plots.plan`,
 :mod:`~linewalk.edge.io.plots.motor`, :mod:`~linewalk.edge.io.plots.window` (``linewalk window``),
 :mod:`~linewalk.edge.io.plots.sweep` (``linewalk sweep-report``); what they draw with in
 :mod:`~linewalk.edge.io.plots.figure` (the figure, its file, the colours) and

@@ -1,4 +1,5 @@
-"""The motor curves' figures: derating and heating. Split out of :mod:`linewalk.edge.io.plots`."""
+"""The motor curves' figures: derating and heating (``linewalk derating``, ``linewalk heating``),
+each title naming the wind and sun its curves were computed in."""
 
 from __future__ import annotations
 
@@ -12,6 +13,9 @@ from linewalk.core.params.records import MotorParams
 from linewalk.edge.io.export import derating_table, heating_table
 from linewalk.edge.io.plots.figure import new_figure, save_figure
 
+#: the conditions of a motor curve without wind or sun: the datasheet's own
+STILL_AIR = "still air, no sun (the datasheet's R_th2)"
+
 # ---------------------------------------------------------------- motor curves
 
 
@@ -21,11 +25,13 @@ def plot_derating(
     mountings: Sequence[float] = (1.0, 0.5),
     table: pd.DataFrame | None = None,
     motor_speed_rad_per_s: float | None = None,
+    conditions: str = STILL_AIR,
 ) -> Path:
     """k_A = I_N(T_A)/I_N(25 °C) and k_M = M_N(T_A)/M_N(25 °C) against ambient (paper Fig. 7).
 
     One line per mounting factor f (R_th2,mod = f·R_th2); the paper's printed eq. 9 is dashed.
-    ``table`` is a :func:`linewalk.edge.io.export.derating_table`; computed over −30…140 °C if None.
+    ``table`` is a :func:`linewalk.edge.io.export.derating_table`; computed over −30…140 °C if None
+    (in still air); ``conditions`` names the wind and sun the table was computed in (title).
     """
     if table is None:
         table = derating_table(
@@ -84,16 +90,19 @@ def plot_derating(
         secondary.set_ylabel(
             ("rated current I_N" if unit == "A" else "rated torque M_N") + f" [{unit}]"
         )
+    fig.suptitle(_derating_title(motor, table, ref_a, conditions), fontsize=10)
+    return save_figure(fig, path)
+
+
+def _derating_title(motor: MotorParams, table: pd.DataFrame, ref_a: float, conditions: str) -> str:
     p0 = float(table["no_load_loss_w"].iloc[0])
-    fig.suptitle(
+    return (
         f"Derating of {motor.name}: T_max = {motor.max_winding_temperature_c:g} °C, "
         f"R_th1 = {motor.thermal_resistance_winding_housing_k_per_w:g} K/W, "
         f"R_th2 = {motor.thermal_resistance_housing_ambient_k_per_w:g} K/W, "
         f"P₀ = {p0:.2f} W; I_N(25 °C) = {ref_a:.3f} A modelled, "
-        f"{motor.nominal_current_a:g} A datasheet",
-        fontsize=10,
+        f"{motor.nominal_current_a:g} A datasheet\n{conditions}"
     )
-    return save_figure(fig, path)
 
 
 def plot_heating(
@@ -105,8 +114,10 @@ def plot_heating(
     table: pd.DataFrame | None = None,
     motor_speed_rad_per_s: float | None = None,
     mounting_factor: float = 1.0,
+    conditions: str = STILL_AIR,
 ) -> Path:
-    """Winding temperature against time for constant RMS currents, with T_max (paper Fig. 5).
+    """Winding temperature against time for constant RMS currents, with T_max (paper Fig. 5);
+    ``conditions`` names the wind and sun ``table`` was computed in (title).
 
     Currents at or above the runaway current (no steady state) are dashed and labelled so.
     ``table`` is a :func:`linewalk.edge.io.export.heating_table`; computed (2 s steps) if None.
@@ -146,7 +157,7 @@ def plot_heating(
     ax.set_title(
         f"Heating of {motor.name} at constant current: ambient {ambient_c:g} °C, "
         f"R_th2,mod = {mounting_factor:g}·R_th2, P₀ = {p0:.2f} W, runaway above "
-        f"{runaway_a:.2f} A",
+        f"{runaway_a:.2f} A\n{conditions}",
         fontsize=10,
     )
     return save_figure(fig, path)
