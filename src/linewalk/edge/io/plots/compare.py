@@ -45,7 +45,7 @@ ROWS = (
     ("difference", "ΔT front − rear [K]"),
     ("share", "front share λ [-]"),
     ("duty", "rear duty u [-]"),
-    ("resistor", "brake resistor energy from the start [Wh]"),
+    ("resistor", "brake resistor energy [Wh]"),
     ("soc", "state of charge [-]"),
 )
 

@@ -12,7 +12,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
-from matplotlib.ticker import StrMethodFormatter
+from matplotlib.ticker import ScalarFormatter
 
 from linewalk.edge.io.plots.figure import new_figure, save_figure
 from linewalk.edge.io.sweep_ranking import energy_time_front
@@ -83,7 +83,7 @@ def _heat_map(
 ) -> None:
     """One metric's heat map: a cell per ambient × value of ``axis``, its value written in
     fixed notation, the ``incomplete`` cells hatched."""
-    title, unit, cmap, scale, cell = HEAT_METRICS[metric]
+    title, unit, cmap, scale, _ = HEAT_METRICS[metric]
     columns, rows, raw = grid(plan, metric, axis, strategy, order)
     values = raw * scale
     # nothing stopped or recovered reads as the colour map's lightest/darkest end
@@ -109,9 +109,10 @@ def _heat_map(
             )
         if np.isfinite(v):
             ax.text(j, i, cell_text(metric, v), ha="center", va="center", fontsize=5.5, bbox=_LABEL)
-    bar = fig.colorbar(
-        image, ax=ax, shrink=0.85, format=StrMethodFormatter(cell.replace("{:", "{x:"))
-    )
+    bar = fig.colorbar(image, ax=ax, shrink=0.85)
+    bar.formatter = ScalarFormatter(useOffset=False)  # plain numbers, no 1e4 or +7.5 offset
+    bar.formatter.set_scientific(False)
+    bar.update_ticks()
     bar.set_label(unit)
 
 
