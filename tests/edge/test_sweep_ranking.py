@@ -90,13 +90,30 @@ def test_energy_then_time_break_a_tie_in_completed_share():
     assert [d["design"] for d in feasibility(rows)["designs"]] == ["c", "b", "a"]
 
 
-def test_the_report_writes_the_ranking_and_marks_what_is_incomplete(tmp_path, scenarios):
+def test_the_report_writes_the_ranking_and_marks_what_is_incomplete(
+    tmp_path, scenarios, monkeypatch
+):
+    from linewalk.edge.io.plots import sweep as sweep_plots
     from linewalk.edge.io.sweep_store import SweepStore
 
     store = SweepStore(tmp_path)
     for row in scenarios.to_dict("records"):
-        store.add({k: v for k, v in row.items() if not pd.isna(v)}, [], [], None)
+        halt = {
+            "scenario_id": row["scenario_id"], "kind": "cannot_proceed", "time_s": 3.0,
+            "position_m": 40.0, "line_position_m": 140.0, "span": "#B-#C", "detail": "",
+            "strategy": "paper",
+        }  # fmt: skip
+        events = [halt] if row.get("end") == "cannot_proceed" else []
+        store.add({k: v for k, v in row.items() if not pd.isna(v)}, [], events, None)
     store.flush()
+    figures = {}
+    original = sweep_plots.save_figure
+
+    def save(fig, path):
+        figures[Path(path).name] = fig
+        return original(fig, path)
+
+    monkeypatch.setattr(sweep_plots, "save_figure", save)
     written = write_sweep_report(tmp_path)
     doc = json.loads((tmp_path / "report" / "summary.json").read_text(encoding="utf-8"))
     assert doc["recommended_design"] == "light"
@@ -105,6 +122,13 @@ def test_the_report_writes_the_ranking_and_marks_what_is_incomplete(tmp_path, sc
     assert "## Recommended design: **light**" in text
     assert "cannot_proceed ×1" in text
     assert {p.name for p in written} >= {"energy-time-front.png", "heatmap-design.png"}
+    (front,) = figures["energy-time-front.png"].axes
+    labels = [str(c.get_label()) for c in front.collections]
+    assert "heavy, paper: NOT every section done (cannot_proceed ×1)" in labels
+    (stops,) = figures["thermal-stops-along-line.png"].axes
+    (halt,) = [c for c in stops.collections if c.get_label() == "halted: section not completed"]
+    # 140 m along the line, in July's row (0), heavy the first of three designs side by side
+    assert halt.get_offsets().tolist() == [[0.14, -0.25]]
 
 
 def test_heat_map_labels_are_fixed_notation():

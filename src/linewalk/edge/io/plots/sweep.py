@@ -15,6 +15,7 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import ScalarFormatter
 
 from linewalk.edge.io.plots.figure import new_figure, save_figure
+from linewalk.edge.io.plots.marks import HALT_COLOUR
 from linewalk.edge.io.sweep_ranking import energy_time_front
 from linewalk.edge.io.sweep_report import axes_of, grid
 
@@ -116,18 +117,23 @@ def _heat_map(
     bar.set_label(unit)
 
 
+#: the events that end a run before its section's last tower (drawn as halts)
+HALTS = ("cannot_proceed", "battery_reserve", "battery_empty", "stalled", "timeout")
+
+
 def plot_stop_positions(
     scenarios: pd.DataFrame, events: pd.DataFrame, order: list[str], path: Path
 ) -> Path:
     """Each thermal stop at its position along the line [km], by ambient (rows in ``order``),
-    per strategy; a marker per design, the sections' first towers as faint lines."""
+    per strategy, a marker per design; where a run was halted short of its section's end, a red
+    cross (the section not completed); the sections' first towers as faint lines."""
     ok = scenarios[scenarios["status"] == "ok"]
     strategies = sorted(ok["strategy"].unique())
     fig = new_figure(10.0, 1.2 + 2.4 * len(strategies))
     axes = fig.subplots(len(strategies), 1, squeeze=False)
-    stops = pd.DataFrame()
+    marks = pd.DataFrame(columns=["kind", "strategy", "design", "ambient_label"])
     if not events.empty:
-        stops = events[events["kind"] == "thermal_stop"].merge(
+        marks = events[events["kind"].isin(("thermal_stop", *HALTS))].merge(
             ok[["scenario_id", "design", "ambient_label", "line"]], on="scenario_id"
         )
     row = {label: i for i, label in enumerate(order)}
@@ -135,25 +141,36 @@ def plot_stop_positions(
     markers = "os^Dv<>P*X"
     length_km = (ok["section_start_m"] + ok["line_length_m"]).max() / 1000.0
     for ax, strategy in zip(axes[:, 0], strategies, strict=True):
-        here = stops[stops["strategy"] == strategy] if not stops.empty else stops
+        here = marks[marks["strategy"] == strategy]
+        halted = False
         for k, design in enumerate(designs):
-            x: list[float] = []
-            y: list[float] = []
-            if not here.empty:
-                mine = here[here["design"] == design]
-                offset = 0.25 * (k - (len(designs) - 1) / 2)  # designs side by side
-                x = list(mine["line_position_m"] / 1000.0)
-                y = [row[label] + offset for label in mine["ambient_label"]]
+            mine = here[here["design"] == design]
+            offset = 0.25 * (k - (len(designs) - 1) / 2)  # designs side by side
+            x, y = _positions(mine[mine["kind"] == "thermal_stop"], row, offset)
             ax.scatter(x, y, marker=markers[k % len(markers)], s=18, label=design, alpha=0.8)
+            x, y = _positions(mine[mine["kind"].isin(HALTS)], row, offset)
+            if x:
+                label = None if halted else "halted: section not completed"
+                ax.scatter(x, y, marker="x", s=30, color=HALT_COLOUR, label=label, zorder=3)
+                halted = True
         for start_m in sorted(set(ok["section_start_m"]))[1:]:
             ax.axvline(start_m / 1000.0, color="0.8", lw=0.6, zorder=0)
         ax.set_yticks(range(len(order)), order, fontsize=7)
         ax.set_xlim(0.0, length_km)
-        ax.set_title(f"{strategy}: thermal stops along the line", fontsize=9)
+        ax.set_title(f"{strategy}: thermal stops and halts along the line", fontsize=9)
         ax.set_xlabel("position along the line [km]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", title="design", title_fontsize=7)
     return save_figure(fig, path)
+
+
+def _positions(
+    events: pd.DataFrame, row: dict[str, int], offset: float
+) -> tuple[list[float], list[float]]:
+    """(position along the line [km], the ambient's row + ``offset``) of each event."""
+    x = list(events["line_position_m"] / 1000.0) if not events.empty else []
+    y = [row[label] + offset for label in events["ambient_label"]] if not events.empty else []
+    return x, y
 
 
 def plot_front(plan: pd.DataFrame, path: Path) -> Path:
