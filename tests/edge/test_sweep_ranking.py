@@ -125,6 +125,7 @@ def test_the_report_writes_the_ranking_and_marks_what_is_incomplete(
     (front,) = figures["energy-time-front.png"].axes
     labels = [str(c.get_label()) for c in front.collections]
     assert "heavy, paper: NOT every section done (cannot_proceed ×1)" in labels
+    assert "still air, no sun (each ambient constant); wire gs-7x3.15 (loaded" in front.get_title()
     (stops,) = figures["thermal-stops-along-line.png"].axes
     (halt,) = [c for c in stops.collections if c.get_label() == "halted: section not completed"]
     # 140 m along the line, in July's row (0), heavy the first of three designs side by side
@@ -172,3 +173,15 @@ def test_the_network_example_recommends_light(tmp_path):
     assert "cannot_proceed" in designs["heavy"]["incomplete"]
     assert doc["designs"][-1]["design"] == "heavy"
     assert np.isfinite(designs["heavy"]["energy_to_battery_wh"])
+
+
+def test_the_sweeps_figures_name_its_weather_and_wire():
+    from linewalk.edge.io.sweep_report import setting_text
+
+    unloaded = {"sweep": {"mission": {"line_model": "unloaded"}}}
+    assert setting_text(unloaded).endswith("wire: the ledger's catenary (unloaded)")
+    windy = {"sweep": {"mission": {"wire": "my-wire.toml", "weather": {"csv": "f.csv"}}}}
+    assert setting_text(windy) == (
+        "the [mission.weather] table's wind and sun; wire my-wire.toml (loaded: bent under each "
+        "design)"
+    )

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from linewalk.core.mission import MissionConfig
 from linewalk.edge.io.sweep_ranking import feasibility, outcomes, reasons_text
 from linewalk.edge.io.sweep_store import SweepStore
 
@@ -65,6 +66,29 @@ def plans(scenarios: pd.DataFrame) -> pd.DataFrame:
     )
     out["completed_share"] = out["sections_completed"] / out["sections"]
     return out.reset_index()
+
+
+def setting_text(manifest: dict[str, Any] | None) -> str:
+    """The weather and the wire a sweep's missions ran in, in words (for the figures' titles),
+    from its ``[mission]`` settings; the missions named by file keep their own."""
+    sweep = (manifest or {}).get("sweep", {})
+    mission = sweep.get("mission", {}) or {}
+    fields = MissionConfig.model_fields
+    weather = (
+        "the [mission.weather] table's wind and sun"
+        if mission.get("weather")
+        else "still air, no sun (each ambient constant)"
+    )
+    if mission.get("line_model", fields["line_model"].default) == "unloaded":
+        wire = "wire: the ledger's catenary (unloaded)"
+    else:
+        wire = (
+            f"wire {mission.get('wire', fields['wire'].default)} (loaded: bent under each design)"
+        )
+    named = (
+        " (missions named by file: their own)" if (sweep.get("lines") or {}).get("missions") else ""
+    )
+    return f"{weather}; {wire}{named}"
 
 
 def ambient_order(plan: pd.DataFrame, manifest: dict[str, Any] | None) -> list[str]:
@@ -230,11 +254,12 @@ def write_sweep_report(root: str | Path, plots: bool = True) -> list[Path]:
     if plots and not plan.empty:
         from linewalk.edge.io.plots.sweep import plot_front, plot_heat_maps, plot_stop_positions
 
-        written += plot_heat_maps(plan, order, out)
+        setting = setting_text(store.manifest())
+        written += plot_heat_maps(plan, order, out, setting)
         events = store.read("events")
         stops = out / "thermal-stops-along-line.png"
-        written.append(plot_stop_positions(scenarios, events, order, stops))
-        written.append(plot_front(plan, out / "energy-time-front.png"))
+        written.append(plot_stop_positions(scenarios, events, order, stops, setting))
+        written.append(plot_front(plan, out / "energy-time-front.png", setting))
     summary = summary_lines(store, scenarios, plan, ranking)
     if written:
         summary += ["## Figures", "", *[f"- `{p.name}`" for p in written], ""]

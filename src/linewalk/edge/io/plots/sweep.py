@@ -44,7 +44,9 @@ def _label(axis: str) -> str:
     return axis.removeprefix("param_")
 
 
-def plot_heat_maps(plan: pd.DataFrame, order: list[str], out: Path) -> list[Path]:
+def plot_heat_maps(
+    plan: pd.DataFrame, order: list[str], out: Path, setting: str = ""
+) -> list[Path]:
     """One figure per robot axis: a row per strategy, a column per metric (the share of
     sections completed first); a cell whose plans left a section undone is hatched."""
     written = []
@@ -58,7 +60,7 @@ def plot_heat_maps(plan: pd.DataFrame, order: list[str], out: Path) -> list[Path
                 _heat_map(fig, grid_axes[r][c], plan, metric, axis, strategy, order, done < 1.0)
         fig.suptitle(
             f"Sweep over ambient × {_label(axis)}: hatched cells left a section undone "
-            "(their energy covers only the part they did)",
+            f"(their energy covers only the part they did)\n{setting}",
             fontsize=10,
         )
         written.append(save_figure(fig, out / f"heatmap-{_label(axis)}.png"))
@@ -122,7 +124,7 @@ HALTS = ("cannot_proceed", "battery_reserve", "battery_empty", "stalled", "timeo
 
 
 def plot_stop_positions(
-    scenarios: pd.DataFrame, events: pd.DataFrame, order: list[str], path: Path
+    scenarios: pd.DataFrame, events: pd.DataFrame, order: list[str], path: Path, setting: str = ""
 ) -> Path:
     """Each thermal stop at its position along the line [km], by ambient (rows in ``order``),
     per strategy, a marker per design; where a run was halted short of its section's end, a red
@@ -161,6 +163,8 @@ def plot_stop_positions(
         ax.set_xlabel("position along the line [km]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right", title="design", title_fontsize=7)
+    if setting:
+        fig.suptitle(setting, fontsize=9)
     return save_figure(fig, path)
 
 
@@ -173,7 +177,7 @@ def _positions(
     return x, y
 
 
-def plot_front(plan: pd.DataFrame, path: Path) -> Path:
+def plot_front(plan: pd.DataFrame, path: Path, setting: str = "") -> Path:
     """Energy recovered vs mission time of every plan, a colour per design and a marker per
     strategy; a plan that left a section undone is drawn hollow and hatched, with its reason,
     and is never on the front of the completed plans that nothing beats on both."""
@@ -221,7 +225,7 @@ def plot_front(plan: pd.DataFrame, path: Path) -> Path:
     ax.set_ylabel("energy recovered to the battery [Wh]")
     ax.set_title(
         "energy vs mission time across designs (a point per ambient); hatched: a section not "
-        "completed, never on the front",
+        f"completed, never on the front\n{setting}",
         fontsize=9,
     )
     ax.grid(alpha=0.3)
