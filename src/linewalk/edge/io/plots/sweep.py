@@ -191,13 +191,14 @@ def plot_front(plan: pd.DataFrame, path: Path, setting: str = "") -> Path:
             sub = plan[(plan["design"] == design) & (plan["strategy"] == strategy)]
             done = sub["completed"].to_numpy(dtype=bool)
             style: dict[str, Any] = {"marker": markers[m % len(markers)], "s": 26, "alpha": 0.85}
-            ax.scatter(
-                sub["mission_time_s"][done] / 3600.0,
-                sub["energy_to_battery_wh"][done],
-                color=f"C{k}",
-                label=f"{design}, {strategy}",
-                **style,
-            )
+            if done.any():
+                ax.scatter(
+                    sub["mission_time_s"][done] / 3600.0,
+                    sub["energy_to_battery_wh"][done],
+                    color=f"C{k}",
+                    label=f"{design}, {strategy}",
+                    **style,
+                )
             if not done.all():
                 why = reasons_text_of(sub[~done])
                 ax.scatter(
