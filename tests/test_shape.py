@@ -18,13 +18,6 @@ LONG_FUNCTIONS: frozenset[str] = frozenset(
     {
         # the allocator's inner loop, written flat for speed (locals, no calls per segment)
         "control/optimal/predictor.py:Predictor.rollout",
-        "edge/cli/ground.py:ground_parser",
-        "edge/cli/main.py:build_parser",
-        "edge/cli/robot.py:robot_parser",
-        "edge/cli/robot.py:_robot_run",
-        "edge/io/plots_compare.py:plot_compare",
-        "edge/io/plots_run.py:plot_temperatures",
-        "edge/io/plots_run.py:plot_envelope",
     }
 )
 
