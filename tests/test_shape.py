@@ -14,12 +14,7 @@ MODULES = sorted(SRC.rglob("*.py"))
 MAX_FUNCTION_LINES = 80
 #: functions still over the limit, by "module path:qualified name" (issue 21's debt: each is
 #: split when its code is next changed; a listed function that is split must leave the list)
-LONG_FUNCTIONS: frozenset[str] = frozenset(
-    {
-        # the allocator's inner loop, written flat for speed (locals, no calls per segment)
-        "control/optimal/predictor.py:Predictor.rollout",
-    }
-)
+LONG_FUNCTIONS: frozenset[str] = frozenset()
 
 
 def _module_name(path: Path, src: Path = SRC) -> str:

@@ -230,44 +230,25 @@ class Predictor:
         end (``end``: to that segment instead), from the model state (or ``state``)."""
         self.predictions += 1
         from_nominal = self.p.planner == "qp"
-        until = edges[-1]
-        block = 0
-        nblocks = len(offsets)
-        offset_a = offsets[0]
+        until, block, nblocks, offset_a = edges[-1], 0, len(offsets), offsets[0]
         est = self.start
         tw1, ts1, tw2, ts2 = est.state if state is None else state
-        ta = est.ambient_c
-        d0 = tw1 - tw2
+        ta, d0 = est.ambient_c, tw1 - tw2
         e_up, e_lo, n_rec = self.funnel
         dmax, dmin, imax, imin = d0 - e_up, d0 + e_lo, index, index
-        wmax = max(tw1, tw2)
-        hmax = max(ts1, ts2)
+        wmax, hmax = max(tw1, tw2), max(ts1, ts2)
         wl, hl = self.winding_limit_c, self.housing_limit_c
-        xf = max(tw1 - wl, ts1 - hl)
-        xr = max(tw2 - wl, ts2 - hl)
+        xf, xr = max(tw1 - wl, ts1 - hl), max(tw2 - wl, ts2 - hl)
         front, rear = self.dt.front, self.dt.rear
         rf0, af = front.resistance_ref_ohm, front.temperature_coefficient_per_k
         rr0, ar = rear.resistance_ref_ohm, rear.temperature_coefficient_per_k
         tref_f, tref_r = front.reference_temperature_c, rear.reference_temperature_c
-        k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
-        tf1, tf2 = front.friction_torque_n_m, rear.friction_torque_n_m
-        fps = self.fps
-        vd, rc, rs, rz = self._vd, self._rc, self._rs, self._rz
         fixed_upper = min(self._conv_max, self.rated_front_a, est.charge_limit_a)
-        rated2 = self.rated_rear_a * self.rated_rear_a
-        chop, chop_t0 = self.chopper.tables, self.chopper.first_c
-        chop_last = len(chop) - 1
-        chop_inv = 1.0 / CHOPPER_TABLE_STEP_K
         coef_f, coef_r = self._prop_f.coefficients, self._prop_r.coefficients
         braking, durs = self.segment_braking, self.segment_duration_s
-        emfs, demands = self._l_emf, self._l_demand
-        adh_f, adh_r, p0f, p0r = self._l_adh_f, self._l_adh_r, self._l_p0f, self._l_p0r
-        whole_f = self._l_whole_f
         step_f, step_r = self._l_step_f, self._l_step_r
-        split_on, tau_bal = self.p.servo_split, self.p.servo_balance_time_s
         end = int(self.route.stretch_end[index]) if end is None else end
-        traj = [] if trajectory is None else trajectory
-        bmax, bmin = dmax, dmin
+        traj, bmax, bmin = [] if trajectory is None else trajectory, dmax, dmin
         ambients = (
             None if est.forecast is None else est.ambients_along(durs, index, first_fraction, end)
         )
@@ -291,74 +272,14 @@ class Predictor:
             r1 = winding_resistance_ohm(tw1, rf0, tref_f, af)
             r2 = winding_resistance_ohm(tw2, rr0, tref_r, ar)
             if braking[k]:
-                emf = emfs[k]
-                demand = demands[k]
-                mpp = front_max_power_current_a(emf, r1, vd, rc)
-                upper = min(
-                    regen_circuit_current_a(emf, r1, rs),
-                    converter_zero_power_current_a(emf, r1, vd, rc),
-                    fixed_upper,
-                    adh_f[k],
-                )
-                peak = emf / (r2 + rz)
-                jt = int((tw2 - chop_t0) * chop_inv + 0.5)
-                tab = chop[min(max(jt, 0), chop_last)]
-                cap = min(tab.mean_cap_a(peak, rated2), adh_r[k])
-                lower = braking_current_a(demand - braking_force_n(cap, fps, tf2, k2), fps, tf1, k1)
-                upper = min(upper, whole_f[k])
-                if lower > upper:
-                    i1, i2 = upper, cap
-                else:
-                    # the QP's offset acts from the clipped I_mpp (no dead zone)
-                    base = (lower if mpp < lower else min(mpp, upper)) if from_nominal else mpp
-                    i1 = base + offset_a
-                    i1 = lower if i1 < lower else min(i1, upper)
-                    i2 = braking_current_a(demand - braking_force_n(i1, fps, tf1, k1), fps, tf2, k2)
-                    i2 = 0.0 if i2 < 0.0 else (min(i2, cap))
-                p1 = heat_input_w(r1, i1 * i1, p0f[k])
-                if i2 > 0.0 and peak > 0.0:
-                    rms2 = tab.rms_sq_per_peak_sq(i2 / peak)
-                    p2 = heat_input_w(r2, rms2 * peak * peak, p0r[k])
-                else:
-                    p2 = p0r[k]
+                p1, p2 = self._braking_heat(k, r1, r2, tw2, offset_a, fixed_upper, from_nominal)
             else:
-                lo_s, hi_s = self._l_slo[k], self._l_shi[k]
-                if split_on and lo_s <= hi_s:
-                    f11, f12, _, _, fg1, _ = cf
-                    q11, q12, _, _, qg1, _ = cr
-                    d_free = (
-                        f11 * (tw1 - ta) + f12 * (ts1 - ta) - q11 * (tw2 - ta) - q12 * (ts2 - ta)
-                    )
-                    a0, a1, b0, b1 = self._l_sa0[k], self._l_sa1[k], self._l_sb0[k], self._l_sb1[k]
-                    sh = balancing_share(
-                        d_free,
-                        fg1,
-                        qg1,
-                        r1,
-                        r2,
-                        p0f[k],
-                        p0r[k],
-                        (tw1 - tw2) * math.exp(-dur / tau_bal),
-                        lo_s,
-                        hi_s,
-                        a0,
-                        a1,
-                        b0,
-                        b1,
-                        self._l_snom[k],
-                    )
-                    i1, i2 = a0 + a1 * sh, b0 + b1 * sh
-                else:
-                    i1 = self._l_sf[k]
-                    i2 = self._l_sr[k]
-                p1 = heat_input_w(r1, i1 * i1, p0f[k])
-                p2 = heat_input_w(r2, i2 * i2, p0r[k])
+                p1, p2 = self._servo_heat(k, (tw1, ts1, tw2, ts2), ta, r1, r2, dur, cf, cr)
             tw1, ts1 = held_loss_step(cf, tw1, ts1, p1, ta)
             tw2, ts2 = held_loss_step(cr, tw2, ts2, p2, ta)
             d = tw1 - tw2
             if n_rec:  # recovery: an existing excess may persist (not grow) for n_rec segments
-                i = k - index + 1
-                w = 1.0 if i < n_rec else 0.0
+                w = 1.0 if k - index + 1 < n_rec else 0.0
                 du, dl = d - e_up * w, d + e_lo * w
             else:
                 du = dl = d
@@ -367,13 +288,103 @@ class Predictor:
                 dmax, imax = du, k
             if dl < dmin:
                 dmin, imin = dl, k
-            wmax = max(wmax, tw2, tw1)
-            hmax = max(hmax, ts2, ts1)
+            wmax, hmax = max(wmax, tw2, tw1), max(hmax, ts2, ts1)
             xf = max(xf, tw1 - wl, ts1 - hl)
             xr = max(xr, tw2 - wl, ts2 - hl)
         if until >= end:
             bmax, bmin = dmax, dmin
         return Prediction(dmax, dmin, imax, imin, wmax, hmax, bmax, bmin, xf, xr)
+
+    def _braking_heat(
+        self,
+        k: int,
+        r1: float,
+        r2: float,
+        tw2: float,
+        offset_a: float,
+        fixed_upper: float,
+        from_nominal: bool,
+    ) -> tuple[float, float]:
+        """Both windings' heat input [W] on braking segment ``k``: the front at I_mpp plus
+        ``offset_a`` within its window (eq. 13, the converter, the rating, adhesion, the whole
+        demand; the QP's offset acts from the clipped I_mpp, no dead zone), the rear the rest
+        within its chopper cap."""
+        emf, demand = self._l_emf[k], self._l_demand[k]
+        fps = self.fps
+        front, rear = self.dt.front, self.dt.rear
+        k1, k2 = front.torque_constant_n_m_per_a, rear.torque_constant_n_m_per_a
+        tf1, tf2 = front.friction_torque_n_m, rear.friction_torque_n_m
+        vd, rc = self._vd, self._rc
+        mpp = front_max_power_current_a(emf, r1, vd, rc)
+        upper = min(
+            regen_circuit_current_a(emf, r1, self._rs),
+            converter_zero_power_current_a(emf, r1, vd, rc),
+            fixed_upper,
+            self._l_adh_f[k],
+        )
+        peak = emf / (r2 + self._rz)
+        chop = self.chopper.tables
+        jt = int((tw2 - self.chopper.first_c) * (1.0 / CHOPPER_TABLE_STEP_K) + 0.5)
+        tab = chop[min(max(jt, 0), len(chop) - 1)]
+        cap = min(tab.mean_cap_a(peak, self.rated_rear_a * self.rated_rear_a), self._l_adh_r[k])
+        lower = braking_current_a(demand - braking_force_n(cap, fps, tf2, k2), fps, tf1, k1)
+        upper = min(upper, self._l_whole_f[k])
+        if lower > upper:
+            i1, i2 = upper, cap
+        else:
+            base = (lower if mpp < lower else min(mpp, upper)) if from_nominal else mpp
+            i1 = base + offset_a
+            i1 = lower if i1 < lower else min(i1, upper)
+            i2 = braking_current_a(demand - braking_force_n(i1, fps, tf1, k1), fps, tf2, k2)
+            i2 = 0.0 if i2 < 0.0 else (min(i2, cap))
+        p1 = heat_input_w(r1, i1 * i1, self._l_p0f[k])
+        if i2 > 0.0 and peak > 0.0:
+            rms2 = tab.rms_sq_per_peak_sq(i2 / peak)
+            return p1, heat_input_w(r2, rms2 * peak * peak, self._l_p0r[k])
+        return p1, self._l_p0r[k]
+
+    def _servo_heat(
+        self,
+        k: int,
+        temps: tuple[float, float, float, float],
+        ta: float,
+        r1: float,
+        r2: float,
+        dur: float,
+        cf: tuple[float, ...],
+        cr: tuple[float, ...],
+    ) -> tuple[float, float]:
+        """Both windings' heat input [W] on servo segment ``k``: the split that balances the
+        windings (within its window) when the servo split is on, else the default currents."""
+        tw1, ts1, tw2, ts2 = temps
+        p0f, p0r = self._l_p0f[k], self._l_p0r[k]
+        lo_s, hi_s = self._l_slo[k], self._l_shi[k]
+        if self.p.servo_split and lo_s <= hi_s:
+            f11, f12, _, _, fg1, _ = cf
+            q11, q12, _, _, qg1, _ = cr
+            d_free = f11 * (tw1 - ta) + f12 * (ts1 - ta) - q11 * (tw2 - ta) - q12 * (ts2 - ta)
+            a0, a1, b0, b1 = self._l_sa0[k], self._l_sa1[k], self._l_sb0[k], self._l_sb1[k]
+            sh = balancing_share(
+                d_free,
+                fg1,
+                qg1,
+                r1,
+                r2,
+                p0f,
+                p0r,
+                (tw1 - tw2) * math.exp(-dur / self.p.servo_balance_time_s),
+                lo_s,
+                hi_s,
+                a0,
+                a1,
+                b0,
+                b1,
+                self._l_snom[k],
+            )
+            i1, i2 = a0 + a1 * sh, b0 + b1 * sh
+        else:
+            i1, i2 = self._l_sf[k], self._l_sr[k]
+        return heat_input_w(r1, i1 * i1, p0f), heat_input_w(r2, i2 * i2, p0r)
 
     def segment_at(self, position_m: float) -> tuple[int, float]:
         """The route segment at ``position_m`` and the fraction of it still ahead, rounded up
