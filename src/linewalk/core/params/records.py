@@ -214,6 +214,24 @@ class WindingThermometerParams(Record):
     """graphite brushes' contact drop (ESTIMATE; it cancels in the two-current reading)"""
 
 
+class SensorAccuracyParams(Record):
+    """How far the robot's sensors may read off the truth, one standard deviation each: the
+    priors of ``linewalk calibrate``'s nuisance parameters (:mod:`linewalk.running.calibrate`).
+    A value of 0 states the sensor exactly calibrated: that nuisance parameter is not fitted.
+
+    The ambient offset is the one of the ambient temperature the log holds (or
+    ``--ambient-c``), one per calibration; the others are per motor (its flange sensor and its
+    armature-current measurement). A current reading is gain·I + offset (+ noise)."""
+
+    ambient_offset_std_k: NonNegative = 1.0
+    flange_offset_std_k: NonNegative = 0.25
+    current_gain_std: Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = 0.0
+    """relative (0.02: 2 %)"""
+    current_offset_std_a: NonNegative = 0.01
+    current_noise_std_a: Positive = 0.02
+    """one current reading's noise: the weight of the rear chopper's current readings"""
+
+
 class ClampParams(Record):
     """Pressing mechanism that holds the robot at rest on the wire during a stop."""
 
@@ -259,6 +277,8 @@ class RobotParams(Record):
     clamp: ClampParams
     winding_thermometer: WindingThermometerParams | None = None
     """optional: read the windings' resistance during clamped holds (none: no such routine)"""
+    sensor_accuracy: SensorAccuracyParams = SensorAccuracyParams()
+    """the sensors' accuracy, the calibration's priors (defaults: ESTIMATES, see the record)"""
 
     @model_validator(mode="after")
     def _consistent(self) -> RobotParams:

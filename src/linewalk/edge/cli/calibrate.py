@@ -1,12 +1,19 @@
 """``linewalk calibrate LOG... --robot ROBOT.toml --out FITTED.toml``: fit the motors' thermal
-parameters to logs (:mod:`linewalk.running.calibrate`) and write a robot file the simulator loads."""
+parameters to logs (:mod:`linewalk.running.calibrate`) and write a robot file the simulator loads.
+
+Exit codes: 0 the verdict is ``use``, 3 ``use with care``, 4 ``do not use`` (no robot file is
+written then unless ``--force``; the report is), 2 bad input."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from linewalk.edge.cli.common import EXIT_OK, DefaultsHelpFormatter, _BadInput, _finite, _positive
+
+EXIT_USE_WITH_CARE = 3
+EXIT_DO_NOT_USE = 4
 
 
 def add_calibrate_parser(sub: Any) -> None:
@@ -41,24 +48,40 @@ def add_calibrate_parser(sub: Any) -> None:
         help="standard deviation of the winding thermometer's readings [K] (default: from the "
         "robot's [winding_thermometer], else 0.5 K)",
     )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write the robot file even when the verdict is 'do not use'",
+    )
     p.set_defaults(handler=_cmd_calibrate)
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from linewalk.core.params.base import ParameterError
     from linewalk.edge.io.calibration_log import read_log
     from linewalk.running.calibrate import LogError, calibrate, write_calibration
-    from linewalk.running.calibrate.output import load_robot
+    from linewalk.running.calibrate.output import load_robot, write_report
+    from linewalk.running.calibrate.report import DO_NOT_USE, USE
 
     if not str(args.out).endswith(".toml"):
         raise _BadInput(f"--out {args.out}: expected a file name ending in .toml")
     try:
         tables = [table for path in args.logs for table in read_log(path, args.robot_id)]
         cal = calibrate(tables, args.robot, args.ambient_c, args.thermometer_std_k)
-    except LogError as error:
+    except (LogError, ParameterError) as error:
         raise _BadInput(str(error)) from None
     folder = load_robot(args.robot)[3]
-    written = write_calibration(cal, args.out, folder)
+    refused = cal.verdict.verdict == DO_NOT_USE and not args.force
+    written = write_report(cal, args.out) if refused else write_calibration(cal, args.out, folder)
     print(cal.text())
     for label, path in written.items():
         print(f"  {label:<12} {path}")
-    return EXIT_OK
+    if refused:
+        print(
+            f"linewalk calibrate: verdict 'do not use': {args.out} not written "
+            "(--force writes it anyway): " + "; ".join(cal.verdict.reasons),
+            file=sys.stderr,
+        )
+    if cal.verdict.verdict == USE:
+        return EXIT_OK
+    return EXIT_DO_NOT_USE if cal.verdict.verdict == DO_NOT_USE else EXIT_USE_WITH_CARE

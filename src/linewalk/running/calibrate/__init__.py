@@ -19,7 +19,15 @@ from linewalk.running.calibrate.fit import MotorFit, fit_motor
 from linewalk.running.calibrate.model import PARAMETERS, ThermalValues
 from linewalk.running.calibrate.output import Calibration, calibrate, write_calibration
 from linewalk.running.calibrate.report import IDENTIFIED, MotorReport, motor_report, render_text
-from linewalk.running.calibrate.signals import LogError, LogTable, MotorSignals, Segment, segment
+from linewalk.running.calibrate.signals import (
+    LogError,
+    LogTable,
+    MotorSignals,
+    Segment,
+    Split,
+    segment,
+    split,
+)
 
 __all__ = [
     "IDENTIFIED",
@@ -31,11 +39,13 @@ __all__ = [
     "MotorReport",
     "MotorSignals",
     "Segment",
+    "Split",
     "ThermalValues",
     "calibrate",
     "fit_motor",
     "motor_report",
     "render_text",
     "segment",
+    "split",
     "write_calibration",
 ]

@@ -1,12 +1,13 @@
 """Least-squares fit of one motor's thermal parameters to its logged flange readings.
 
 Why :func:`scipy.optimize.least_squares`: the problem is a small nonlinear least-squares fit
-(five parameters and one start temperature per log segment, tens of thousands of residuals);
-the parameters must stay positive and within a plausible band (bounds, its trust-region
-reflective method); its Jacobian at the solution gives the covariance and so the confidence
-intervals and the identifiability report; and scipy is already a dependency. The model is the
-plant's exact step replayed over the log (:mod:`linewalk.running.calibrate.model`), so the Jacobian is
-taken by finite differences of that replay.
+(five parameters, a few nuisance parameters and a start state per log segment, tens of
+thousands of residuals); the parameters must stay positive and within a plausible band
+(bounds, its trust-region reflective method); its Jacobian at the solution gives the
+covariance and so the confidence intervals and the identifiability report; and scipy is
+already a dependency. The model is the plant's exact step replayed over the log
+(:mod:`linewalk.running.calibrate.model`), so the Jacobian is taken by finite differences of
+that replay.
 
 Parameters are fitted as θ = ln(p / p_datasheet). A weak prior, θ ~ N(0, σ²) with σ =
 :data:`PRIOR_RELATIVE_STD` (manufacturing spread and mounting), is added as residual rows: it
@@ -14,36 +15,93 @@ keeps a parameter the log cannot see at the datasheet value instead of letting i
 comparing each parameter's posterior spread with the prior's says whether the data or the
 prior decided it. Residuals are weighted by the sensor's σ (noise and quantisation,
 σ² = σ_n² + q²/12); the covariance is scaled by the data's reduced χ² when that exceeds 1.
+
+**Nuisance parameters** (:data:`NUISANCES`), each with a zero-mean Gaussian prior of the robot
+file's ``[sensor_accuracy]`` σ (0: not fitted): the ambient's offset (the replay's ambient is
+the logged one + δ), the flange sensor's offset (reading = sensor state + β), and the current
+measurement's gain and offset (reading = (1 + g)·I + o). A biased input moves them rather than
+the motor's values, and their uncertainty enters the motor values' intervals (they are
+parameters of the same fit). On the rear chopper's rows of a mean-current log the logged mean
+is a residual against the model's chopper current: it pins the rear current sensor's gain.
+
+**Start states.** Each segment (:func:`linewalk.running.calibrate.signals.split`) starts from
+its own state: sensor = first reading − β + a, housing = sensor + b, winding = housing + c.
+Only a segment that begins its log table with a first reading within :data:`AT_REST_K` of the
+ambient is taken as at rest (b, c with a σ of :data:`AT_REST_STD_K`); any other starts hot
+(σ :data:`HOUSING_START_STD_K`, :data:`WINDING_START_STD_K`), and the report says so.
+
+A parameter whose fitted value lies on its bound has no interval: it is reported "at bound".
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from linewalk.core.params.records import FlangeSensorParams, MotorParams
-from linewalk.running.calibrate.model import NAMES, ThermalValues, first_reading_c, replay, unit_for
+from linewalk.core.params.records import FlangeSensorParams, MotorParams, SensorAccuracyParams
+from linewalk.running.calibrate.model import (
+    NAMES,
+    ChopperLoop,
+    Replay,
+    ThermalValues,
+    replay,
+    replay_inputs,
+    unit_for,
+)
 from linewalk.running.calibrate.signals import Segment
 
 PRIOR_RELATIVE_STD = 0.3  # σ of ln(p / p_datasheet)
-START_STD_K = 1.0  # σ of the start temperature around the first reading
+START_STD_K = 1.0  # σ of the sensor's start state around the segment's first reading
+AT_REST_K = 1.5  # a first reading this close to the ambient: the log may start at rest
+AT_REST_STD_K = 0.05  # σ of housing − sensor and winding − housing at rest
+HOUSING_START_STD_K = 5.0  # the same, not at rest
+WINDING_START_STD_K = 15.0
 BOUND_FACTOR = 4.0  # each parameter within [p/4, 4p] of the datasheet
-START_BOUND_K = 10.0
+NUISANCE_BOUND_STD = 5.0  # each nuisance parameter within ±5 prior σ
+START_BOUNDS_K = (10.0, 40.0, 100.0)  # |a|, |b|, |c|
 DEFAULT_THERMOMETER_STD_K = 0.5  # winding thermometer (linewalk.core.models.thermometer)
+
+#: the nuisance parameters: name, unit, meaning, the SensorAccuracyParams field of its prior σ
+NUISANCES: tuple[tuple[str, str, str, str], ...] = (
+    ("ambient_offset_k", "K", "ambient offset (true − logged)", "ambient_offset_std_k"),
+    ("flange_offset_k", "K", "flange sensor offset (reading − true)", "flange_offset_std_k"),
+    ("current_gain", "-", "current sensor gain − 1 (reading/true − 1)", "current_gain_std"),
+    ("current_offset_a", "A", "current sensor offset (reading at 0 A)", "current_offset_std_a"),
+)
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """A fitted nuisance parameter: its value, posterior σ, prior σ, and whether at a bound."""
+
+    name: str
+    unit: str
+    meaning: str
+    value: float
+    std: float
+    prior_std: float
+    at_bound: bool
+
+    @property
+    def z(self) -> float:
+        """The value in prior σ (|z| > 3: implausible for the sensor as stated)."""
+        return self.value / self.prior_std
 
 
 @dataclass(frozen=True)
 class MotorFit:
     """What the fit found for one motor: values, the posterior covariance of ln p, the data's own
-    information (Fisher matrix of ln p, start temperatures eliminated) and the fit's quality."""
+    information (Fisher matrix of ln p, nuisance and start states eliminated) and the fit's
+    quality."""
 
     motor: str
     prior: ThermalValues
     values: ThermalValues
-    covariance_log: np.ndarray  # (5, 5) of ln p, the start temperatures marginalised
+    covariance_log: np.ndarray  # (5, 5) of ln p, nuisances and start states marginalised
     data_information_log: np.ndarray  # (5, 5) Schur complement of the data's Fisher matrix
     residual_rms_k: float
     flange_count: int
@@ -54,11 +112,20 @@ class MotorFit:
     evaluations: int
     success: bool
     message: str
+    at_bound: tuple[bool, ...] = (False,) * len(NAMES)
+    nuisances: tuple[Nuisance, ...] = ()
+    segments: int = 1
+    starts_at_rest: tuple[bool, ...] = (True,)
+    first_start_offsets_k: tuple[float, float] = (0.0, 0.0)  # housing − sensor, winding − housing
+    current_count: int = 0
+    held_out_rms_k: float = math.nan  # flange residual RMS of the held-out rows (nan: none)
+    held_out_count: int = 0
 
     @property
     def relative_std(self) -> np.ndarray:
-        """Posterior standard deviation of each parameter, relative (σ of ln p)."""
-        return np.sqrt(np.clip(np.diag(self.covariance_log), 0.0, None))
+        """Posterior standard deviation of each parameter, relative (σ of ln p); NaN at a bound."""
+        s = np.sqrt(np.clip(np.diag(self.covariance_log), 0.0, None))
+        return np.where(np.asarray(self.at_bound, dtype=bool), np.nan, s)
 
     @property
     def correlation(self) -> np.ndarray:
@@ -72,6 +139,136 @@ def _sensor_std_k(sensor: FlangeSensorParams) -> float:
     return math.sqrt(sensor.noise_std_k**2 + sensor.resolution_k**2 / 12.0)
 
 
+@dataclass(frozen=True)
+class _Rows:
+    """One segment's residual rows and start prior."""
+
+    flange: np.ndarray
+    winding: np.ndarray
+    current: np.ndarray
+    held_out: np.ndarray
+    anchor_c: float
+    at_rest: bool
+
+
+def _rows(seg: Segment, motor: str, fit_fraction: float | None) -> _Rows:
+    sig = seg.motors[motor]
+    keep = np.ones(seg.rows, dtype=bool)
+    if fit_fraction is not None:
+        keep = seg.time_s <= seg.time_s[0] + fit_fraction * seg.duration_s
+    finite_f = np.isfinite(sig.flange_c)
+    finite = np.flatnonzero(finite_f)
+    anchor = float(sig.flange_c[finite[0]]) if finite.size else float(seg.ambient_c[0])
+    near = finite.size > 0 and (seg.time_s[finite[0]] - seg.time_s[0]) <= 60.0
+    at_rest = seg.table_start and near and abs(anchor - float(seg.ambient_c[0])) <= AT_REST_K
+    chopped = sig.chopped_rows() & np.isfinite(sig.current_a)
+    chopped[0] = False
+    return _Rows(
+        flange=np.flatnonzero(finite_f & keep),
+        winding=np.flatnonzero(np.isfinite(sig.winding_c) & keep),
+        current=np.flatnonzero(chopped & keep),
+        held_out=np.flatnonzero(finite_f & ~keep),
+        anchor_c=anchor,
+        at_rest=bool(at_rest),
+    )
+
+
+def _nuisance_layout(accuracy: SensorAccuracyParams) -> list[tuple[str, str, str, float]]:
+    return [
+        (name, unit, meaning, float(getattr(accuracy, field)))
+        for name, unit, meaning, field in NUISANCES
+        if float(getattr(accuracy, field)) > 0.0
+    ]
+
+
+@dataclass(frozen=True)
+class _Problem:
+    motor: str
+    segments: list[Segment]
+    rows: list[_Rows]
+    datasheet: MotorParams
+    factor: float
+    loop: ChopperLoop
+    lag_s: float
+    sigma_f: float
+    sigma_w: float
+    sigma_i: float
+    nuisance: list[tuple[str, str, str, float]]
+
+    @property
+    def n_nuisance(self) -> int:
+        return len(self.nuisance)
+
+    def prior_std(self) -> np.ndarray:
+        starts = []
+        for r in self.rows:
+            b, c = (
+                (AT_REST_STD_K, AT_REST_STD_K)
+                if r.at_rest
+                else (HOUSING_START_STD_K, WINDING_START_STD_K)
+            )
+            starts += [START_STD_K, b, c]
+        return np.array([PRIOR_RELATIVE_STD] * len(NAMES) + [n[3] for n in self.nuisance] + starts)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        hi = np.concatenate(
+            [
+                np.full(len(NAMES), math.log(BOUND_FACTOR)),
+                NUISANCE_BOUND_STD * np.array([n[3] for n in self.nuisance]),
+                np.tile(START_BOUNDS_K, len(self.rows)),
+            ]
+        )
+        return -hi, hi
+
+    def nuisance_values(self, x: np.ndarray) -> dict[str, float]:
+        values = {name: 0.0 for name, _, _, _ in NUISANCES}
+        for i, (name, _, _, _) in enumerate(self.nuisance):
+            values[name] = float(x[len(NAMES) + i])
+        return values
+
+    def runs(self, x: np.ndarray) -> list[tuple[Segment, _Rows, Replay, dict[str, float]]]:
+        n_p = len(NAMES)
+        p0 = ThermalValues.of_motor(self.datasheet, self.factor).as_array()
+        unit = unit_for(ThermalValues.from_array(p0 * np.exp(x[:n_p])), self.datasheet, self.factor)
+        nu = self.nuisance_values(x)
+        base = n_p + self.n_nuisance
+        out = []
+        for i, (seg, r) in enumerate(zip(self.segments, self.rows, strict=True)):
+            a, b, c = x[base + 3 * i : base + 3 * i + 3]
+            lag0 = r.anchor_c - nu["flange_offset_k"] + a
+            inputs = replay_inputs(
+                unit,
+                seg,
+                seg.motors[self.motor],
+                nu["ambient_offset_k"],
+                nu["current_gain"],
+                nu["current_offset_a"],
+            )
+            run = replay(unit, self.loop, inputs, (lag0 + b + c, lag0 + b, lag0), self.lag_s)
+            out.append((seg, r, run, nu))
+        return out
+
+    def data_residuals(self, x: np.ndarray) -> np.ndarray:
+        parts = []
+        for seg, r, run, nu in self.runs(x):
+            sig = seg.motors[self.motor]
+            flange = run.flange_c[r.flange] + nu["flange_offset_k"]
+            parts.append((flange - sig.flange_c[r.flange]) / self.sigma_f)
+            winding = run.winding_c[r.winding]
+            parts.append((winding - sig.winding_c[r.winding]) / self.sigma_w)
+            mean = run.chopper_mean_a[r.current]
+            logged = (1.0 + nu["current_gain"]) * mean + nu["current_offset_a"]
+            parts.append((logged - sig.current_a[r.current]) / self.sigma_i)
+        return np.concatenate(parts)
+
+    def held_out(self, x: np.ndarray) -> np.ndarray:
+        parts = []
+        for seg, r, run, nu in self.runs(x):
+            model = run.flange_c[r.held_out] + nu["flange_offset_k"]
+            parts.append(model - seg.motors[self.motor].flange_c[r.held_out])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def fit_motor(
     motor: str,
     segments: list[Segment],
@@ -79,73 +276,125 @@ def fit_motor(
     housing_ambient_factor: float,
     sensor: FlangeSensorParams,
     thermometer_std_k: float = DEFAULT_THERMOMETER_STD_K,
+    accuracy: SensorAccuracyParams | None = None,
+    loop: ChopperLoop | None = None,
+    fit_fraction: float | None = None,
 ) -> MotorFit:
-    """Fit one motor (see the module docstring) over every segment of its logs."""
-    prior = ThermalValues.of_motor(datasheet, housing_ambient_factor)
-    p0 = prior.as_array()
-    n_p = len(NAMES)
-    sigma_f = max(_sensor_std_k(sensor), 1e-3)
-    sigma_w = max(thermometer_std_k, 1e-3)
-    starts = [first_reading_c(seg.motors[motor], seg) for seg in segments]
-    rows_f = [np.flatnonzero(np.isfinite(seg.motors[motor].flange_c)) for seg in segments]
-    rows_w = [np.flatnonzero(np.isfinite(seg.motors[motor].winding_c)) for seg in segments]
-    lag = sensor.time_constant_s
-
-    def data_residuals(x: np.ndarray) -> np.ndarray:
-        values = ThermalValues.from_array(p0 * np.exp(x[:n_p]))
-        unit = unit_for(values, datasheet, housing_ambient_factor)
-        parts = []
-        for i, seg in enumerate(segments):
-            sig = seg.motors[motor]
-            run = replay(unit, seg, sig, starts[i] + x[n_p + i], lag)
-            parts.append((run.flange_c[rows_f[i]] - sig.flange_c[rows_f[i]]) / sigma_f)
-            parts.append((run.winding_c[rows_w[i]] - sig.winding_c[rows_w[i]]) / sigma_w)
-        return np.concatenate(parts)
+    """Fit one motor (see the module docstring) over every segment of its logs. ``loop``: the
+    rear chopper's constants (needed where a segment has chopped rows); ``fit_fraction``: fit
+    only the first ``fit_fraction`` of each segment's time and report the prediction of the rest
+    (the held-out check)."""
+    accuracy = accuracy if accuracy is not None else SensorAccuracyParams()
+    problem = _Problem(
+        motor,
+        segments,
+        [_rows(seg, motor, fit_fraction) for seg in segments],
+        datasheet,
+        housing_ambient_factor,
+        loop if loop is not None else ChopperLoop(1.0, 1e-3, 0.01, 1e-4, 0.95),
+        sensor.time_constant_s,
+        max(_sensor_std_k(sensor), 1e-3),
+        max(thermometer_std_k, 1e-3),
+        max(accuracy.current_noise_std_a, 1e-4),
+        _nuisance_layout(accuracy),
+    )
+    prior_std = problem.prior_std()
 
     def residuals(x: np.ndarray) -> np.ndarray:
-        prior_rows = np.concatenate([x[:n_p] / PRIOR_RELATIVE_STD, x[n_p:] / START_STD_K])
-        return np.concatenate([data_residuals(x), prior_rows])
+        return np.concatenate([problem.data_residuals(x), x / prior_std])
 
-    n_x = n_p + len(segments)
-    lo = np.concatenate([np.full(n_p, -math.log(BOUND_FACTOR)), np.full(len(segments), -10.0)])
-    hi = -lo
-    lo[n_p:], hi[n_p:] = -START_BOUND_K, START_BOUND_K
-    result = least_squares(residuals, np.zeros(n_x), bounds=(lo, hi), method="trf", x_scale=1.0)
-    jac = np.asarray(result.jac)
-    n_data = len(result.fun) - n_x
+    lo, hi = problem.bounds()
+    result = least_squares(
+        residuals, np.zeros(len(lo)), bounds=(lo, hi), method="trf", x_scale=prior_std
+    )
+    return _summarise(problem, result, prior_std, lo, hi)
+
+
+def _covariances(
+    jac: np.ndarray, n_data: int, free: np.ndarray, prior_std: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(covariance of ln p, the data's Schur-complement information on ln p); the parameters
+    at a bound held fixed."""
+    n_p, n_x = len(NAMES), jac.shape[1]
+    info = jac.T @ jac / scale
+    covariance = np.zeros((n_x, n_x))
+    idx = np.flatnonzero(free)
+    covariance[np.ix_(idx, idx)] = np.linalg.pinv(info[np.ix_(idx, idx)])
     jd = jac[:n_data]
-    data_cost = float(np.sum(result.fun[:n_data] ** 2))
-    dof = max(n_data - n_x, 1)
-    chi2 = data_cost / dof
-    scale = max(chi2, 1.0)
-    info_full = jac.T @ jac / scale
-    covariance = np.linalg.pinv(info_full)[:n_p, :n_p]
     fisher = jd.T @ jd / scale
-    # the data's information on ln p with the start temperatures eliminated (Schur complement)
     a, b, d = fisher[:n_p, :n_p], fisher[:n_p, n_p:], fisher[n_p:, n_p:]
-    d_reg = d + np.eye(len(segments)) / START_STD_K**2
-    info_data = a - b @ np.linalg.solve(d_reg, b.T)
-    flange_sel = [seg.motors[motor].flange_c[r] for seg, r in zip(segments, rows_f, strict=True)]
-    readings = np.concatenate(flange_sel) if flange_sel else np.zeros(0)
-    n_f = int(sum(len(r) for r in rows_f))
-    flange_parts, offset = [], 0
-    for r_f, r_w in zip(rows_f, rows_w, strict=True):
-        flange_parts.append(result.fun[offset : offset + len(r_f)])
-        offset += len(r_f) + len(r_w)
-    flange_res = np.concatenate(flange_parts) if flange_parts else np.zeros(0)
+    d_reg = d + np.diag(1.0 / prior_std[n_p:] ** 2)
+    return covariance, a - b @ np.linalg.solve(d_reg, b.T) if n_x > n_p else a
+
+
+def _summarise(
+    problem: _Problem,
+    result: Any,
+    prior_std: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> MotorFit:
+    x = np.asarray(result.x)
+    fun = np.asarray(result.fun)
+    jac = np.asarray(result.jac)
+    n_p, n_x = len(NAMES), len(x)
+    n_data = len(fun) - n_x
+    span = hi - lo
+    at_bound = (np.abs(x - lo) <= 1e-4 * span) | (np.abs(hi - x) <= 1e-4 * span)
+    chi2 = float(np.sum(fun[:n_data] ** 2)) / max(n_data - n_x, 1)
+    covariance, info_data = _covariances(jac, n_data, ~at_bound, prior_std, max(chi2, 1.0))
+    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    rows = problem.rows
+    n_f = int(sum(len(r.flange) for r in rows))
+    flange_res, offset = [], 0
+    for r in rows:
+        flange_res.append(fun[offset : offset + len(r.flange)])
+        offset += len(r.flange) + len(r.winding) + len(r.current)
+    flange_res_all = np.concatenate(flange_res) if flange_res else np.zeros(0)
+    readings = np.concatenate(
+        [
+            seg.motors[problem.motor].flange_c[r.flange]
+            for seg, r in zip(problem.segments, rows, strict=True)
+        ]
+    )
+    nuisances = tuple(
+        Nuisance(
+            name,
+            unit,
+            meaning,
+            float(x[n_p + i]),
+            float(std[n_p + i]),
+            prior,
+            bool(at_bound[n_p + i]),
+        )
+        for i, (name, unit, meaning, prior) in enumerate(problem.nuisance)
+    )
+    held = problem.held_out(x)
+    base = n_p + problem.n_nuisance
+    p0 = ThermalValues.of_motor(problem.datasheet, problem.factor)
     return MotorFit(
-        motor=motor,
-        prior=prior,
-        values=ThermalValues.from_array(p0 * np.exp(result.x[:n_p])),
-        covariance_log=covariance,
+        motor=problem.motor,
+        prior=p0,
+        values=ThermalValues.from_array(p0.as_array() * np.exp(x[:n_p])),
+        covariance_log=covariance[:n_p, :n_p],
         data_information_log=info_data,
-        residual_rms_k=float(np.sqrt(np.mean(flange_res**2)) * sigma_f) if n_f else math.nan,
+        residual_rms_k=float(np.sqrt(np.mean(flange_res_all**2)) * problem.sigma_f)
+        if n_f
+        else math.nan,
         flange_count=n_f,
-        winding_count=int(sum(len(r) for r in rows_w)),
+        winding_count=int(sum(len(r.winding) for r in rows)),
         chi2_reduced=chi2,
-        duration_s=float(sum(seg.duration_s for seg in segments)),
+        duration_s=float(sum(seg.duration_s for seg in problem.segments)),
         flange_range_k=float(np.ptp(readings)) if readings.size else 0.0,
         evaluations=int(result.nfev),
         success=bool(result.success),
         message=str(result.message),
+        at_bound=tuple(bool(v) for v in at_bound[:n_p]),
+        nuisances=nuisances,
+        segments=len(rows),
+        starts_at_rest=tuple(r.at_rest for r in rows),
+        first_start_offsets_k=(float(x[base + 1]), float(x[base + 2])) if rows else (0.0, 0.0),
+        current_count=int(sum(len(r.current) for r in rows)),
+        held_out_rms_k=float(np.sqrt(np.mean(held**2))) if held.size else math.nan,
+        held_out_count=int(held.size),
     )

@@ -3,6 +3,7 @@ motors are two fitted motor files beside it, and the report (Markdown and JSON).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -13,14 +14,30 @@ from linewalk.core.models.thermometer import reading_std_k
 from linewalk.core.params import presets
 from linewalk.core.params.records import GearheadParams, MotorParams, RobotParams
 from linewalk.running.calibrate.fit import DEFAULT_THERMOMETER_STD_K, fit_motor
-from linewalk.running.calibrate.model import PARAMETERS, slow_time_constant_s, unit_for
+from linewalk.running.calibrate.model import (
+    PARAMETERS,
+    ChopperLoop,
+    slow_time_constant_s,
+    unit_for,
+)
 from linewalk.running.calibrate.report import (
     MIN_FLANGE_READINGS,
     MotorReport,
+    Verdict,
     motor_report,
     render_text,
+    verdict,
 )
-from linewalk.running.calibrate.signals import MOTORS, LogError, LogTable, segment
+from linewalk.running.calibrate.signals import (
+    GAP_STEPS,
+    MIN_SEGMENT_S,
+    MOTORS,
+    LogError,
+    LogTable,
+    Split,
+    segment,
+    split,
+)
 
 #: the motor record's fields the calibration changes
 FITTED_FIELDS = (
@@ -42,9 +59,16 @@ class Calibration:
     fitted: dict[str, MotorParams]
     reports: dict[str, MotorReport]
     sources: tuple[str, ...]
+    verdict: Verdict
+    cuts: tuple[str, ...] = ()  # what was cut from the logs (gaps, reboots, missing inputs)
 
     def text(self) -> str:
-        return render_text([self.reports[m] for m in MOTORS], list(self.sources))
+        head = [f"Log segments: {c}" for c in self.cuts]
+        body = render_text([self.reports[m] for m in MOTORS], list(self.sources), self.verdict)
+        if not head:
+            return body
+        first, rest = body.split("\n\n", 1)
+        return "\n".join([first, "", *head, "", rest])
 
 
 def load_robot(
@@ -78,7 +102,9 @@ def calibrate(
     if thermometer_std_k is None:
         thermometer_std_k = _thermometer_std_k(params, motors["front"])
     drivetrain = Drivetrain.build(params, motors["front"], motors["rear"], gear)
-    segments = [segment(table, drivetrain, ambient_c) for table in tables]
+    splits = [split(segment(table, drivetrain, ambient_c)) for table in tables]
+    segments = [seg for part in splits for seg in part.segments]
+    cuts = [note for table, part in zip(tables, splits, strict=True) for note in _cuts(table, part)]
     for motor in MOTORS:
         count = sum(seg.motors[motor].flange_count for seg in segments)
         if count < MIN_FLANGE_READINGS:
@@ -90,16 +116,62 @@ def calibrate(
             )
     factor = params.housing_ambient_thermal_resistance_factor
     fitted, reports = {}, {}
+    loop = ChopperLoop.of(drivetrain)
     for motor in MOTORS:
-        fit = fit_motor(
-            motor, segments, motors[motor], factor, params.flange_sensor, thermometer_std_k
+        args = (
+            motor,
+            segments,
+            motors[motor],
+            factor,
+            params.flange_sensor,
+            thermometer_std_k,
+            params.sensor_accuracy,
+            loop,
+        )
+        fit = fit_motor(*args)
+        held = fit_motor(*args, fit_fraction=HELD_OUT_FIT_FRACTION)
+        fit = dataclasses.replace(
+            fit, held_out_rms_k=held.held_out_rms_k, held_out_count=held.held_out_count
         )
         fitted[motor] = fit.values.motor(motors[motor], factor)
         tau = slow_time_constant_s(unit_for(fit.prior, motors[motor], factor))
         reports[motor] = motor_report(fit, tau)
     return Calibration(
-        params, gear, motors, fitted, reports, tuple(table.source for table in tables)
+        params,
+        gear,
+        motors,
+        fitted,
+        reports,
+        tuple(table.source for table in tables),
+        verdict([reports[m] for m in MOTORS], [c for c in cuts if "dropped" in c]),
+        tuple(cuts),
     )
+
+
+#: the held-out check fits the first 70 % of each segment and predicts the rest
+HELD_OUT_FIT_FRACTION = 0.7
+
+
+def _cuts(table: LogTable, part: Split) -> list[str]:
+    """What :func:`split` cut from one table, in words (nothing for a log without cuts)."""
+    why = [
+        f"{count} {label}"
+        for count, label in (
+            (part.gaps, f"gap(s) longer than {GAP_STEPS:g} steps"),
+            (part.reboots, "reboot(s) (a new boot_id)"),
+            (part.missing_steps, "step(s) with a missing current, speed or ambient"),
+        )
+        if count
+    ]
+    if not why:
+        return []
+    out = [f"{table.source}: {len(part.segments)} segment(s), cut at " + ", ".join(why)]
+    if part.dropped_s > 0.0:
+        out.append(
+            f"{table.source}: {part.dropped_s:.0f} s of log dropped in segments shorter than "
+            f"{MIN_SEGMENT_S:g} s"
+        )
+    return out
 
 
 def _thermometer_std_k(robot: RobotParams, motor: MotorParams) -> float:
@@ -129,6 +201,7 @@ def _motor_header(cal: Calibration, motor: str) -> str:
             f" ({p.status}; datasheet {p.datasheet:.4g})"
         )
     lines += [f"WARNING: {w}" for w in rep.warnings]
+    lines.append(f"verdict of the calibration: {cal.verdict.verdict}")
     return "\n".join(lines)
 
 
@@ -175,13 +248,24 @@ def write_calibration(
     )
     out.write_text(presets.dump_toml(robot, header), encoding="utf-8")
     written["robot"] = out
+    return {**written, **write_report(cal, out)}
+
+
+def write_report(cal: Calibration, out: str | Path) -> dict[str, Path]:
+    """Write only ``<stem>-report.md`` and ``-report.json`` beside ``out`` (a refused
+    calibration's: no robot file)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
     report_md = out.with_name(f"{out.stem}-report.md")
     report_md.write_text(cal.text(), encoding="utf-8")
     written["report"] = report_md
     report_json = out.with_name(f"{out.stem}-report.json")
     document = {
         "sources": list(cal.sources),
+        "log_segments": list(cal.cuts),
         "motors": {m: cal.reports[m].to_dict() for m in MOTORS},
+        "verdict": cal.verdict.to_dict(),
     }
     report_json.write_text(json.dumps(document, indent=2, allow_nan=False), encoding="utf-8")
     written["report_json"] = report_json

@@ -1,21 +1,27 @@
-"""From a log's columns to what the thermal network needs, per motor and step.
+"""From a log's columns to what the thermal network needs, per motor and step, in segments.
 
 Row k of a log is the state at ``time_s[k]`` after the step from row k − 1; its currents are
 the ones applied over that step (the simulator's record and the runtime's telemetry both work
 so). Per motor the calibration needs, for each step:
 
-- the RMS current [A]: ``current_rms_<motor>_a`` if the log has it (a simulator trace), else the
-  measured mean current (``current_<motor>_a`` or telemetry's ``armature_current_<motor>_a``);
-  in brake mode with the chopper on (``rear_duty`` > 0) the rear's RMS follows from the mean
-  through the chopper waveform (:func:`linewalk.core.models.channels.rear_rms_from_mean_a`, at the
-  winding resistance of the flange reading: the observer's rule, with the flange for the
-  winding);
+- the measured current [A]: ``current_rms_<motor>_a`` if the log has it (a simulator trace),
+  else the measured mean current (``current_<motor>_a`` or telemetry's
+  ``armature_current_<motor>_a``). In brake mode with the chopper on (``rear_duty`` > 0) and
+  only the mean current logged, the rear's heat is not inverted from the mean: those rows are
+  *chopped*, the replay computes the chopper's current from the duty and the speed
+  (:func:`linewalk.running.calibrate.model.chopper_current`) and the logged mean is compared
+  with it (:mod:`linewalk.running.calibrate.fit`);
 - the motor speed [rad/s] for the no-load loss: the distance of the step (``position_m``) over
   its duration, as the plant computes it, or else ``speed_m_per_s``;
 - the ambient temperature [°C];
 - the flange readings ``measured_flange_temperature_<motor>_c``, kept once per sensor sample
   period (a held reading counted twice would count its noise twice);
 - optionally, readings of the winding thermometer ``measured_winding_temperature_<motor>_c``.
+
+Missing values stay missing (NaN), never 0. :func:`split` cuts a log into the stretches the
+replay can integrate: a step longer than :data:`GAP_STEPS` typical steps (a telemetry dropout),
+a new ``boot_id`` (a reboot), or a step whose current, speed or ambient is missing ends a
+segment; each segment starts from its own estimated state.
 """
 
 from __future__ import annotations
@@ -26,7 +32,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from linewalk.core.drivetrain import Drivetrain
-from linewalk.core.models.channels import chopper_waveform, rear_rms_from_mean_a
 
 MOTORS = ("front", "rear")
 #: the temperatures a log may hold [°C] (flange and winding readings, the ambient): beyond
@@ -60,12 +65,21 @@ class LogTable:
 @dataclass(frozen=True)
 class MotorSignals:
     """One motor's inputs per step (index k: the step ending at row k; entry 0 unused) and its
-    readings at the rows (NaN where there is none)."""
+    readings at the rows (NaN where there is none).
 
-    current_rms_sq_a2: np.ndarray
+    ``current_a`` is the measured current heating the winding (RMS, or the mean where only that
+    is logged; NaN where missing). On the ``chopped`` rows (1.0: the rear chopper, only its mean
+    current logged) the heat comes from the chopper waveform at ``duty`` instead, and
+    ``current_a`` there is the logged mean current, to compare with the model's (NaN: none);
+    ``speed_spread`` = ⟨ω²⟩/⟨ω⟩² over the step (1 at a constant speed)."""
+
+    current_a: np.ndarray
     motor_speed_rad_per_s: np.ndarray
     flange_c: np.ndarray
     winding_c: np.ndarray
+    chopped: np.ndarray | None = None
+    duty: np.ndarray | None = None
+    speed_spread: np.ndarray | None = None
 
     @property
     def flange_count(self) -> int:
@@ -75,19 +89,61 @@ class MotorSignals:
     def winding_count(self) -> int:
         return int(np.isfinite(self.winding_c).sum())
 
+    def chopped_rows(self) -> np.ndarray:
+        """Boolean per row: the rear chopper's rows (heat from the waveform)."""
+        if self.chopped is None:
+            return np.zeros(len(self.current_a), dtype=bool)
+        return self.chopped > 0.0
+
+    def usable_steps(self) -> np.ndarray:
+        """Boolean per row k: the step ending at row k has what the replay needs (a current or,
+        chopped, a duty; a speed). Entry 0 is True (no step)."""
+        chop = self.chopped_rows()
+        duty = self.duty if self.duty is not None else np.full(len(chop), np.nan)
+        have = np.where(chop, np.isfinite(duty), np.isfinite(self.current_a))
+        have &= np.isfinite(self.motor_speed_rad_per_s)
+        have[:1] = True
+        return np.asarray(have)
+
+    def rows(self, lo: int, hi: int) -> MotorSignals:
+        """Rows lo … hi − 1."""
+
+        def cut(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[lo:hi]
+
+        return MotorSignals(
+            self.current_a[lo:hi],
+            self.motor_speed_rad_per_s[lo:hi],
+            self.flange_c[lo:hi],
+            self.winding_c[lo:hi],
+            cut(self.chopped),
+            cut(self.duty),
+            cut(self.speed_spread),
+        )
+
 
 @dataclass(frozen=True)
 class Segment:
-    """A continuous stretch of log: times [s], ambient [°C] per row and both motors' signals."""
+    """A continuous stretch of log: times [s], ambient [°C] per row and both motors' signals.
+
+    ``table_start``: the segment begins where its log table begins (not after a gap, a reboot
+    or missing inputs): only there may the log show the robot at rest."""
 
     source: str
     time_s: np.ndarray
     ambient_c: np.ndarray
     motors: dict[str, MotorSignals]
+    table_start: bool = True
+    first_row: int = 0
+    boot: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def duration_s(self) -> float:
         return float(self.time_s[-1] - self.time_s[0]) if len(self.time_s) > 1 else 0.0
+
+    @property
+    def rows(self) -> int:
+        return len(self.time_s)
 
 
 def _first(cols: dict[str, np.ndarray], names: tuple[str, ...]) -> np.ndarray | None:
@@ -121,34 +177,43 @@ def sample_rows(time_s: np.ndarray, readings: np.ndarray, period_s: float) -> np
     return keep
 
 
-def _rms_sq(
-    cols: dict[str, np.ndarray], motor: str, drivetrain: Drivetrain, flange: np.ndarray
-) -> np.ndarray | None:
-    rms = cols.get(f"current_rms_{motor}_a")
-    if rms is not None:
-        return np.nan_to_num(rms) ** 2
-    mean = _first(cols, (f"current_{motor}_a", f"armature_current_{motor}_a"))
-    if mean is None:
-        return None
-    mean = np.abs(np.nan_to_num(mean))
-    if motor == "front":
-        return mean**2
+def _chopper_inputs(
+    cols: dict[str, np.ndarray], motor: str
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(chopped flag, duty) of the rear chopper's rows where the log has only the mean current,
+    else (None, None). A row with a missing mode or duty is not known to be chopped: its duty is
+    NaN (a missing input, not an idle chopper)."""
+    if motor != "rear" or f"current_rms_{motor}_a" in cols:
+        return None, None
     duty, brake = cols.get("rear_duty"), _brake_rows(cols)
     if duty is None or brake is None:
-        return None
-    chop = drivetrain.robot.brake_chopper
-    unit = drivetrain.rear
-    period = 1.0 / chop.pwm_frequency_hz
-    out = mean**2
-    # the latest flange reading at each row (forward filled), for R(T) of the chopper loop
-    seen = np.isfinite(flange)
-    latest = np.maximum.accumulate(np.where(seen, np.arange(len(flange)), -1))
-    for k in np.flatnonzero(brake & (np.nan_to_num(duty) > 0.0) & (mean > 0.0)):
-        u = min(float(duty[k]), chop.max_duty)
-        winding = float(flange[latest[k]]) if latest[k] >= 0 else unit.reference_temperature_c
-        loop = unit.resistance_ohm(winding) + chop.resistance_ohm
-        wave = chopper_waveform(u, unit.inductance_h / loop, period)
-        out[k] = rear_rms_from_mean_a(float(mean[k]), wave) ** 2
+        return None, None
+    duty = np.asarray(duty, dtype=float)
+    chopped = np.where(brake & ~(duty <= 0.0), 1.0, 0.0)  # NaN duty in brake: chopped, unknown
+    return chopped, np.where(chopped > 0.0, duty, 0.0)
+
+
+def _current_a(cols: dict[str, np.ndarray], motor: str) -> np.ndarray | None:
+    """The measured current (RMS if logged, else |mean|), NaN where missing."""
+    rms = cols.get(f"current_rms_{motor}_a")
+    if rms is not None:
+        return np.abs(np.asarray(rms, dtype=float))
+    mean = _first(cols, (f"current_{motor}_a", f"armature_current_{motor}_a"))
+    return None if mean is None else np.abs(np.asarray(mean, dtype=float))
+
+
+def _speed_spread(cols: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """⟨v²⟩/⟨v⟩² over each step for a speed linear between the rows' ``speed_m_per_s`` (1 where
+    there is none or the robot stands)."""
+    out = np.ones(n)
+    if "speed_m_per_s" not in cols or n < 2:
+        return out
+    v = np.abs(np.asarray(cols["speed_m_per_s"], dtype=float))
+    v0, v1 = v[:-1], v[1:]
+    mean = 0.5 * (v0 + v1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0 / (mean * mean)
+    out[1:] = np.where(np.isfinite(ratio) & (mean > 1e-6), ratio, 1.0)
     return out
 
 
@@ -219,57 +284,138 @@ def _check_numbers(table: LogTable) -> None:
             )
 
 
-def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = None) -> Segment:
-    """The calibration inputs of one log table; :class:`LogError` naming every missing signal,
-    or a row whose time does not increase."""
-    cols = table.columns
-    given = ambient_c if ambient_c is not None else table.ambient_c
-    missing = missing_signals(cols, given is not None)
-    if missing:
-        raise LogError(f"{table.source}: missing signals: " + "; ".join(missing))
-    time = np.asarray(cols["time_s"], dtype=float)
-    steps = np.diff(time)
+def _validated_time(table: LogTable) -> np.ndarray:
+    time = np.asarray(table.columns["time_s"], dtype=float)
     bad = np.flatnonzero(~np.isfinite(time))
     if bad.size:
         raise LogError(f"{table.source}: row {bad[0]}: time_s = {time[bad[0]]} s is not finite")
+    steps = np.diff(time)
     if steps.size and steps.min() <= 0.0:
         row = int(np.argmin(steps)) + 1
         raise LogError(
             f"{table.source}: row {row}: time_s = {time[row]} s after {time[row - 1]} s "
             "(expected increasing times)"
         )
+    return time
+
+
+def _motor_speed(cols: dict[str, np.ndarray], time: np.ndarray, per_m: float) -> np.ndarray:
+    """Per step the mean motor speed [rad/s] (NaN where the position or speed is missing)."""
+    speed = np.zeros(len(time))
+    if len(time) < 2:
+        return speed
+    if "position_m" in cols:
+        position = np.asarray(cols["position_m"], dtype=float)
+        speed[1:] = per_m * np.abs(np.diff(position)) / np.diff(time)
+    else:
+        v = np.abs(np.asarray(cols["speed_m_per_s"], dtype=float))
+        speed[1:] = per_m * 0.5 * (v[1:] + v[:-1])
+    return speed
+
+
+def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = None) -> Segment:
+    """The calibration inputs of one log table, whole (see :func:`split`); :class:`LogError`
+    naming every missing signal, or a row whose time does not increase."""
+    cols = table.columns
+    given = ambient_c if ambient_c is not None else table.ambient_c
+    missing = missing_signals(cols, given is not None)
+    if missing:
+        raise LogError(f"{table.source}: missing signals: " + "; ".join(missing))
+    time = _validated_time(table)
     _check_numbers(table)
     if "ambient_temperature_c" in cols and ambient_c is None:
         ambient = np.asarray(cols["ambient_temperature_c"], dtype=float)
-        if not np.isfinite(ambient).all():
-            row = int(np.flatnonzero(~np.isfinite(ambient))[0])
-            raise LogError(f"{table.source}: row {row}: ambient_temperature_c is not finite")
     else:
         assert given is not None
         ambient = np.full(len(time), float(given))
-    per_m = drivetrain.motor_speed_per_speed_rad_per_m
-    speed = np.zeros(len(time))
-    if "position_m" in cols and len(time) > 1:
-        speed[1:] = per_m * np.abs(np.diff(np.nan_to_num(cols["position_m"]))) / steps
-    elif len(time) > 1:
-        v = np.abs(np.nan_to_num(cols["speed_m_per_s"]))
-        speed[1:] = per_m * 0.5 * (v[1:] + v[:-1])
+    speed = _motor_speed(cols, time, drivetrain.motor_speed_per_speed_rad_per_m)
+    spread = _speed_spread(cols, len(time))
     period = drivetrain.robot.flange_sensor.sample_period_s
     motors = {}
     for motor in MOTORS:
         raw = np.asarray(cols[f"measured_flange_temperature_{motor}_c"], dtype=float)
-        rms_sq = _rms_sq(cols, motor, drivetrain, raw)
-        assert rms_sq is not None  # missing_signals checked it
-        flange = np.where(sample_rows(time, raw, period), raw, np.nan)
+        current = _current_a(cols, motor)
+        assert current is not None  # missing_signals checked it
+        chopped, duty = _chopper_inputs(cols, motor)
         winding = cols.get(f"measured_winding_temperature_{motor}_c")
         motors[motor] = MotorSignals(
-            current_rms_sq_a2=rms_sq,
+            current_a=current,
             motor_speed_rad_per_s=speed,
-            flange_c=flange,
+            flange_c=np.where(sample_rows(time, raw, period), raw, np.nan),
             winding_c=(
                 np.asarray(winding, dtype=float)
                 if winding is not None
                 else np.full(len(time), np.nan)
             ),
+            chopped=chopped,
+            duty=duty,
+            speed_spread=spread if chopped is not None else None,
         )
-    return Segment(table.source, time, ambient, motors)
+    boot = cols.get("boot_id")
+    return Segment(table.source, time, ambient, motors, boot=boot)
+
+
+#: a step longer than this many typical (median) steps is a gap: the log is cut there
+GAP_STEPS = 5.0
+#: a segment shorter than this is dropped (its start state would cost more than it tells)
+MIN_SEGMENT_S = 120.0
+
+
+@dataclass(frozen=True)
+class Split:
+    """A log cut into segments, with what was cut and why (for the report)."""
+
+    segments: list[Segment]
+    gaps: int  # steps longer than GAP_STEPS typical steps
+    reboots: int  # changes of boot_id
+    missing_steps: int  # steps without a current, speed or ambient
+    dropped_s: float  # log time in segments shorter than MIN_SEGMENT_S
+
+
+def _usable_steps(whole: Segment) -> tuple[np.ndarray, int, int, int]:
+    """Per row k whether the step ending there can be replayed, and the counts of gaps,
+    reboots and steps with missing inputs."""
+    n = whole.rows
+    steps = np.diff(whole.time_s)
+    ok = np.ones(n, dtype=bool)
+    gap = np.zeros(n, dtype=bool)
+    if steps.size:
+        gap[1:] = steps > GAP_STEPS * float(np.median(steps))
+    reboot = np.zeros(n, dtype=bool)
+    if whole.boot is not None and n > 1:
+        reboot[1:] = whole.boot[1:] != whole.boot[:-1]
+    missing = ~np.isfinite(whole.ambient_c)
+    for sig in whole.motors.values():
+        missing |= ~sig.usable_steps()
+    missing[0] = False
+    ok &= ~(gap | reboot | missing)
+    return ok, int(gap.sum()), int(reboot.sum()), int((missing & ~gap & ~reboot).sum())
+
+
+def split(whole: Segment) -> Split:
+    """Cut ``whole`` (one table, :func:`segment`) into the segments the replay can integrate:
+    at each step that is a gap, a reboot, or lacks an input (see the module docstring). A
+    segment spans rows lo … hi where every step lo+1 … hi is usable; its start state is row lo's."""
+    ok, gaps, reboots, missing = _usable_steps(whole)
+    bounds, lo = [], 0
+    for k in range(1, whole.rows + 1):
+        if k == whole.rows or not ok[k]:
+            bounds.append((lo, k))  # rows lo … k−1
+            lo = k
+    out, dropped = [], 0.0
+    for lo, hi in bounds:
+        duration = float(whole.time_s[hi - 1] - whole.time_s[lo])
+        if hi - lo < 2 or duration < MIN_SEGMENT_S:
+            dropped += duration
+            continue
+        out.append(
+            Segment(
+                whole.source,
+                whole.time_s[lo:hi],
+                whole.ambient_c[lo:hi],
+                {m: sig.rows(lo, hi) for m, sig in whole.motors.items()},
+                table_start=lo == 0,
+                first_row=lo,
+            )
+        )
+    return Split(out, gaps, reboots, missing, dropped)
