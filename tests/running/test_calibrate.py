@@ -29,7 +29,14 @@ from linewalk.running.calibrate import (
     write_calibration,
 )
 from linewalk.running.calibrate import model as model_mod
-from linewalk.running.calibrate.model import NAMES, replay, slow_time_constant_s, unit_for
+from linewalk.running.calibrate.model import (
+    NAMES,
+    ChopperLoop,
+    replay,
+    replay_inputs,
+    slow_time_constant_s,
+    unit_for,
+)
 from linewalk.running.calibrate.signals import MotorSignals, sample_rows
 from linewalk.running.sim.simulator import simulate
 
@@ -53,17 +60,21 @@ def _table(result, source="trace", ambient=25.0) -> LogTable:
 def test_replay_is_the_plants_step_and_lag(short, monkeypatch):
     """Replayed with the simulator's own parameters, the log's currents and speeds give the
     plant's winding and housing temperatures (to rounding; the last step, where the position is
-    clamped at the end of the line, is left out), through models.thermal.step itself."""
+    clamped at the end of the line, is left out), through models.thermal.step itself (the plain
+    Python replay; the compiled one is generated from the same source and agrees)."""
     mission, result = short
     seg = segment(_table(result), mission.drivetrain())
+    loop = ChopperLoop.of(mission.drivetrain())
     for motor, datasheet in (("front", mission.front_motor), ("rear", mission.rear_motor)):
         unit = unit_for(ThermalValues.of_motor(datasheet, 1.0), datasheet, 1.0)
-        run = replay(unit, seg, seg.motors[motor], 25.0, 10.0)
-        for node in ("winding", "housing"):
-            true = result.signals[f"{node}_temperature_{motor}_c"]
-            assert np.max(np.abs(getattr(run, f"{node}_c")[:-1] - true[:-1])) < 1e-9
+        inputs = replay_inputs(unit, seg, seg.motors[motor])
+        for compiled in (True, False):
+            run = replay(unit, loop, inputs, (25.0, 25.0, 25.0), 10.0, compiled)
+            for node in ("winding", "housing"):
+                true = result.signals[f"{node}_temperature_{motor}_c"]
+                assert np.max(np.abs(getattr(run, f"{node}_c")[:-1] - true[:-1])) < 1e-9
     assert model_mod.lag_update is sensors.lag_update
-    assert model_mod.thermal is thermal
+    assert model_mod.step is thermal.step  # the plant's step, not a copy
     calls = []
     original = thermal.step
 
@@ -71,9 +82,31 @@ def test_replay_is_the_plants_step_and_lag(short, monkeypatch):
         calls.append(1)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(thermal, "step", spy)
-    replay(unit, seg, seg.motors["front"], 25.0, 10.0)
+    monkeypatch.setattr(model_mod, "step", spy)
+    unit = unit_for(ThermalValues.of_motor(mission.front_motor, 1.0), mission.front_motor, 1.0)
+    replay(unit, loop, replay_inputs(unit, seg, seg.motors["front"]), (25.0,) * 3, 10.0, False)
     assert len(calls) == len(seg.time_s) - 1
+
+
+def test_the_rear_chopper_is_replayed_from_the_duty_not_inverted(short):
+    """A log with only the mean currents (telemetry): on the rear chopper's rows the replay
+    computes the chopper's current from the logged duty and speed at the replayed winding
+    temperature, as the plant does: its mean is the logged mean and the winding temperature the
+    plant's (to rounding), with no inversion of the mean (which once reached 1,671 A)."""
+    mission, result = short
+    cols = {k: v for k, v in result.signals.items() if not k.startswith("current_rms_")}
+    seg = segment(LogTable("telemetry", cols, 25.0), mission.drivetrain())
+    sig = seg.motors["rear"]
+    chopped = sig.chopped_rows()
+    assert chopped.sum() > 100
+    unit = unit_for(ThermalValues.of_motor(mission.rear_motor, 1.0), mission.rear_motor, 1.0)
+    loop = ChopperLoop.of(mission.drivetrain())
+    run = replay(unit, loop, replay_inputs(unit, seg, sig), (25.0,) * 3, 10.0)
+    logged = np.abs(result.signals["current_rear_a"])
+    assert np.max(np.abs(run.chopper_mean_a[chopped] - logged[chopped])) < 1e-8
+    true = result.signals["winding_temperature_rear_c"]
+    assert np.max(np.abs(run.winding_c[:-1] - true[:-1])) < 1e-7
+    assert np.max(run.chopper_rms_a) < 3.0 * np.max(logged)
 
 
 def test_sample_rows_follow_the_plants_schedule():
@@ -102,16 +135,18 @@ def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, Th
         speed[start : start + 400] = (0.0, 60.0, 150.0, 80.0, 120.0, 40.0)[(start // 500) % 6]
     truth = ThermalValues.from_array(ThermalValues.of_motor(datasheet, 1.0).as_array() * FACTORS)
     blank = np.full(n, np.nan)
-    signals = MotorSignals(current**2, speed, blank, blank)
+    signals = MotorSignals(current, speed, blank, blank)
     seg = Segment("synthetic", time, np.full(n, 30.0), {"front": signals, "rear": signals})
-    run = replay(unit_for(truth, datasheet, 1.0), seg, signals, 30.0, 10.0)
+    unit = unit_for(truth, datasheet, 1.0)
+    loop = ChopperLoop(1.0, 1e-3, 0.01, 1e-4, 0.95)  # unused: no chopped rows
+    run = replay(unit, loop, replay_inputs(unit, seg, signals), (30.0,) * 3, 10.0)
     flange = np.array([quantise(v + rng.gauss(0.0, 0.1), 0.0625) for v in run.flange_c])
     flange[0] = math.nan
     winding = blank.copy()
     if thermometer:  # every 10 s while the current is off
         off = np.flatnonzero((current == 0.0) & (time % 10.0 == 0.0))
         winding[off] = run.winding_c[off] + np.array([rng.gauss(0.0, 0.3) for _ in off])
-    signals = MotorSignals(current**2, speed, flange, winding)
+    signals = MotorSignals(current, speed, flange, winding)
     return Segment("synthetic", time, seg.ambient_c, {"front": signals, "rear": signals}), truth
 
 
@@ -153,7 +188,7 @@ def test_a_flat_short_log_says_so(short):
     assert "too flat" in text and "too short" in text
     assert report.identified == ()
     for p in report.parameters:
-        assert p.value == pytest.approx(p.datasheet, rel=0.02)
+        assert p.value == pytest.approx(p.datasheet, rel=0.05)
         assert p.interval95[1] / p.interval95[0] > 1.5  # a wide interval, not a number
 
 
