@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 from conftest import make_mission
 
+from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.mission import mission_from_dict
 from linewalk.core.models import sensors, thermal
 from linewalk.core.models.sensors import quantise
+from linewalk.core.params import presets
 from linewalk.edge.cli.main import main
 from linewalk.running.calibrate import (
     IDENTIFIED,
@@ -26,6 +28,7 @@ from linewalk.running.calibrate import (
     fit_motor,
     motor_report,
     segment,
+    split,
     write_calibration,
 )
 from linewalk.running.calibrate import model as model_mod
@@ -37,6 +40,8 @@ from linewalk.running.calibrate.model import (
     slow_time_constant_s,
     unit_for,
 )
+from linewalk.running.calibrate.output import load_robot
+from linewalk.running.calibrate.report import AT_BOUND, USE_WITH_CARE, verdict
 from linewalk.running.calibrate.signals import MotorSignals, sample_rows
 from linewalk.running.sim.simulator import simulate
 
@@ -121,7 +126,9 @@ def test_sample_rows_follow_the_plants_schedule():
 
 
 # ----------------------------------------------------------------------------- fit
-def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, ThermalValues]:
+def _synthetic(
+    datasheet, thermometer: bool, seed: int = 3, factors: np.ndarray = FACTORS
+) -> tuple[Segment, ThermalValues]:
     """A 6 000 s log at 1 s steps: current steps of 0-5 A, speeds of 0-150 rad/s and holds;
     readings from the true network with the default sensor's noise and resolution."""
     rng = random.Random(seed)
@@ -133,7 +140,7 @@ def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, Th
         level = (0.0, 3.0, 1.0, 5.0, 0.5, 4.0)[(start // 500) % 6]
         current[start : start + 400] = level
         speed[start : start + 400] = (0.0, 60.0, 150.0, 80.0, 120.0, 40.0)[(start // 500) % 6]
-    truth = ThermalValues.from_array(ThermalValues.of_motor(datasheet, 1.0).as_array() * FACTORS)
+    truth = ThermalValues.from_array(ThermalValues.of_motor(datasheet, 1.0).as_array() * factors)
     blank = np.full(n, np.nan)
     signals = MotorSignals(current, speed, blank, blank)
     seg = Segment("synthetic", time, np.full(n, 30.0), {"front": signals, "rear": signals})
@@ -425,3 +432,232 @@ def test_a_history_of_several_robots_needs_a_robot_id(tmp_path):
     assert "boot aaaaaaaa" in tables[0].source
     with pytest.raises(LogError, match=r"no telemetry of robot 'r9' \(robots: r1, r2\)"):
         read_log(path, "r9")
+
+
+# ----------------------------------------------------------------------------- defective logs (issue 23)
+def _coverage(cal, motors) -> tuple[list[str], int, int]:
+    """(identified values beyond 5 % of the truth, true values inside their 95 % interval, of
+    how many values with an interval)."""
+    misses, inside, total = [], 0, 0
+    for motor in ("front", "rear"):
+        truth = ThermalValues.of_motor(motors[motor], 1.0).as_array()
+        for p, t in zip(cal.reports[motor].parameters, truth, strict=True):
+            if p.status == IDENTIFIED and abs(p.value / t - 1.0) > 0.05:
+                misses.append(f"{motor} {p.name} {100 * (p.value / t - 1):+.1f} %")
+            if p.status != AT_BOUND:
+                total += 1
+                inside += p.interval95[0] <= t <= p.interval95[1]
+    return misses, inside, total
+
+
+def _assert_honest(cal, motors) -> None:
+    misses, inside, total = _coverage(cal, motors)
+    assert not misses, misses
+    assert inside >= 0.9 * total, (inside, total)
+
+
+def test_a_telemetry_dropout_splits_the_log(true_run):
+    """1,000 s of rows missing mid-log once became one 1,000 s step (R_th2 +20 % 'identified',
+    the rear's R_th1 +317 %): now the gap cuts the log into two segments, the second starting
+    from an estimated (not at-rest) state, and what is called identified is right."""
+    _, motors, result = true_run
+    t = result.signals["time_s"]
+    keep = ~((t > 1000.0) & (t < 2000.0))
+    cal = calibrate(
+        [LogTable("dropout", {k: v[keep] for k, v in result.signals.items()}, 25.0)], "default"
+    )
+    assert any("1 gap(s)" in c for c in cal.cuts)
+    for motor in ("front", "rear"):
+        assert cal.reports[motor].fit.segments == 2
+        assert cal.reports[motor].fit.starts_at_rest == (True, False)
+    _assert_honest(cal, motors)
+
+
+def test_missing_currents_are_missing_not_zero(true_run):
+    """500 s of NaN currents were read as 0 A (+22 %, an observer 112 K off): now those steps
+    cut the log (no replay across them) and the fit stays right."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    t = cols["time_s"]
+    for motor in ("front", "rear"):
+        current = cols[f"current_rms_{motor}_a"].copy()
+        current[(t > 1000.0) & (t < 1500.0)] = math.nan
+        cols[f"current_rms_{motor}_a"] = current
+    whole = segment(LogTable("nan", cols, 25.0), _default_drivetrain())
+    part = split(whole)
+    assert part.missing_steps == int(((t > 1000.0) & (t < 1500.0)).sum())
+    assert len(part.segments) == 2
+    for seg in part.segments:
+        for sig in seg.motors.values():
+            assert np.isfinite(sig.current_a[1:]).all()
+    cal = calibrate([LogTable("nan", cols, 25.0)], "default")
+    assert cal.reports["front"].fit.segments == 2
+    _assert_honest(cal, motors)
+
+
+def _default_drivetrain() -> Drivetrain:
+    params, motors, gear, _ = load_robot("default")
+    return Drivetrain.build(params, motors["front"], motors["rear"], gear)
+
+
+def test_a_reboot_splits_the_log(short):
+    """A new boot_id in a log (a reboot) starts a new segment."""
+    mission, result = short
+    cols = dict(result.signals)
+    n = len(cols["time_s"])
+    cols["boot_id"] = np.array(["a" * 32] * (n // 2) + ["b" * 32] * (n - n // 2), dtype=object)
+    part = split(segment(LogTable("boots", cols, 25.0), mission.drivetrain()))
+    assert part.reboots == 1 and part.gaps == 0 and part.missing_steps == 0
+    assert [s.first_row for s in part.segments] == [0, n // 2]
+    assert [s.table_start for s in part.segments] == [True, False]
+
+
+def _telemetry_frame(result, noise_a: float, gain: float = 1.0):
+    """The run as the ground station exports it: mean currents with the sensor's noise (and a
+    gain), the duty, mode, speed, position and flange readings; no RMS current, no ambient."""
+    pd = pytest.importorskip("pandas")
+    rng = np.random.default_rng(7)
+    s = result.signals
+    n = len(s["time_s"])
+    modes = np.array(["brake", "servo", "hold"], dtype=object)
+    frame = {
+        "time_s": s["time_s"],
+        "position_m": s["position_m"],
+        "speed_m_per_s": s["speed_m_per_s"],
+        "mode": modes[s["mode_code"].astype(int)],
+        "rear_duty": s["rear_duty"],
+        "measured_flange_temperature_front_c": s["measured_flange_temperature_front_c"],
+        "measured_flange_temperature_rear_c": s["measured_flange_temperature_rear_c"],
+    }
+    for motor in ("front", "rear"):
+        mean = np.abs(s[f"current_{motor}_a"]) * gain
+        frame[f"armature_current_{motor}_a"] = mean + rng.normal(0.0, noise_a, n)
+    return pd.DataFrame(frame)
+
+
+def test_noisy_mean_currents_fit_without_a_traceback(true_run, tmp_path, capsys):
+    """The ground station's export, mean currents with 20 mA of noise: the rear RMS was inverted
+    from the mean (1,671 A at a duty of 1e-9) and least_squares raised, a Python traceback.
+    Now the rear chopper's heat is computed from the duty: exit 0 (use) or 3 (use with care),
+    the identified values right, the intervals covering."""
+    _, motors, result = true_run
+    log = tmp_path / "history.csv"
+    _telemetry_frame(result, 0.02).to_csv(log, index=False)
+    out = tmp_path / "fitted.toml"
+    code = main(
+        ["calibrate", str(log), "--robot", "default", "--out", str(out), "--ambient-c", "25"]
+    )
+    captured = capsys.readouterr()
+    assert code in (0, 3), captured.err
+    assert "Traceback" not in captured.err and out.is_file()
+    assert "## Verdict: " in captured.out
+    from linewalk.edge.io.calibration_log import read_log
+
+    cal = calibrate(read_log(log), "default", ambient_c=25.0)
+    _assert_honest(cal, motors)
+    assert cal.reports["rear"].fit.current_count > 100  # the chopper's currents were compared
+    assert "housing_ambient_resistance_k_per_w" in cal.reports["rear"].identified
+
+
+def test_an_ambient_offset_moves_its_nuisance_not_the_motor(true_run):
+    """The ambient 0.5 K off (I_0 −35 % 'identified' once, χ² 1.18, no word): the ambient offset
+    is estimated within 30 % of the −0.5 K, the motor values stay right."""
+    _, motors, result = true_run
+    cal = calibrate([_table(result, "ambient", 25.5)], "default")
+    for motor in ("front", "rear"):
+        offset = {n.name: n for n in cal.reports[motor].fit.nuisances}["ambient_offset_k"]
+        assert -0.65 <= offset.value <= -0.35, (motor, offset)
+    _assert_honest(cal, motors)
+    assert "ambient offset" in cal.text()
+
+
+def _robot_with(tmp_path, **accuracy: float):
+    data = presets.load("robot", "default").model_dump()
+    data["sensor_accuracy"].update(accuracy)
+    path = tmp_path / "robot.toml"
+    path.write_text(presets.dump_toml(data, "test robot"), encoding="utf-8")
+    return path
+
+
+def test_a_current_gain_stated_in_the_robot_file_widens_the_intervals(true_run, tmp_path):
+    """Currents 2 % high: R_th2 came out −4 % 'identified' at 22–34 σ. The flange cannot tell a
+    current gain from the thermal values (an exact scaling); with the robot file stating its
+    current sensors' gain accuracy (2 %), that uncertainty is in the intervals: nothing wrong is
+    called identified and the truths are inside."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    for motor in ("front", "rear"):
+        cols[f"current_rms_{motor}_a"] = cols[f"current_rms_{motor}_a"] * 1.02
+    cal = calibrate([LogTable("gain", cols, 25.0)], _robot_with(tmp_path, current_gain_std=0.02))
+    assert "current_gain" in {n.name for n in cal.reports["front"].fit.nuisances}
+    _assert_honest(cal, motors)
+
+
+def test_the_rear_current_gain_is_recovered_from_the_chopper(true_run, tmp_path):
+    """In a mean-current log the rear chopper's logged mean is compared with the model's: a
+    rear current sensor 2 % high is estimated within 30 %, and what is called identified stays
+    within 5 % (the intervals of the rear's weakly identified R_th1, C_w and of C_s miss here:
+    7 of 10 cover, docs/calibration.md)."""
+    _, motors, result = true_run
+    frame = _telemetry_frame(result, 0.02, gain=1.02)
+    cols = {c: frame[c].to_numpy() for c in frame.columns}
+    robot = _robot_with(tmp_path, current_gain_std=0.02)
+    cal = calibrate([LogTable("telemetry", cols, 25.0)], robot)
+    gain = {n.name: n for n in cal.reports["rear"].fit.nuisances}["current_gain"]
+    assert 0.014 <= gain.value <= 0.026, gain
+    misses, _, _ = _coverage(cal, motors)
+    assert not misses, misses
+
+
+def test_a_log_that_does_not_start_at_rest_is_said(true_run):
+    """The log cut 600 s into the run: the start is not taken as at rest (the 'not pinned'
+    values once came out 61–68 % off); the report says so and the verdict is 'use with care'."""
+    _, motors, result = true_run
+    keep = result.signals["time_s"] >= 600.0
+    cal = calibrate(
+        [LogTable("late", {k: v[keep] for k, v in result.signals.items()}, 25.0)], "default"
+    )
+    for motor in ("front", "rear"):
+        assert cal.reports[motor].fit.starts_at_rest == (False,)
+        assert any("does not start at rest" in w for w in cal.reports[motor].warnings)
+    assert cal.verdict.verdict == USE_WITH_CARE
+    _assert_honest(cal, motors)
+
+
+def test_a_value_at_its_bound_is_flagged_without_an_interval(short):
+    """A no-load current 6× the datasheet's, beyond the fit's bound of 4×: reported 'at bound',
+    no σ and no interval (it was given an interior σ), named in the warnings and the verdict."""
+    mission, _ = short
+    datasheet = mission.front_motor
+    factors = FACTORS.copy()
+    factors[4] = 6.0
+    seg, _ = _synthetic(datasheet, thermometer=False, factors=factors)
+    fit = fit_motor("front", [seg], datasheet, 1.0, mission.robot.flange_sensor, 0.3)
+    report = motor_report(fit, slow_time_constant_s(unit_for(fit.prior, datasheet, 1.0)))
+    i0 = report.parameters[4]
+    assert i0.status == AT_BOUND and math.isnan(i0.relative_std)
+    assert i0.to_dict()["interval95"] is None and i0.to_dict()["relative_std"] is None
+    assert any("at a fit bound" in w and "no_load_current_a" in w for w in report.warnings)
+    v = verdict([report])
+    assert v.verdict != "use" and any("no_load_current_a" in r for r in v.reasons)
+
+
+def test_a_do_not_use_verdict_writes_no_robot_file(true_run, tmp_path, capsys):
+    """400 s of log (too short, too flat for the housing): exit 4, the reasons on stderr, the
+    report written but no robot file; with --force the file is written (still exit 4)."""
+    pd = pytest.importorskip("pandas")
+    _, _, result = true_run
+    frame = pd.DataFrame({k: v for k, v in result.signals.items() if k != "binding"})
+    log = tmp_path / "short.csv"
+    frame[frame["time_s"] <= 400.0].to_csv(log, index=False)
+    out = tmp_path / "fitted.toml"
+    args = ["calibrate", str(log), "--robot", "default", "--out", str(out), "--ambient-c", "25"]
+    assert main(args) == 4
+    captured = capsys.readouterr()
+    assert "## Verdict: do not use" in captured.out
+    assert "verdict 'do not use'" in captured.err and "too short" in captured.err
+    assert not out.exists() and (tmp_path / "fitted-report.json").is_file()
+    document = json.loads((tmp_path / "fitted-report.json").read_text())
+    assert document["verdict"]["verdict"] == "do not use"
+    assert main([*args, "--force"]) == 4
+    assert out.is_file()

@@ -322,13 +322,13 @@ def _cautions(rep: MotorReport) -> list[str]:
 
 def verdict(reports: list[MotorReport], notes: list[str] | None = None) -> Verdict:
     """``do not use`` with the named refusals (too short, too flat, inconsistent, a nuisance
-    parameter implausible, no convergence), else ``use with care`` with the named cautions (and
-    ``notes``: what was cut from the logs), else ``use``."""
+    parameter implausible, no convergence; the cautions follow them), else ``use with care``
+    with the named cautions (and ``notes``: what was cut from the logs), else ``use``."""
     trust = tuple(f"{r.motor}.{name}" for r in reports for name in r.identified)
     refusals = [x for r in reports for x in _refusals(r)]
-    if refusals:
-        return Verdict(DO_NOT_USE, tuple(refusals), trust)
     cautions = [x for r in reports for x in _cautions(r)] + list(notes or [])
+    if refusals:
+        return Verdict(DO_NOT_USE, tuple(refusals + cautions), trust)
     if cautions:
         return Verdict(USE_WITH_CARE, tuple(cautions), trust)
     return Verdict(USE, (), trust)
