@@ -6,9 +6,11 @@ the ground station's history, and writes a robot file the simulator loads (its t
 beside it) with a report of confidence intervals and identifiability.
 
 Modules: :mod:`~linewalk.running.calibrate.signals` (a log's columns → per-step inputs, missing
-signals named), :mod:`~linewalk.running.calibrate.model` (the parameters ↔ a motor record, the log
-replayed through the plant's thermal step and sensor lag), :mod:`~linewalk.running.calibrate.fit`
-(least squares, covariance), :mod:`~linewalk.running.calibrate.report` (identifiability) and
+signals named), :mod:`~linewalk.running.calibrate.segments` (a log cut at gaps, reboots and missing inputs),
+:mod:`~linewalk.running.calibrate.model` (the parameters ↔ a motor record, the log
+replayed through the plant's thermal step, chopper waveform and sensor lag),
+:mod:`~linewalk.running.calibrate.fit` (least squares with nuisance parameters, covariance),
+:mod:`~linewalk.running.calibrate.report` (identifiability, the verdict) and
 :mod:`~linewalk.running.calibrate.output` (the fitted robot and motor files). Reading the files is at
 the edge, :mod:`linewalk.edge.io.calibration_log`.
 """
@@ -19,15 +21,8 @@ from linewalk.running.calibrate.fit import MotorFit, fit_motor
 from linewalk.running.calibrate.model import PARAMETERS, ThermalValues
 from linewalk.running.calibrate.output import Calibration, calibrate, write_calibration
 from linewalk.running.calibrate.report import IDENTIFIED, MotorReport, motor_report, render_text
-from linewalk.running.calibrate.signals import (
-    LogError,
-    LogTable,
-    MotorSignals,
-    Segment,
-    Split,
-    segment,
-    split,
-)
+from linewalk.running.calibrate.segments import Split, split
+from linewalk.running.calibrate.signals import LogError, LogTable, MotorSignals, Segment, segment
 
 __all__ = [
     "IDENTIFIED",

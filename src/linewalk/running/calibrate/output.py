@@ -28,16 +28,8 @@ from linewalk.running.calibrate.report import (
     render_text,
     verdict,
 )
-from linewalk.running.calibrate.signals import (
-    GAP_STEPS,
-    MIN_SEGMENT_S,
-    MOTORS,
-    LogError,
-    LogTable,
-    Split,
-    segment,
-    split,
-)
+from linewalk.running.calibrate.segments import GAP_STEPS, MIN_SEGMENT_S, Split, split
+from linewalk.running.calibrate.signals import MOTORS, LogError, LogTable, segment
 
 #: the motor record's fields the calibration changes
 FITTED_FIELDS = (
