@@ -22,6 +22,8 @@ def add_calibrate_parser(sub: Any) -> None:
         "calibrate",
         help="fit the motors' thermal parameters to logs; write a calibrated robot file",
         formatter_class=DefaultsHelpFormatter,
+        epilog="exit codes: 0 verdict 'use', 3 'use with care', 4 'do not use' (the report is "
+        "written, --out only with --force), 2 bad input",
     )
     p.add_argument(
         "logs",

@@ -16,15 +16,16 @@ comparing each parameter's posterior spread with the prior's says whether the da
 prior decided it. Residuals are weighted by the sensor's σ (noise and quantisation,
 σ² = σ_n² + q²/12); the covariance is scaled by the data's reduced χ² when that exceeds 1.
 
-**Nuisance parameters** (:data:`NUISANCES`), each with a zero-mean Gaussian prior of the robot
-file's ``[sensor_accuracy]`` σ (0: not fitted): the ambient's offset (the replay's ambient is
-the logged one + δ), the flange sensor's offset (reading = sensor state + β), and the current
-measurement's gain and offset (reading = (1 + g)·I + o). A biased input moves them rather than
-the motor's values, and their uncertainty enters the motor values' intervals (they are
-parameters of the same fit). On the rear chopper's rows of a mean-current log the logged mean
-is a residual against the model's chopper current: it pins the rear current sensor's gain.
+**Nuisance parameters** (:data:`~linewalk.running.calibrate.model.NUISANCES`), each with a
+zero-mean Gaussian prior of the robot file's ``[sensor_accuracy]`` σ (0: not fitted): the
+ambient's offset (the replay's ambient is the logged one + δ), the flange sensor's offset
+(reading = sensor state + β), and the current measurement's gain and offset (reading = (1 + g)·I
++ o). A biased input moves them rather than the motor's values, and their uncertainty enters the
+motor values' intervals (they are parameters of the same fit). On the rear chopper's rows of a
+mean-current log the logged mean is a residual against the model's chopper current: it pins the
+rear current sensor's gain.
 
-**Start states.** Each segment (:func:`linewalk.running.calibrate.signals.split`) starts from
+**Start states.** Each segment (:func:`linewalk.running.calibrate.segments.split`) starts from
 its own state: sensor = first reading − β + a, housing = sensor + b, winding = housing + c.
 Only a segment that begins its log table with a first reading within :data:`AT_REST_K` of the
 ambient is taken as at rest (b, c with a σ of :data:`AT_REST_STD_K`); any other starts hot
@@ -45,14 +46,16 @@ from scipy.optimize import least_squares
 from linewalk.core.params.records import FlangeSensorParams, MotorParams, SensorAccuracyParams
 from linewalk.running.calibrate.model import (
     NAMES,
+    NUISANCES,
     ChopperLoop,
+    Nuisance,
     Replay,
     ThermalValues,
     replay,
     replay_inputs,
     unit_for,
 )
-from linewalk.running.calibrate.signals import Segment
+from linewalk.running.calibrate.signals import LogError, Segment
 
 PRIOR_RELATIVE_STD = 0.3  # σ of ln(p / p_datasheet)
 START_STD_K = 1.0  # σ of the sensor's start state around the segment's first reading
@@ -64,32 +67,6 @@ BOUND_FACTOR = 4.0  # each parameter within [p/4, 4p] of the datasheet
 NUISANCE_BOUND_STD = 5.0  # each nuisance parameter within ±5 prior σ
 START_BOUNDS_K = (10.0, 40.0, 100.0)  # |a|, |b|, |c|
 DEFAULT_THERMOMETER_STD_K = 0.5  # winding thermometer (linewalk.core.models.thermometer)
-
-#: the nuisance parameters: name, unit, meaning, the SensorAccuracyParams field of its prior σ
-NUISANCES: tuple[tuple[str, str, str, str], ...] = (
-    ("ambient_offset_k", "K", "ambient offset (true − logged)", "ambient_offset_std_k"),
-    ("flange_offset_k", "K", "flange sensor offset (reading − true)", "flange_offset_std_k"),
-    ("current_gain", "-", "current sensor gain − 1 (reading/true − 1)", "current_gain_std"),
-    ("current_offset_a", "A", "current sensor offset (reading at 0 A)", "current_offset_std_a"),
-)
-
-
-@dataclass(frozen=True)
-class Nuisance:
-    """A fitted nuisance parameter: its value, posterior σ, prior σ, and whether at a bound."""
-
-    name: str
-    unit: str
-    meaning: str
-    value: float
-    std: float
-    prior_std: float
-    at_bound: bool
-
-    @property
-    def z(self) -> float:
-        """The value in prior σ (|z| > 3: implausible for the sensor as stated)."""
-        return self.value / self.prior_std
 
 
 @dataclass(frozen=True)
@@ -158,9 +135,11 @@ def _rows(seg: Segment, motor: str, fit_fraction: float | None) -> _Rows:
         keep = seg.time_s <= seg.time_s[0] + fit_fraction * seg.duration_s
     finite_f = np.isfinite(sig.flange_c)
     finite = np.flatnonzero(finite_f)
-    anchor = float(sig.flange_c[finite[0]]) if finite.size else float(seg.ambient_c[0])
+    ambient = seg.ambient_c[np.isfinite(seg.ambient_c)]
+    ambient0 = float(ambient[0]) if ambient.size else math.nan
+    anchor = float(sig.flange_c[finite[0]]) if finite.size else ambient0
     near = finite.size > 0 and (seg.time_s[finite[0]] - seg.time_s[0]) <= 60.0
-    at_rest = seg.table_start and near and abs(anchor - float(seg.ambient_c[0])) <= AT_REST_K
+    at_rest = seg.table_start and near and abs(anchor - ambient0) <= AT_REST_K
     chopped = sig.chopped_rows() & np.isfinite(sig.current_a)
     chopped[0] = False
     return _Rows(
@@ -304,9 +283,13 @@ def fit_motor(
         return np.concatenate([problem.data_residuals(x), x / prior_std])
 
     lo, hi = problem.bounds()
-    result = least_squares(
-        residuals, np.zeros(len(lo)), bounds=(lo, hi), method="trf", x_scale=prior_std
-    )
+    try:
+        result = least_squares(
+            residuals, np.zeros(len(lo)), bounds=(lo, hi), method="trf", x_scale=prior_std
+        )
+    except ValueError as error:  # residuals not finite: an input the checks let through
+        sources = ", ".join(sorted({seg.source for seg in segments}))
+        raise LogError(f"{sources}: the {motor} motor's fit failed: {error}") from None
     return _summarise(problem, result, prior_std, lo, hi)
 
 

@@ -1,5 +1,6 @@
-"""The motor's thermal parameters as calibration sees them, and the log replayed through the plant's
-own equations.
+"""The motor's thermal parameters as calibration sees them (and the nuisance parameters of the
+sensors, :mod:`linewalk.running.calibrate.fit`), and the log replayed through the plant's own
+equations.
 
 A candidate set of parameters becomes a :class:`~linewalk.core.params.records.MotorParams` record
 (the form a robot file stores) and from it the :class:`~linewalk.core.drivetrain.MotorUnit` the
@@ -51,6 +52,33 @@ PARAMETERS: tuple[tuple[str, str, str], ...] = (
     ("no_load_current_a", "A", "I_0, no-load loss k_t·I_0·|ω|"),
 )
 NAMES = tuple(name for name, _, _ in PARAMETERS)
+
+
+#: the nuisance parameters: name, unit, meaning, the SensorAccuracyParams field of its prior σ
+NUISANCES: tuple[tuple[str, str, str, str], ...] = (
+    ("ambient_offset_k", "K", "ambient offset (true − logged)", "ambient_offset_std_k"),
+    ("flange_offset_k", "K", "flange sensor offset (reading − true)", "flange_offset_std_k"),
+    ("current_gain", "-", "current sensor gain − 1 (reading/true − 1)", "current_gain_std"),
+    ("current_offset_a", "A", "current sensor offset (reading at 0 A)", "current_offset_std_a"),
+)
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """A fitted nuisance parameter: its value, posterior σ, prior σ, and whether at a bound."""
+
+    name: str
+    unit: str
+    meaning: str
+    value: float
+    std: float
+    prior_std: float
+    at_bound: bool
+
+    @property
+    def z(self) -> float:
+        """The value in prior σ (|z| > 3: implausible for the sensor as stated)."""
+        return self.value / self.prior_std
 
 
 @dataclass(frozen=True)

@@ -103,8 +103,9 @@ def calibrate(
             raise LogError(
                 f"{', '.join(t.source for t in tables)}: {count} usable "
                 f"measured_flange_temperature_{motor}_c reading(s) (finite, one per sensor "
-                f"sample period): expected at least {MIN_FLANGE_READINGS} to fit the {motor} "
-                "motor; no robot file written"
+                f"sample period, in segments of {MIN_SEGMENT_S:g} s or more): expected at least "
+                f"{MIN_FLANGE_READINGS} to fit the {motor} motor; no robot file written"
+                + "".join(f"; {c}" for c in cuts)
             )
     factor = params.housing_ambient_thermal_resistance_factor
     fitted, reports = {}, {}
