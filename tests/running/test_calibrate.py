@@ -661,3 +661,19 @@ def test_a_do_not_use_verdict_writes_no_robot_file(true_run, tmp_path, capsys):
     assert document["verdict"]["verdict"] == "do not use"
     assert main([*args, "--force"]) == 4
     assert out.is_file()
+
+
+def test_the_chopper_rows_keep_the_reading_not_its_magnitude(short):
+    """On the rear chopper's rows the logged mean is compared as read (in the log's sign
+    convention), not as |reading|: the magnitude of a small mean plus the sensor's noise is
+    biased upward (it moved the rear's R_th2,mod by 2 σ and the observer from 1.2 K to 2 K)."""
+    mission, result = short
+    cols = {k: v for k, v in result.signals.items() if not k.startswith("current_rms_")}
+    noise = np.random.default_rng(3).normal(0.0, 0.02, len(cols["time_s"]))
+    for sign in (1.0, -1.0):
+        cols["current_rear_a"] = sign * (np.abs(result.signals["current_rear_a"]) + noise)
+        sig = segment(LogTable("t", cols, 25.0), mission.drivetrain()).motors["rear"]
+        chopped = sig.chopped_rows()
+        reading = np.abs(result.signals["current_rear_a"]) + noise
+        assert np.array_equal(sig.current_a[chopped], reading[chopped])
+        assert (sig.current_a[chopped] < 0.0).any()  # a noisy small mean, kept as read

@@ -200,6 +200,20 @@ def _current_a(cols: dict[str, np.ndarray], motor: str) -> np.ndarray | None:
     return None if mean is None else np.abs(np.asarray(mean, dtype=float))
 
 
+def _signed_chopper_current(
+    cols: dict[str, np.ndarray], motor: str, current: np.ndarray, chopped: np.ndarray
+) -> np.ndarray:
+    """``current`` with the chopper's rows as logged, in the log's sign convention (the sign of
+    their sum) rather than |reading|: the magnitude of a small mean with the sensor's noise is
+    biased upward, the reading is not."""
+    raw = _first(cols, (f"current_{motor}_a", f"armature_current_{motor}_a"))
+    if raw is None or not chopped.any():
+        return current
+    raw = np.asarray(raw, dtype=float)
+    sign = 1.0 if np.nansum(raw[chopped]) >= 0.0 else -1.0
+    return np.where(chopped, sign * raw, current)
+
+
 def _speed_spread(cols: dict[str, np.ndarray], n: int) -> np.ndarray:
     """⟨v²⟩/⟨v⟩² over each step for a speed linear between the rows' ``speed_m_per_s`` (1 where
     there is none or the robot stands)."""
@@ -335,6 +349,8 @@ def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = N
         current = _current_a(cols, motor)
         assert current is not None  # missing_signals checked it
         chopped, duty = _chopper_inputs(cols, motor)
+        if chopped is not None:
+            current = _signed_chopper_current(cols, motor, current, chopped > 0.0)
         winding = cols.get(f"measured_winding_temperature_{motor}_c")
         motors[motor] = MotorSignals(
             current_a=current,
