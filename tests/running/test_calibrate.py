@@ -595,9 +595,7 @@ def test_a_current_gain_stated_in_the_robot_file_widens_the_intervals(true_run, 
 
 def test_the_rear_current_gain_is_recovered_from_the_chopper(true_run, tmp_path):
     """In a mean-current log the rear chopper's logged mean is compared with the model's: a
-    rear current sensor 2 % high is estimated within 30 %, and what is called identified stays
-    within 5 % (the intervals of the rear's weakly identified R_th1, C_w and of C_s miss here:
-    7 of 10 cover, docs/calibration.md)."""
+    rear current sensor 2 % high is estimated within 30 %, the motor values stay right."""
     _, motors, result = true_run
     frame = _telemetry_frame(result, 0.02, gain=1.02)
     cols = {c: frame[c].to_numpy() for c in frame.columns}
@@ -605,8 +603,7 @@ def test_the_rear_current_gain_is_recovered_from_the_chopper(true_run, tmp_path)
     cal = calibrate([LogTable("telemetry", cols, 25.0)], robot)
     gain = {n.name: n for n in cal.reports["rear"].fit.nuisances}["current_gain"]
     assert 0.014 <= gain.value <= 0.026, gain
-    misses, _, _ = _coverage(cal, motors)
-    assert not misses, misses
+    _assert_honest(cal, motors)
 
 
 def test_a_log_that_does_not_start_at_rest_is_said(true_run):
