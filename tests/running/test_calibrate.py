@@ -674,3 +674,39 @@ def test_the_chopper_rows_keep_the_reading_not_its_magnitude(short):
         reading = np.abs(result.signals["current_rear_a"]) + noise
         assert np.array_equal(sig.current_a[chopped], reading[chopped])
         assert (sig.current_a[chopped] < 0.0).any()  # a noisy small mean, kept as read
+
+
+def test_single_missing_cells_are_bridged_not_cut(true_run):
+    """Single rows that lost a position or a current cell (2 % of the rows, none adjacent) are
+    interpolated in time, said in the report, and do not cut the log into pieces (which at this
+    rate left no segment of 120 s: no fit at all); the fit stays right."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    n = len(cols["time_s"])
+    rows = np.arange(5, n - 5, 50)
+    for name in ("position_m", "current_rms_front_a", "current_rms_rear_a"):
+        cols[name] = cols[name].copy()
+        cols[name][rows] = math.nan
+        rows = rows + 7
+    part = split(segment(LogTable("cells", cols, 25.0), _default_drivetrain()))
+    assert len(part.segments) == 1 and part.missing_steps == 0
+    assert part.bridged == 3 * len(np.arange(5, n - 5, 50))
+    cal = calibrate([LogTable("cells", cols, 25.0)], "default")
+    assert any("interpolated over runs of at most 2 missing rows" in c for c in cal.cuts)
+    assert "interpolated" in cal.text()
+    _assert_honest(cal, motors)
+
+
+def test_bridging_fills_only_short_inner_runs():
+    """A run of up to 2 missing rows between two known ones is interpolated in time; a longer
+    run, or one at an end, stays missing."""
+    from linewalk.running.calibrate.bridge import bridge_short_runs
+
+    t = np.array([0.0, 1.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    v = np.array([1.0, math.nan, 4.0, math.nan, math.nan, math.nan, 8.0, 9.0, math.nan])
+    out, filled = bridge_short_runs(v, t)
+    assert filled == 1 and out[1] == pytest.approx(2.0)
+    assert np.isnan(out[3:6]).all() and np.isnan(out[8])
+    v2 = np.array([0.0, math.nan, math.nan, 3.0])
+    out2, filled2 = bridge_short_runs(v2, np.arange(4.0))
+    assert filled2 == 2 and list(out2) == [0.0, 1.0, 2.0, 3.0]

@@ -6,7 +6,8 @@ the ground station's history, and writes a robot file the simulator loads (its t
 beside it) with a report of confidence intervals and identifiability.
 
 Modules: :mod:`~linewalk.running.calibrate.signals` (a log's columns → per-step inputs, missing
-signals named), :mod:`~linewalk.running.calibrate.segments` (a log cut at gaps, reboots and missing inputs),
+signals named), :mod:`~linewalk.running.calibrate.segments` (a log cut at gaps, reboots and missing
+inputs; :mod:`~linewalk.running.calibrate.bridge` fills single missing cells),
 :mod:`~linewalk.running.calibrate.model` (the parameters ↔ a motor record, the log
 replayed through the plant's thermal step, chopper waveform and sensor lag),
 :mod:`~linewalk.running.calibrate.fit` (least squares with nuisance parameters, covariance),

@@ -13,6 +13,7 @@ from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.models.thermometer import reading_std_k
 from linewalk.core.params import presets
 from linewalk.core.params.records import GearheadParams, MotorParams, RobotParams
+from linewalk.running.calibrate.bridge import BRIDGE_ROWS
 from linewalk.running.calibrate.fit import DEFAULT_THERMOMETER_STD_K, fit_motor
 from linewalk.running.calibrate.model import (
     PARAMETERS,
@@ -156,9 +157,17 @@ def _cuts(table: LogTable, part: Split) -> list[str]:
         )
         if count
     ]
+    bridged = (
+        [
+            f"{table.source}: {part.bridged} input cell(s) interpolated over runs of at most "
+            f"{BRIDGE_ROWS} missing rows"
+        ]
+        if part.bridged
+        else []
+    )
     if not why:
-        return []
-    out = [f"{table.source}: {len(part.segments)} segment(s), cut at " + ", ".join(why)]
+        return bridged
+    out = [f"{table.source}: {len(part.segments)} segment(s), cut at " + ", ".join(why), *bridged]
     if part.dropped_s > 0.0:
         out.append(
             f"{table.source}: {part.dropped_s:.0f} s of log dropped in segments shorter than "

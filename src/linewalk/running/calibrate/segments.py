@@ -26,6 +26,7 @@ class Split:
     reboots: int  # changes of boot_id
     missing_steps: int  # steps without a current, speed or ambient
     dropped_s: float  # log time in segments shorter than MIN_SEGMENT_S
+    bridged: int = 0  # input cells interpolated over short missing runs
 
 
 def _usable_steps(whole: Segment) -> tuple[np.ndarray, int, int, int]:
@@ -74,4 +75,4 @@ def split(whole: Segment) -> Split:
                 first_row=lo,
             )
         )
-    return Split(out, gaps, reboots, missing, dropped)
+    return Split(out, gaps, reboots, missing, dropped, whole.bridged)

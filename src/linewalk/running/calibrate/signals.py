@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from linewalk.core.drivetrain import Drivetrain
+from linewalk.running.calibrate.bridge import BRIDGED, bridge_short_runs
 
 MOTORS = ("front", "rear")
 #: the temperatures a log may hold [°C] (flange and winding readings, the ambient): beyond
@@ -134,6 +135,7 @@ class Segment:
     table_start: bool = True
     first_row: int = 0
     boot: np.ndarray | None = field(default=None, repr=False)
+    bridged: int = 0  # input cells interpolated over short missing runs (signals.BRIDGE_ROWS)
 
     @property
     def duration_s(self) -> float:
@@ -325,6 +327,20 @@ def _motor_speed(cols: dict[str, np.ndarray], time: np.ndarray, per_m: float) ->
     return speed
 
 
+def _bridged_columns(cols: dict[str, np.ndarray], time: np.ndarray) -> tuple[dict, int]:
+    """The inputs with their short missing runs bridged (not the readings: a missing reading is
+    no residual), and the number of cells filled."""
+    names = [*BRIDGED]
+    for motor in MOTORS:
+        names += [f"current_rms_{motor}_a", f"current_{motor}_a", f"armature_current_{motor}_a"]
+    out, filled = dict(cols), 0
+    for name in names:
+        if name in cols:
+            out[name], count = bridge_short_runs(np.asarray(cols[name], dtype=float), time)
+            filled += count
+    return out, filled
+
+
 def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = None) -> Segment:
     """The calibration inputs of one log table, whole (see :func:`split`); :class:`LogError`
     naming every missing signal, or a row whose time does not increase."""
@@ -335,6 +351,8 @@ def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = N
         raise LogError(f"{table.source}: missing signals: " + "; ".join(missing))
     time = _validated_time(table)
     _check_numbers(table)
+    logged = cols
+    cols, bridged = _bridged_columns(cols, time)
     if "ambient_temperature_c" in cols and ambient_c is None:
         ambient = np.asarray(cols["ambient_temperature_c"], dtype=float)
     else:
@@ -350,7 +368,7 @@ def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = N
         assert current is not None  # missing_signals checked it
         chopped, duty = _chopper_inputs(cols, motor)
         if chopped is not None:
-            current = _signed_chopper_current(cols, motor, current, chopped > 0.0)
+            current = _signed_chopper_current(logged, motor, current, chopped > 0.0)
         winding = cols.get(f"measured_winding_temperature_{motor}_c")
         motors[motor] = MotorSignals(
             current_a=current,
@@ -366,4 +384,4 @@ def segment(table: LogTable, drivetrain: Drivetrain, ambient_c: float | None = N
             speed_spread=spread if chopped is not None else None,
         )
     boot = cols.get("boot_id")
-    return Segment(table.source, time, ambient, motors, boot=boot)
+    return Segment(table.source, time, ambient, motors, boot=boot, bridged=bridged)
