@@ -22,6 +22,7 @@ from linewalk.running.calibrate.model import (
     unit_for,
 )
 from linewalk.running.calibrate.report import (
+    AT_BOUND,
     MIN_FLANGE_READINGS,
     MotorReport,
     Verdict,
@@ -60,8 +61,8 @@ class Calibration:
         body = render_text([self.reports[m] for m in MOTORS], list(self.sources), self.verdict)
         if not head:
             return body
-        first, rest = body.split("\n\n", 1)
-        return "\n".join([first, "", *head, "", rest])
+        title, logs, rest = body.split("\n\n", 2)
+        return "\n".join([title, "", logs, "", *head, "", rest])
 
 
 def load_robot(
@@ -198,9 +199,13 @@ def _motor_header(cal: Calibration, motor: str) -> str:
         "tau = C * R_th, no-load current; the rest is the datasheet's). 95 % intervals:",
     ]
     for (_, unit, meaning), p in zip(PARAMETERS, rep.parameters, strict=True):
+        interval = (
+            "[no interval]"
+            if p.status == AT_BOUND
+            else f"[{p.interval95[0]:.4g}, {p.interval95[1]:.4g}]"
+        )
         lines.append(
-            f"  {meaning}: {p.value:.5g} {unit} [{p.interval95[0]:.4g}, {p.interval95[1]:.4g}]"
-            f" ({p.status}; datasheet {p.datasheet:.4g})"
+            f"  {meaning}: {p.value:.5g} {unit} {interval} ({p.status}; datasheet {p.datasheet:.4g})"
         )
     lines += [f"WARNING: {w}" for w in rep.warnings]
     lines.append(f"verdict of the calibration: {cal.verdict.verdict}")

@@ -231,9 +231,10 @@ def motor_report(fit: MotorFit, housing_time_constant_s: float) -> MotorReport:
 
 
 def _nuisance_lines(f: MotorFit) -> list[str]:
+    hot = sum(not r for r in f.starts_at_rest)
     lines = [
-        f"{f.segments} segment(s); start "
-        + ("at rest" if all(f.starts_at_rest[:1]) else "not at rest (estimated)")
+        f"{f.segments} segment(s), {f.segments - hot} starting at rest, {hot} from an estimated "
+        "state"
         + (
             f"; predicts held-out data within {f.held_out_rms_k:.3f} K RMS "
             f"({f.held_out_count} readings)"
@@ -301,7 +302,7 @@ def _cautions(rep: MotorReport) -> list[str]:
     f, m = rep.fit, rep.motor
     out = []
     if not rep.identified:
-        out.append(f"{m}: no value identified (the file keeps the datasheet's, see the advice)")
+        out.append(f"{m}: no value identified (the file holds the fit's values, none to 5 %)")
     bound = [p.name for p in rep.parameters if p.status == AT_BOUND]
     if bound:
         out.append(f"{m}: at a fit bound: {', '.join(bound)}")
