@@ -220,13 +220,16 @@ class SensorAccuracyParams(Record):
     A value of 0 states the sensor exactly calibrated: that nuisance parameter is not fitted.
 
     The ambient offset is the one of the ambient temperature the log holds (or
-    ``--ambient-c``), one per calibration; the others are per motor (its flange sensor and its
-    armature-current measurement). A current reading is gain·I + offset (+ noise)."""
+    ``--ambient-c``), fitted in each motor's fit; the others are per motor (its flange sensor
+    and its armature-current measurement). A current reading is (1 + gain)·I + offset (+ noise).
+    """
 
     ambient_offset_std_k: NonNegative = 1.0
     flange_offset_std_k: NonNegative = 0.25
     current_gain_std: Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)] = 0.0
-    """relative (0.02: 2 %)"""
+    """relative (0.02: 2 %). 0 (the default): the fitted values are relative to the robot's own
+    current measurement; the flange cannot tell a gain from the thermal values (an exact
+    scaling, docs/calibration.md), so a stated σ widens their intervals by ≈ 2σ"""
     current_offset_std_a: NonNegative = 0.01
     current_noise_std_a: Positive = 0.02
     """one current reading's noise: the weight of the rear chopper's current readings"""
