@@ -569,6 +569,7 @@ def test_an_ambient_offset_moves_its_nuisance_not_the_motor(true_run):
         assert -0.65 <= offset.value <= -0.35, (motor, offset)
     _assert_honest(cal, motors)
     assert "ambient offset" in cal.text()
+    assert "current measurement's gain is taken as exact" in cal.text()  # and said so
 
 
 def _robot_with(tmp_path, **accuracy: float):
@@ -590,6 +591,7 @@ def test_a_current_gain_stated_in_the_robot_file_widens_the_intervals(true_run, 
         cols[f"current_rms_{motor}_a"] = cols[f"current_rms_{motor}_a"] * 1.02
     cal = calibrate([LogTable("gain", cols, 25.0)], _robot_with(tmp_path, current_gain_std=0.02))
     assert "current_gain" in {n.name for n in cal.reports["front"].fit.nuisances}
+    assert "gain is taken as exact" not in cal.text()
     _assert_honest(cal, motors)
 
 

@@ -252,6 +252,12 @@ def _nuisance_lines(f: MotorFit) -> list[str]:
             )
             + "."
         )
+    if "current_gain" not in {n.name for n in f.nuisances}:
+        lines.append(
+            "The current measurement's gain is taken as exact ([sensor_accuracy] "
+            "current_gain_std = 0): the values are relative to it (a gain g scales R_th by "
+            "(1+g)², C and I_0 by 1/(1+g)², and the flange cannot tell)."
+        )
     return [*lines, ""]
 
 
