@@ -248,6 +248,13 @@ class _Problem:
         return np.concatenate(parts) if parts else np.zeros(0)
 
 
+def _no_chopper(segments: list[Segment], motor: str) -> ChopperLoop:
+    """A placeholder loop for segments without chopped rows (it is never evaluated there)."""
+    if any(seg.motors[motor].chopped_rows().any() for seg in segments):
+        raise ValueError(f"{motor}: the log has chopped rows: fit_motor needs the chopper loop")
+    return ChopperLoop(1.0, 1e-3, 0.01, 1e-4, 1.0)
+
+
 def fit_motor(
     motor: str,
     segments: list[Segment],
@@ -270,7 +277,7 @@ def fit_motor(
         [_rows(seg, motor, fit_fraction) for seg in segments],
         datasheet,
         housing_ambient_factor,
-        loop if loop is not None else ChopperLoop(1.0, 1e-3, 0.01, 1e-4, 0.95),
+        loop if loop is not None else _no_chopper(segments, motor),
         sensor.time_constant_s,
         max(_sensor_std_k(sensor), 1e-3),
         max(thermometer_std_k, 1e-3),
