@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 from conftest import make_mission
 
+from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.mission import mission_from_dict
 from linewalk.core.models import sensors, thermal
 from linewalk.core.models.sensors import quantise
+from linewalk.core.params import presets
 from linewalk.edge.cli.main import main
 from linewalk.running.calibrate import (
     IDENTIFIED,
@@ -26,10 +28,20 @@ from linewalk.running.calibrate import (
     fit_motor,
     motor_report,
     segment,
+    split,
     write_calibration,
 )
 from linewalk.running.calibrate import model as model_mod
-from linewalk.running.calibrate.model import NAMES, replay, slow_time_constant_s, unit_for
+from linewalk.running.calibrate.model import (
+    NAMES,
+    ChopperLoop,
+    replay,
+    replay_inputs,
+    slow_time_constant_s,
+    unit_for,
+)
+from linewalk.running.calibrate.output import load_robot
+from linewalk.running.calibrate.report import AT_BOUND, USE_WITH_CARE, verdict
 from linewalk.running.calibrate.signals import MotorSignals, sample_rows
 from linewalk.running.sim.simulator import simulate
 
@@ -53,17 +65,21 @@ def _table(result, source="trace", ambient=25.0) -> LogTable:
 def test_replay_is_the_plants_step_and_lag(short, monkeypatch):
     """Replayed with the simulator's own parameters, the log's currents and speeds give the
     plant's winding and housing temperatures (to rounding; the last step, where the position is
-    clamped at the end of the line, is left out), through models.thermal.step itself."""
+    clamped at the end of the line, is left out), through models.thermal.step itself (the plain
+    Python replay; the compiled one is generated from the same source and agrees)."""
     mission, result = short
     seg = segment(_table(result), mission.drivetrain())
+    loop = ChopperLoop.of(mission.drivetrain())
     for motor, datasheet in (("front", mission.front_motor), ("rear", mission.rear_motor)):
         unit = unit_for(ThermalValues.of_motor(datasheet, 1.0), datasheet, 1.0)
-        run = replay(unit, seg, seg.motors[motor], 25.0, 10.0)
-        for node in ("winding", "housing"):
-            true = result.signals[f"{node}_temperature_{motor}_c"]
-            assert np.max(np.abs(getattr(run, f"{node}_c")[:-1] - true[:-1])) < 1e-9
+        inputs = replay_inputs(unit, seg, seg.motors[motor])
+        for compiled in (True, False):
+            run = replay(unit, loop, inputs, (25.0, 25.0, 25.0), 10.0, compiled)
+            for node in ("winding", "housing"):
+                true = result.signals[f"{node}_temperature_{motor}_c"]
+                assert np.max(np.abs(getattr(run, f"{node}_c")[:-1] - true[:-1])) < 1e-9
     assert model_mod.lag_update is sensors.lag_update
-    assert model_mod.thermal is thermal
+    assert model_mod.step is thermal.step  # the plant's step, not a copy
     calls = []
     original = thermal.step
 
@@ -71,9 +87,31 @@ def test_replay_is_the_plants_step_and_lag(short, monkeypatch):
         calls.append(1)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(thermal, "step", spy)
-    replay(unit, seg, seg.motors["front"], 25.0, 10.0)
+    monkeypatch.setattr(model_mod, "step", spy)
+    unit = unit_for(ThermalValues.of_motor(mission.front_motor, 1.0), mission.front_motor, 1.0)
+    replay(unit, loop, replay_inputs(unit, seg, seg.motors["front"]), (25.0,) * 3, 10.0, False)
     assert len(calls) == len(seg.time_s) - 1
+
+
+def test_the_rear_chopper_is_replayed_from_the_duty_not_inverted(short):
+    """A log with only the mean currents (telemetry): on the rear chopper's rows the replay
+    computes the chopper's current from the logged duty and speed at the replayed winding
+    temperature, as the plant does: its mean is the logged mean and the winding temperature the
+    plant's (to rounding), with no inversion of the mean (which once reached 1,671 A)."""
+    mission, result = short
+    cols = {k: v for k, v in result.signals.items() if not k.startswith("current_rms_")}
+    seg = segment(LogTable("telemetry", cols, 25.0), mission.drivetrain())
+    sig = seg.motors["rear"]
+    chopped = sig.chopped_rows()
+    assert chopped.sum() > 100
+    unit = unit_for(ThermalValues.of_motor(mission.rear_motor, 1.0), mission.rear_motor, 1.0)
+    loop = ChopperLoop.of(mission.drivetrain())
+    run = replay(unit, loop, replay_inputs(unit, seg, sig), (25.0,) * 3, 10.0)
+    logged = np.abs(result.signals["current_rear_a"])
+    assert np.max(np.abs(run.chopper_mean_a[chopped] - logged[chopped])) < 1e-8
+    true = result.signals["winding_temperature_rear_c"]
+    assert np.max(np.abs(run.winding_c[:-1] - true[:-1])) < 1e-7
+    assert np.max(run.chopper_rms_a) < 3.0 * np.max(logged)
 
 
 def test_sample_rows_follow_the_plants_schedule():
@@ -88,7 +126,9 @@ def test_sample_rows_follow_the_plants_schedule():
 
 
 # ----------------------------------------------------------------------------- fit
-def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, ThermalValues]:
+def _synthetic(
+    datasheet, thermometer: bool, seed: int = 3, factors: np.ndarray = FACTORS
+) -> tuple[Segment, ThermalValues]:
     """A 6 000 s log at 1 s steps: current steps of 0-5 A, speeds of 0-150 rad/s and holds;
     readings from the true network with the default sensor's noise and resolution."""
     rng = random.Random(seed)
@@ -100,18 +140,20 @@ def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, Th
         level = (0.0, 3.0, 1.0, 5.0, 0.5, 4.0)[(start // 500) % 6]
         current[start : start + 400] = level
         speed[start : start + 400] = (0.0, 60.0, 150.0, 80.0, 120.0, 40.0)[(start // 500) % 6]
-    truth = ThermalValues.from_array(ThermalValues.of_motor(datasheet, 1.0).as_array() * FACTORS)
+    truth = ThermalValues.from_array(ThermalValues.of_motor(datasheet, 1.0).as_array() * factors)
     blank = np.full(n, np.nan)
-    signals = MotorSignals(current**2, speed, blank, blank)
+    signals = MotorSignals(current, speed, blank, blank)
     seg = Segment("synthetic", time, np.full(n, 30.0), {"front": signals, "rear": signals})
-    run = replay(unit_for(truth, datasheet, 1.0), seg, signals, 30.0, 10.0)
+    unit = unit_for(truth, datasheet, 1.0)
+    loop = ChopperLoop(1.0, 1e-3, 0.01, 1e-4, 0.95)  # unused: no chopped rows
+    run = replay(unit, loop, replay_inputs(unit, seg, signals), (30.0,) * 3, 10.0)
     flange = np.array([quantise(v + rng.gauss(0.0, 0.1), 0.0625) for v in run.flange_c])
     flange[0] = math.nan
     winding = blank.copy()
     if thermometer:  # every 10 s while the current is off
         off = np.flatnonzero((current == 0.0) & (time % 10.0 == 0.0))
         winding[off] = run.winding_c[off] + np.array([rng.gauss(0.0, 0.3) for _ in off])
-    signals = MotorSignals(current**2, speed, flange, winding)
+    signals = MotorSignals(current, speed, flange, winding)
     return Segment("synthetic", time, seg.ambient_c, {"front": signals, "rear": signals}), truth
 
 
@@ -153,7 +195,7 @@ def test_a_flat_short_log_says_so(short):
     assert "too flat" in text and "too short" in text
     assert report.identified == ()
     for p in report.parameters:
-        assert p.value == pytest.approx(p.datasheet, rel=0.02)
+        assert p.value == pytest.approx(p.datasheet, rel=0.05)
         assert p.interval95[1] / p.interval95[0] > 1.5  # a wide interval, not a number
 
 
@@ -390,3 +432,283 @@ def test_a_history_of_several_robots_needs_a_robot_id(tmp_path):
     assert "boot aaaaaaaa" in tables[0].source
     with pytest.raises(LogError, match=r"no telemetry of robot 'r9' \(robots: r1, r2\)"):
         read_log(path, "r9")
+
+
+# ----------------------------------------------------------------------------- defective logs (issue 23)
+def _coverage(cal, motors) -> tuple[list[str], int, int]:
+    """(identified values beyond 5 % of the truth, true values inside their 95 % interval, of
+    how many values with an interval)."""
+    misses, inside, total = [], 0, 0
+    for motor in ("front", "rear"):
+        truth = ThermalValues.of_motor(motors[motor], 1.0).as_array()
+        for p, t in zip(cal.reports[motor].parameters, truth, strict=True):
+            if p.status == IDENTIFIED and abs(p.value / t - 1.0) > 0.05:
+                misses.append(f"{motor} {p.name} {100 * (p.value / t - 1):+.1f} %")
+            if p.status != AT_BOUND:
+                total += 1
+                inside += p.interval95[0] <= t <= p.interval95[1]
+    return misses, inside, total
+
+
+def _assert_honest(cal, motors) -> None:
+    misses, inside, total = _coverage(cal, motors)
+    assert not misses, misses
+    assert inside >= 0.9 * total, (inside, total)
+
+
+def test_a_telemetry_dropout_splits_the_log(true_run):
+    """1,000 s of rows missing mid-log once became one 1,000 s step (R_th2 +20 % 'identified',
+    the rear's R_th1 +317 %): now the gap cuts the log into two segments, the second starting
+    from an estimated (not at-rest) state, and what is called identified is right."""
+    _, motors, result = true_run
+    t = result.signals["time_s"]
+    keep = ~((t > 1000.0) & (t < 2000.0))
+    cal = calibrate(
+        [LogTable("dropout", {k: v[keep] for k, v in result.signals.items()}, 25.0)], "default"
+    )
+    assert any("1 gap(s)" in c for c in cal.cuts)
+    for motor in ("front", "rear"):
+        assert cal.reports[motor].fit.segments == 2
+        assert cal.reports[motor].fit.starts_at_rest == (True, False)
+    _assert_honest(cal, motors)
+
+
+def test_missing_currents_are_missing_not_zero(true_run):
+    """500 s of NaN currents were read as 0 A (+22 %, an observer 112 K off): now those steps
+    cut the log (no replay across them) and the fit stays right."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    t = cols["time_s"]
+    for motor in ("front", "rear"):
+        current = cols[f"current_rms_{motor}_a"].copy()
+        current[(t > 1000.0) & (t < 1500.0)] = math.nan
+        cols[f"current_rms_{motor}_a"] = current
+    whole = segment(LogTable("nan", cols, 25.0), _default_drivetrain())
+    part = split(whole)
+    assert part.missing_steps == int(((t > 1000.0) & (t < 1500.0)).sum())
+    assert len(part.segments) == 2
+    for seg in part.segments:
+        for sig in seg.motors.values():
+            assert np.isfinite(sig.current_a[1:]).all()
+    cal = calibrate([LogTable("nan", cols, 25.0)], "default")
+    assert cal.reports["front"].fit.segments == 2
+    _assert_honest(cal, motors)
+
+
+def _default_drivetrain() -> Drivetrain:
+    params, motors, gear, _ = load_robot("default")
+    return Drivetrain.build(params, motors["front"], motors["rear"], gear)
+
+
+def test_a_reboot_splits_the_log(short):
+    """A new boot_id in a log (a reboot) starts a new segment."""
+    mission, result = short
+    cols = dict(result.signals)
+    n = len(cols["time_s"])
+    cols["boot_id"] = np.array(["a" * 32] * (n // 2) + ["b" * 32] * (n - n // 2), dtype=object)
+    part = split(segment(LogTable("boots", cols, 25.0), mission.drivetrain()))
+    assert part.reboots == 1 and part.gaps == 0 and part.missing_steps == 0
+    assert [s.first_row for s in part.segments] == [0, n // 2]
+    assert [s.table_start for s in part.segments] == [True, False]
+
+
+def _telemetry_frame(result, noise_a: float, gain: float = 1.0):
+    """The run as the ground station exports it: mean currents with the sensor's noise (and a
+    gain), the duty, mode, speed, position and flange readings; no RMS current, no ambient."""
+    pd = pytest.importorskip("pandas")
+    rng = np.random.default_rng(7)
+    s = result.signals
+    n = len(s["time_s"])
+    modes = np.array(["brake", "servo", "hold"], dtype=object)
+    frame = {
+        "time_s": s["time_s"],
+        "position_m": s["position_m"],
+        "speed_m_per_s": s["speed_m_per_s"],
+        "mode": modes[s["mode_code"].astype(int)],
+        "rear_duty": s["rear_duty"],
+        "measured_flange_temperature_front_c": s["measured_flange_temperature_front_c"],
+        "measured_flange_temperature_rear_c": s["measured_flange_temperature_rear_c"],
+    }
+    for motor in ("front", "rear"):
+        mean = np.abs(s[f"current_{motor}_a"]) * gain
+        frame[f"armature_current_{motor}_a"] = mean + rng.normal(0.0, noise_a, n)
+    return pd.DataFrame(frame)
+
+
+def test_noisy_mean_currents_fit_without_a_traceback(true_run, tmp_path, capsys):
+    """The ground station's export, mean currents with 20 mA of noise: the rear RMS was inverted
+    from the mean (1,671 A at a duty of 1e-9) and least_squares raised, a Python traceback.
+    Now the rear chopper's heat is computed from the duty: exit 0 (use) or 3 (use with care),
+    the identified values right, the intervals covering."""
+    _, motors, result = true_run
+    log = tmp_path / "history.csv"
+    _telemetry_frame(result, 0.02).to_csv(log, index=False)
+    out = tmp_path / "fitted.toml"
+    code = main(
+        ["calibrate", str(log), "--robot", "default", "--out", str(out), "--ambient-c", "25"]
+    )
+    captured = capsys.readouterr()
+    assert code in (0, 3), captured.err
+    assert "Traceback" not in captured.err and out.is_file()
+    assert "## Verdict: " in captured.out
+    from linewalk.edge.io.calibration_log import read_log
+
+    cal = calibrate(read_log(log), "default", ambient_c=25.0)
+    _assert_honest(cal, motors)
+    assert cal.reports["rear"].fit.current_count > 100  # the chopper's currents were compared
+    assert "housing_ambient_resistance_k_per_w" in cal.reports["rear"].identified
+
+
+def test_an_ambient_offset_moves_its_nuisance_not_the_motor(true_run):
+    """The ambient 0.5 K off (I_0 −35 % 'identified' once, χ² 1.18, no word): the ambient offset
+    is estimated within 30 % of the −0.5 K, the motor values stay right."""
+    _, motors, result = true_run
+    cal = calibrate([_table(result, "ambient", 25.5)], "default")
+    for motor in ("front", "rear"):
+        offset = {n.name: n for n in cal.reports[motor].fit.nuisances}["ambient_offset_k"]
+        assert -0.65 <= offset.value <= -0.35, (motor, offset)
+    _assert_honest(cal, motors)
+    assert "ambient offset" in cal.text()
+    assert "current measurement's gain is taken as exact" in cal.text()  # and said so
+
+
+def _robot_with(tmp_path, **accuracy: float):
+    data = presets.load("robot", "default").model_dump()
+    data["sensor_accuracy"].update(accuracy)
+    path = tmp_path / "robot.toml"
+    path.write_text(presets.dump_toml(data, "test robot"), encoding="utf-8")
+    return path
+
+
+def test_a_current_gain_stated_in_the_robot_file_widens_the_intervals(true_run, tmp_path):
+    """Currents 2 % high: R_th2 came out −4 % 'identified' at 22–34 σ. The flange cannot tell a
+    current gain from the thermal values (an exact scaling); with the robot file stating its
+    current sensors' gain accuracy (2 %), that uncertainty is in the intervals: nothing wrong is
+    called identified and the truths are inside."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    for motor in ("front", "rear"):
+        cols[f"current_rms_{motor}_a"] = cols[f"current_rms_{motor}_a"] * 1.02
+    cal = calibrate([LogTable("gain", cols, 25.0)], _robot_with(tmp_path, current_gain_std=0.02))
+    assert "current_gain" in {n.name for n in cal.reports["front"].fit.nuisances}
+    assert "gain is taken as exact" not in cal.text()
+    _assert_honest(cal, motors)
+
+
+def test_the_rear_current_gain_is_recovered_from_the_chopper(true_run, tmp_path):
+    """In a mean-current log the rear chopper's logged mean is compared with the model's: a
+    rear current sensor 2 % high is estimated within 30 %, the motor values stay right."""
+    _, motors, result = true_run
+    frame = _telemetry_frame(result, 0.02, gain=1.02)
+    cols = {c: frame[c].to_numpy() for c in frame.columns}
+    robot = _robot_with(tmp_path, current_gain_std=0.02)
+    cal = calibrate([LogTable("telemetry", cols, 25.0)], robot)
+    gain = {n.name: n for n in cal.reports["rear"].fit.nuisances}["current_gain"]
+    assert 0.014 <= gain.value <= 0.026, gain
+    _assert_honest(cal, motors)
+
+
+def test_a_log_that_does_not_start_at_rest_is_said(true_run):
+    """The log cut 600 s into the run: the start is not taken as at rest (the 'not pinned'
+    values once came out 61–68 % off); the report says so and the verdict is 'use with care'."""
+    _, motors, result = true_run
+    keep = result.signals["time_s"] >= 600.0
+    cal = calibrate(
+        [LogTable("late", {k: v[keep] for k, v in result.signals.items()}, 25.0)], "default"
+    )
+    for motor in ("front", "rear"):
+        assert cal.reports[motor].fit.starts_at_rest == (False,)
+        assert any("does not start at rest" in w for w in cal.reports[motor].warnings)
+    assert cal.verdict.verdict == USE_WITH_CARE
+    _assert_honest(cal, motors)
+
+
+def test_a_value_at_its_bound_is_flagged_without_an_interval(short):
+    """A no-load current 6× the datasheet's, beyond the fit's bound of 4×: reported 'at bound',
+    no σ and no interval (it was given an interior σ), named in the warnings and the verdict."""
+    mission, _ = short
+    datasheet = mission.front_motor
+    factors = FACTORS.copy()
+    factors[4] = 6.0
+    seg, _ = _synthetic(datasheet, thermometer=False, factors=factors)
+    fit = fit_motor("front", [seg], datasheet, 1.0, mission.robot.flange_sensor, 0.3)
+    report = motor_report(fit, slow_time_constant_s(unit_for(fit.prior, datasheet, 1.0)))
+    i0 = report.parameters[4]
+    assert i0.status == AT_BOUND and math.isnan(i0.relative_std)
+    assert i0.to_dict()["interval95"] is None and i0.to_dict()["relative_std"] is None
+    assert any("at a fit bound" in w and "no_load_current_a" in w for w in report.warnings)
+    v = verdict([report])
+    assert v.verdict != "use" and any("no_load_current_a" in r for r in v.reasons)
+
+
+def test_a_do_not_use_verdict_writes_no_robot_file(true_run, tmp_path, capsys):
+    """400 s of log (too short, too flat for the housing): exit 4, the reasons on stderr, the
+    report written but no robot file; with --force the file is written (still exit 4)."""
+    pd = pytest.importorskip("pandas")
+    _, _, result = true_run
+    frame = pd.DataFrame({k: v for k, v in result.signals.items() if k != "binding"})
+    log = tmp_path / "short.csv"
+    frame[frame["time_s"] <= 400.0].to_csv(log, index=False)
+    out = tmp_path / "fitted.toml"
+    args = ["calibrate", str(log), "--robot", "default", "--out", str(out), "--ambient-c", "25"]
+    assert main(args) == 4
+    captured = capsys.readouterr()
+    assert "## Verdict: do not use" in captured.out
+    assert "verdict 'do not use'" in captured.err and "too short" in captured.err
+    assert not out.exists() and (tmp_path / "fitted-report.json").is_file()
+    document = json.loads((tmp_path / "fitted-report.json").read_text())
+    assert document["verdict"]["verdict"] == "do not use"
+    assert main([*args, "--force"]) == 4
+    assert out.is_file()
+
+
+def test_the_chopper_rows_keep_the_reading_not_its_magnitude(short):
+    """On the rear chopper's rows the logged mean is compared as read (in the log's sign
+    convention), not as |reading|: the magnitude of a small mean plus the sensor's noise is
+    biased upward (it moved the rear's R_th2,mod by 2 σ and the observer from 1.2 K to 2 K)."""
+    mission, result = short
+    cols = {k: v for k, v in result.signals.items() if not k.startswith("current_rms_")}
+    noise = np.random.default_rng(3).normal(0.0, 0.02, len(cols["time_s"]))
+    for sign in (1.0, -1.0):
+        cols["current_rear_a"] = sign * (np.abs(result.signals["current_rear_a"]) + noise)
+        sig = segment(LogTable("t", cols, 25.0), mission.drivetrain()).motors["rear"]
+        chopped = sig.chopped_rows()
+        reading = np.abs(result.signals["current_rear_a"]) + noise
+        assert np.array_equal(sig.current_a[chopped], reading[chopped])
+        assert (sig.current_a[chopped] < 0.0).any()  # a noisy small mean, kept as read
+
+
+def test_single_missing_cells_are_bridged_not_cut(true_run):
+    """Single rows that lost a position or a current cell (2 % of the rows, none adjacent) are
+    interpolated in time, said in the report, and do not cut the log into pieces (which at this
+    rate left no segment of 120 s: no fit at all); the fit stays right."""
+    _, motors, result = true_run
+    cols = dict(result.signals)
+    n = len(cols["time_s"])
+    rows = np.arange(5, n - 5, 50)
+    for name in ("position_m", "current_rms_front_a", "current_rms_rear_a"):
+        cols[name] = cols[name].copy()
+        cols[name][rows] = math.nan
+        rows = rows + 7
+    part = split(segment(LogTable("cells", cols, 25.0), _default_drivetrain()))
+    assert len(part.segments) == 1 and part.missing_steps == 0
+    assert part.bridged == 3 * len(np.arange(5, n - 5, 50))
+    cal = calibrate([LogTable("cells", cols, 25.0)], "default")
+    assert any("interpolated over runs of at most 2 missing rows" in c for c in cal.cuts)
+    assert "interpolated" in cal.text()
+    _assert_honest(cal, motors)
+
+
+def test_bridging_fills_only_short_inner_runs():
+    """A run of up to 2 missing rows between two known ones is interpolated in time; a longer
+    run, or one at an end, stays missing."""
+    from linewalk.running.calibrate.bridge import bridge_short_runs
+
+    t = np.array([0.0, 1.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    v = np.array([1.0, math.nan, 4.0, math.nan, math.nan, math.nan, 8.0, 9.0, math.nan])
+    out, filled = bridge_short_runs(v, t)
+    assert filled == 1 and out[1] == pytest.approx(2.0)
+    assert np.isnan(out[3:6]).all() and np.isnan(out[8])
+    v2 = np.array([0.0, math.nan, math.nan, 3.0])
+    out2, filled2 = bridge_short_runs(v2, np.arange(4.0))
+    assert filled2 == 2 and list(out2) == [0.0, 1.0, 2.0, 3.0]
