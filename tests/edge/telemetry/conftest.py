@@ -305,6 +305,8 @@ def start_robot(
         on_record=link.wake,
     )
     link.on_command = runtime.on_command
+    link.settings = runtime.operator.settings
+    runtime.operator.on_settings = link.announce_status
     link.start()
     worker = threading.Thread(target=runtime.run, daemon=True)
     worker.start()

@@ -27,10 +27,19 @@ def verifier(last: int = -1, now: float = NOW) -> CommandVerifier:
 
 def test_signed_command_is_accepted_once() -> None:
     v = verifier()
-    payload = sign_command(KEY, "r1", "stop", 5, now_unix_s=NOW)
-    assert v.verify(payload)["command"] == "stop"
+    payload = sign_command(KEY, "r1", "resume", 5, now_unix_s=NOW)
+    assert v.verify(payload).name == "resume"
     with pytest.raises(CommandRejected, match="replay: counter 5 <= last accepted 5"):
         v.verify(payload)
+
+
+def test_a_replayed_stop_is_honoured_but_its_counter_is_not_kept_again() -> None:
+    """Replaying a stop can only stop the robot again; the counter stays where it was."""
+    v = verifier()
+    payload = sign_command(KEY, "r1", "stop", 5, now_unix_s=NOW)
+    assert v.verify(payload).kept_counter == 5
+    again = v.verify(payload)
+    assert again.name == "stop" and again.kept_counter is None and v.last_counter == 5
 
 
 def _tamper(payload: bytes, **over: object) -> bytes:
@@ -64,8 +73,8 @@ def _tamper(payload: bytes, **over: object) -> bytes:
             lambda: sign_command(KEY, "r1", "stop", 9, now_unix_s=NOW, lifetime_s=3600),
             "lifetime 3600 s exceeds",
         ),
-        (lambda: sign_command(KEY, "r1", "stop", 9, now_unix_s=NOW + 600), "in the future"),
-        (lambda: sign_command(KEY, "r1", "stop", 3, now_unix_s=NOW), "replay"),
+        (lambda: sign_command(KEY, "r1", "resume", 9, now_unix_s=NOW + 600), "in the future"),
+        (lambda: sign_command(KEY, "r1", "resume", 3, now_unix_s=NOW), "replay"),
         (
             lambda: sign_command(
                 KEY, "r1", "stop", 9, now_unix_s=NOW, temperature_difference_limit_k=3.0
@@ -157,7 +166,7 @@ def test_change_temperature_difference_limit(
 def test_every_rejection_is_logged_and_recorded(
     runtime: RobotRuntime, caplog: pytest.LogCaptureFixture
 ) -> None:
-    good = sign_command(KEY, "r1", "stop", 10)
+    good = sign_command(KEY, "r1", "resume", 10)
     with caplog.at_level(logging.WARNING, logger="linewalk.edge.runtime"):
         runtime.on_command(good)
         runtime.on_command(good)  # replay

@@ -72,6 +72,7 @@ def test_every_field_spells_its_unit_or_is_dimensionless() -> None:
         "robot_id",
         "boot_id",
         "online",
+        "operator_stop",
         "mission",
         "tower_ids",
         "stored_sequence_ranges",

@@ -249,6 +249,8 @@ def _robot_run(
                 robot_id,
             )
         link.on_command = runtime.on_command
+        link.settings = runtime.operator.settings
+        runtime.operator.on_settings = link.announce_status
         link.start()
         if stop.is_set():
             runtime.stop()

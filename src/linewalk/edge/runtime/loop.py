@@ -7,40 +7,32 @@
                   outbox.append(telemetry record); alarms on their rising edge
 
 The controller object is the one the simulator uses (``build_controller``); it runs unchanged.
-Operator commands arrive on the MQTT thread, are verified there (signature, expiry, counter) and
-queued; the control loop applies them at the start of its next period, so the controller is only
-ever touched by the loop's own thread. An accepted ``stop`` is written to the outbox database (with
-the command counter, in one transaction) before it is queued, so it survives a crash, a kill or a
-reboot: a runtime opened on that outbox starts held (``safety = operator_stop``) until an
-authenticated ``resume``.
+Operator commands (:mod:`linewalk.edge.runtime.operator`) arrive on the MQTT thread, are verified
+there and queued; the control loop applies them at the start of its next period. What they set
+(the operator stop, ΔT_max) is kept in the outbox database and in force across restarts.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import queue
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from pydantic import ValidationError
-
 from linewalk.control.closed_loop import ClosedLoop, frozen_heap
-from linewalk.control.safety.supervised import Supervised
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
-from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import Command, Measurement
 from linewalk.core.mission import Mission, estimator_name
-from linewalk.core.vocabulary import Binding, EventKind
+from linewalk.core.vocabulary import EventKind
 from linewalk.edge.runtime.hardware import Hardware
 from linewalk.edge.runtime.loop_records import RuntimeRecords, alarm_item
 from linewalk.edge.runtime.loop_records import line_profile as line_profile
+from linewalk.edge.runtime.operator import CommandCounts, OperatorCommands, OperatorGate
 from linewalk.edge.runtime.plausibility import MeasurementCheck
-from linewalk.edge.telemetry.commands import CommandRejected, CommandVerifier
+from linewalk.edge.telemetry.commands import CommandRanges
 from linewalk.edge.telemetry.outbox import Outbox
-from linewalk.edge.telemetry.schema import COMMANDS
 from linewalk.running.sim.simulator import (
     build_controller,
     build_estimator,
@@ -50,40 +42,25 @@ from linewalk.running.sim.simulator import (
 
 log = logging.getLogger("linewalk.edge.runtime")
 
-COMMAND_COUNTER_KEY = "last_command_counter"
-#: 1 while an operator stop is in force (kept in the outbox database across restarts)
-OPERATOR_STOP_KEY = "operator_stop"
-#: below this fraction of the clamp's engage speed the gate engages the clamp (as the controller)
-CLAMP_SPEED_FRACTION = 0.8
-
-
-class OperatorGate:
-    """Wraps the mission controller: after an operator ``stop`` it brakes to standstill in servo
-    mode (speed setpoint 0), then holds on the clamp until ``resume``."""
-
-    def __init__(self, controller: Supervised) -> None:
-        self.controller = controller
-        self.stopped = False
-
-    def step(self, t_s: float, m: Measurement, est: WindingEstimate) -> Command:
-        if not self.stopped or self.controller.supervisor.halt is not None:
-            # a supervisor's halt (a hardware fault: its speed may be unknown) comes first
-            return self.controller.step(t_s, m, est)
-        clamp_speed = self.controller.safety.clamp_speed_m_per_s
-        if m.clamped or abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * clamp_speed:
-            return Command(Mode.HOLD, binding=Binding.OPERATOR_STOP)
-        return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=Binding.OPERATOR_STOP)
-
 
 @dataclass(slots=True)
 class RuntimeStats:
     steps: int = 0
     overruns: int = 0  # periods that ended later than their real-time deadline
-    commands_accepted: int = 0
-    commands_rejected: int = 0
+    commands: CommandCounts = dataclasses.field(default_factory=CommandCounts)
+
+    @property
+    def commands_accepted(self) -> int:
+        return self.commands.accepted
+
+    @property
+    def commands_rejected(self) -> int:
+        return self.commands.rejected
 
 
 class RobotRuntime(RuntimeRecords):
+    gate: OperatorGate
+
     def __init__(
         self,
         mission: Mission,
@@ -99,6 +76,7 @@ class RobotRuntime(RuntimeRecords):
         on_record: Callable[[], None] | None = None,
         clock: Callable[[], float] = time.time,
         check_twin: bool = False,
+        command_ranges: CommandRanges | None = None,
     ) -> None:
         cfg = mission.config
         if cfg.optimal.plan_clock != "threaded":
@@ -131,152 +109,37 @@ class RobotRuntime(RuntimeRecords):
         self.plausibility = MeasurementCheck(
             mission.line.total_arc_length_m, mission.robot.max_speed_m_per_s
         )
-        #: an operator stop from an earlier boot still in force (alarmed once the loop starts)
-        self.restored_stop = outbox.get_meta(OPERATOR_STOP_KEY, 0) == 1
-        self.gate.stopped = self.restored_stop
-        self.stats = RuntimeStats()
-        self.verifier = (
-            None
-            if command_key is None
-            else CommandVerifier(
-                robot_id,
-                command_key,
-                outbox.get_meta(COMMAND_COUNTER_KEY, -1),
-                self._persist,
-                clock,
-            )
-        )
-        self._commands: queue.Queue[dict[str, Any]] = queue.Queue()
+        self.t_s = 0.0
+        self.operator = self._operator(command_key, command_ranges or CommandRanges(), clock)
+        self.stats = RuntimeStats(commands=self.operator.counts)
         self._stop = threading.Event()
         self._edges: dict[str, bool] = {}
-        self.t_s = 0.0
         self.finished = ""
         #: the check before departure also runs the twin (thermal stops, energy), not only the
         #: supervisor's envelope; its result once run
         self.check_twin = check_twin
         self.check_result: Any = None
 
-    # ------------------------------------------------------------ commands (MQTT thread)
-    def _persist(self, cmd: dict[str, Any]) -> None:
-        """Make an accepted command durable before it is applied: its counter (against replay)
-        and, for stop/resume, whether the robot is held (one transaction)."""
-        values = {COMMAND_COUNTER_KEY: int(cmd["counter"])}
-        if cmd["command"] in ("stop", "resume"):
-            values[OPERATOR_STOP_KEY] = int(cmd["command"] == "stop")
-        self.outbox.set_meta_many(values)
+    # ------------------------------------------------------------ commands
+    def _operator(
+        self, command_key: bytes | None, ranges: CommandRanges, clock: Callable[[], float]
+    ) -> OperatorCommands:
+        """The operator's commands on this runtime (the settings of an earlier boot restored)."""
+        return OperatorCommands(
+            self.robot_id,
+            self.outbox,
+            self.gate,
+            self.controller,
+            command_key=command_key,
+            ranges=ranges,
+            clock=clock,
+            time_s=lambda: self.t_s,
+            notify=self._notify,
+        )
 
     def on_command(self, payload: bytes) -> None:
-        if self.verifier is None:
-            self._reject(CommandRejected("this robot has no command key: commands are off"))
-            return
-        try:
-            cmd = self.verifier.verify(payload)
-        except CommandRejected as error:
-            self._reject(error)
-            return
-        self._commands.put(cmd)
-
-    def _reject(self, error: CommandRejected) -> None:
-        self.stats.commands_rejected += 1
-        log.warning(
-            "robot %s: command %s (counter %d) rejected: %s",
-            self.robot_id,
-            error.command,
-            error.counter,
-            error.reason,
-        )
-        t = self.t_s
-        self.outbox.append_many(
-            [
-                (
-                    "command_result",
-                    {
-                        "command": error.command if error.command in COMMANDS else "unknown",
-                        "counter": error.counter,
-                        "accepted": False,
-                        "reason": error.reason[:200],
-                    },
-                    t,
-                ),
-                (
-                    "alarm",
-                    {
-                        "alarm": EventKind.COMMAND_REJECTED.value,
-                        "position_m": None,
-                        "reason": f"{error.command}: {error.reason}"[:200],
-                    },
-                    t,
-                ),
-            ]
-        )
-        self._notify()
-
-    def _apply(self, cmd: dict[str, Any], m: Measurement) -> None:
-        name = cmd["command"]
-        reason = ""
-        alarm: tuple[EventKind, str] | None = None
-        if name == "stop":
-            self.gate.stopped = True
-            alarm = (EventKind.OPERATOR_STOP, "stop commanded from the ground")
-        elif name == "resume":
-            self.gate.stopped = False
-            alarm = (EventKind.OPERATOR_RESUME, "resume commanded from the ground")
-        else:
-            policy = getattr(self.controller, "policy", None)
-            value = cmd["temperature_difference_limit_k"]
-            if not isinstance(policy, PaperPolicy):
-                reason = f"strategy {self.controller.name!r} has no ΔT_max"
-            else:
-                try:
-                    new = PaperStrategyParams.model_validate(
-                        {**policy.params.model_dump(), "temperature_difference_limit_k": value}
-                    )
-                    policy.params = policy.params.model_copy(
-                        update={
-                            "temperature_difference_limit_k": new.temperature_difference_limit_k
-                        }
-                    )
-                except ValidationError as error:
-                    reason = "; ".join(
-                        e["msg"].removeprefix("Value error, ") for e in error.errors()
-                    )
-        accepted = not reason
-        if accepted:
-            self.stats.commands_accepted += 1
-            log.info(
-                "robot %s: command %s (counter %d) applied", self.robot_id, name, cmd["counter"]
-            )
-        else:
-            self.stats.commands_rejected += 1
-            log.warning(
-                "robot %s: command %s (counter %d) rejected: %s",
-                self.robot_id,
-                name,
-                cmd["counter"],
-                reason,
-            )
-            alarm = (EventKind.COMMAND_REJECTED, f"{name}: {reason}")
-        items: list[tuple[str, dict[str, Any], float]] = [
-            (
-                "command_result",
-                {
-                    "command": name,
-                    "counter": cmd["counter"],
-                    "accepted": accepted,
-                    "reason": reason[:200],
-                },
-                self.t_s,
-            )
-        ]
-        if alarm is not None:
-            items.append(
-                (
-                    "alarm",
-                    {"alarm": alarm[0].value, "reason": alarm[1][:200], "position_m": m.position_m},
-                    self.t_s,
-                )
-            )
-        self.outbox.append_many(items)
+        """A command's payload, as it came from the broker (called on the MQTT thread)."""
+        self.operator.on_command(payload)
 
     # ------------------------------------------------------------ loop
     def stop(self) -> None:
@@ -336,26 +199,14 @@ class RobotRuntime(RuntimeRecords):
             ("telemetry", self.telemetry(loop.measurement, loop.estimate, loop.command), self.t_s),
             self.departure_check(),
         ]
-        if self.restored_stop:
-            first.append(
-                alarm_item(
-                    EventKind.OPERATOR_STOP,
-                    "held: an operator stop from "
-                    "before this start is in force until an authenticated "
-                    "resume",
-                    loop.measurement.position_m,
-                    self.t_s,
-                )
-            )
-            self.restored_stop = False
+        first += self.operator.start_items(loop.measurement.position_m)
         self.outbox.append_many(first)
         self._notify()
         with frozen_heap():  # what was built before departure lives for the mission
             start = time.monotonic()
             next_telemetry = self.telemetry_period_s
             while not self._stop.is_set():
-                while not self._commands.empty():
-                    self._apply(self._commands.get_nowait(), loop.measurement)
+                self.operator.apply_pending(loop.measurement.position_m)
                 prev_safety = self.controller.safety_state
                 step = loop.step(h)
                 self.t_s, command, m, est = (

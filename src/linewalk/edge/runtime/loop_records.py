@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -18,9 +18,6 @@ from linewalk.core.mission import Mission
 from linewalk.core.vocabulary import ALARM_KINDS, Binding, EventKind
 from linewalk.edge.runtime.fault_log import FaultLog
 from linewalk.edge.telemetry.schema import SCHEMA_VERSION
-
-if TYPE_CHECKING:
-    from linewalk.edge.runtime.loop import OperatorGate
 
 log = logging.getLogger("linewalk.edge.runtime")
 
@@ -59,13 +56,19 @@ def alarm_item(
     )
 
 
+class StopState(Protocol):
+    """Whether an operator stop is in force (:class:`linewalk.edge.runtime.operator.OperatorGate`)."""
+
+    stopped: bool
+
+
 class RuntimeRecords:
     """The record builders of :class:`~linewalk.edge.runtime.loop.RobotRuntime`, on its mission,
     controller, operator gate, edge memory and mission time (set by the runtime)."""
 
     mission: Mission
     controller: Supervised
-    gate: OperatorGate
+    gate: StopState
     _edges: dict[str, bool]
     t_s: float
     _winding_reading_sent_s: float = -math.inf  # the winding thermometer's last reading sent

@@ -16,7 +16,7 @@ import logging
 import ssl
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from itertools import groupby
 
@@ -115,6 +115,9 @@ class RobotLink:
         self.profile = profile
         #: wall-clock seconds between telemetry records, announced in the status (stale marks)
         self.telemetry_period_s = telemetry_period_s
+        #: the robot's active settings, announced in its (online) status
+        #: (:meth:`linewalk.edge.runtime.operator.OperatorCommands.settings`)
+        self.settings: Callable[[], Mapping[str, object]] | None = None
         self.stats = LinkStats()
         self._cursor = 0  # highest row id published since the last (re)start of sending
         self._generation = 0  # bumped at every (re)connect: a stale cursor is not written back
@@ -142,7 +145,16 @@ class RobotLink:
         }
         if self.telemetry_period_s is not None:
             status["telemetry_period_s"] = self.telemetry_period_s
+        if online and self.settings is not None:
+            status.update(self.settings())
         return dumps(status)
+
+    def announce_status(self) -> None:
+        """Publish the (online) status again: a setting changed."""
+        if self._connected.is_set():
+            self._client.publish(
+                topic(self.robot_id, "status"), self._status(True), qos=1, retain=True
+            )
 
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:

@@ -104,6 +104,9 @@ ENVELOPE_FIELDS: dict[str, FieldSpec] = {
     "boot_id": _s("random id of the robot process's boot, 32 hex digits"),
 }
 
+#: the wire's bounds of a ΔT_max [K]: every robot's range of them lies within
+TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K = (0.0, 100.0)
+
 COMMAND_FIELDS: dict[str, FieldSpec] = {
     "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
     "robot_id": _s("robot the command is for"),
@@ -112,7 +115,9 @@ COMMAND_FIELDS: dict[str, FieldSpec] = {
     "issued_unix_s": _f("ground station's wall clock at signing", _WALL_LO, _WALL_HI),
     "expires_unix_s": _f("not valid after this wall-clock time", _WALL_LO, _WALL_HI),
     "temperature_difference_limit_k": _f(
-        "new ΔT_max (set_temperature_difference_limit only)", 0.0, 100.0, nullable=True
+        "new ΔT_max (set_temperature_difference_limit only)",
+        *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
+        nullable=True,
     ),
     "hmac_sha256": _s("HMAC-SHA256 over the canonical encoding, 64 hex digits"),
 }
@@ -137,6 +142,31 @@ STATUS_FIELDS: dict[str, FieldSpec] = {
         "ground marks data stale after three; optional)",
         0.001,
         3600.0,
+        required=False,
+    ),
+    # the robot's settings, as operator commands left them (optional within version 1)
+    "operator_stop": FieldSpec(
+        bool,
+        "an operator stop is in force (until an authenticated resume; optional)",
+        required=False,
+    ),
+    "temperature_difference_limit_k": FieldSpec(
+        float,
+        "the ΔT_max in force (null: the strategy has none; optional)",
+        *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
+        nullable=True,
+        required=False,
+    ),
+    "temperature_difference_limit_min_k": FieldSpec(
+        float,
+        "the least ΔT_max this robot accepts (optional)",
+        *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
+        required=False,
+    ),
+    "temperature_difference_limit_max_k": FieldSpec(
+        float,
+        "the greatest ΔT_max this robot accepts (optional)",
+        *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
         required=False,
     ),
 }
