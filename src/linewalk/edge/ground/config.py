@@ -15,6 +15,7 @@ from pydantic import Field, model_validator
 
 from linewalk.core.params.base import ParameterError, Record, build, check
 from linewalk.core.params.presets import read_toml
+from linewalk.edge.telemetry.commands import MAX_LIFETIME_S, CommandRanges
 
 DAY_S = 86_400.0
 
@@ -74,27 +75,13 @@ class LoginPolicy(Record):
     session_lifetime_s: float = Field(default=12 * 3600.0, gt=60.0, allow_inf_nan=False)
 
 
-class CommandLimits(Record):
-    """What the ground station lets an operator send (refused with a message otherwise)."""
+class CommandLimits(CommandRanges):
+    """What the ground station lets an operator send (refused with a message otherwise): the
+    ranges of :class:`~linewalk.edge.telemetry.commands.CommandRanges` (the robot's own are
+    announced in its status, and the station refuses outside either), and a command's
+    lifetime."""
 
-    temperature_difference_limit_min_k: float = Field(
-        default=2.0, gt=0.0, le=100.0, allow_inf_nan=False
-    )
-    temperature_difference_limit_max_k: float = Field(
-        default=20.0, gt=0.0, le=100.0, allow_inf_nan=False
-    )
-    lifetime_s: float = Field(default=30.0, gt=1.0, le=120.0, allow_inf_nan=False)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> CommandLimits:
-        check(
-            self.temperature_difference_limit_min_k < self.temperature_difference_limit_max_k,
-            "temperature_difference_limit_max_k",
-            self.temperature_difference_limit_max_k,
-            f"above temperature_difference_limit_min_k = "
-            f"{self.temperature_difference_limit_min_k} K",
-        )
-        return self
+    lifetime_s: float = Field(default=30.0, gt=1.0, le=MAX_LIFETIME_S, allow_inf_nan=False)
 
 
 class RetentionSettings(Record):

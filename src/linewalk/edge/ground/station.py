@@ -32,22 +32,16 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import paho.mqtt.client as mqtt
 from paho.mqtt.reasoncodes import ReasonCode
 
+from linewalk.edge.ground.commanding import LOCAL_SENDER, checked_command, robot_ranges
+from linewalk.edge.ground.commanding import CommandRefused as CommandRefused
+from linewalk.edge.ground.commanding import Sender as Sender
 from linewalk.edge.ground.config import CommandLimits
-from linewalk.edge.ground.station_records import (
-    LOCAL_SENDER,
-    StationStats,
-    _Message,
-    _robot_of,
-    checked_command,
-)
-from linewalk.edge.ground.station_records import CommandRefused as CommandRefused
-from linewalk.edge.ground.station_records import LogLimiter as LogLimiter
-from linewalk.edge.ground.station_records import Sender as Sender
 from linewalk.edge.ground.store import BatchResult, GroundStore
 from linewalk.edge.telemetry.commands import sign_command
 from linewalk.edge.telemetry.link import BrokerAddress, connect_properties, make_client
@@ -66,6 +60,80 @@ log = logging.getLogger("linewalk.edge.ground")
 
 #: sequences per ack message at most (keeps an ack well under MAX_ACK_MESSAGE_BYTES)
 ACK_CHUNK = 2000
+
+
+@dataclass(slots=True)
+class CheckedMessage:
+    """One message of a batch, checked: what it adds to the store."""
+
+    topic: str
+    robot_id: str  # "?" if the topic names none
+    records: list[tuple[str, str, dict[str, Any]]] = field(default_factory=list)
+    refused: list[tuple[str, str, int, str, str]] = field(default_factory=list)
+    rejections: list[tuple[str, str]] = field(default_factory=list)
+    status: dict[str, Any] | None = None
+    profile: dict[str, Any] | None = None
+
+
+def robot_of_topic(name: str) -> str:
+    """The robot a topic names ("?" if it names none)."""
+    try:
+        return parse_topic(name)[0]
+    except SchemaError:
+        return "?"
+
+
+@dataclass(slots=True)
+class StationStats:
+    messages: int = 0
+    stored: int = 0
+    duplicates: int = 0
+    rejected: int = 0
+    acks: int = 0
+    commands_sent: int = 0
+    broker_connects: int = 0
+    broker_disconnects: int = 0
+
+
+class LogLimiter:
+    """At most ``per_window`` log lines per key (a robot) in ``window_s``; the number held back
+    is logged when the key's next window opens. Bounded: at most ``max_keys`` keys."""
+
+    def __init__(
+        self,
+        per_window: int = 10,
+        window_s: float = 60.0,
+        clock: Callable[[], float] = time.monotonic,
+        max_keys: int = 1000,
+    ) -> None:
+        self.per_window = per_window
+        self.window_s = window_s
+        self.clock = clock
+        self.max_keys = max_keys
+        self._windows: dict[str, list[float]] = {}  # key -> [start, logged, held back]
+        self.suppressed = 0
+
+    def allow(self, key: str) -> bool:
+        now = self.clock()
+        window = self._windows.get(key)
+        if window is None or now - window[0] >= self.window_s:
+            if window is not None and window[2]:
+                log.warning(
+                    "ground: %d more warnings about %s in %g s were not logged one by one "
+                    "(see the rejections on the admin page)",
+                    int(window[2]),
+                    key,
+                    self.window_s,
+                )
+            if window is None and len(self._windows) >= self.max_keys:
+                self._windows.clear()
+            window = self._windows[key] = [now, 0, 0]
+        if window[1] < self.per_window:
+            window[1] += 1
+            return True
+        window[2] += 1
+        self.suppressed += 1
+        return False
 
 
 class GroundStation:
@@ -205,11 +273,11 @@ class GroundStation:
                 log.exception("ground: ingest failed (the robots will retransmit)")
                 time.sleep(0.5)
 
-    def _decode(self, name: str, payload: bytes) -> _Message:
+    def _decode(self, name: str, payload: bytes) -> CheckedMessage:
         """One message, checked: what to store, what to refuse; SchemaError if it is rejected
         as a whole. Changes nothing (a status is applied by the caller)."""
         robot_id, kind = parse_topic(name)
-        msg = _Message(name, robot_id)
+        msg = CheckedMessage(name, robot_id)
         if kind == "records":
             records = decode_records(payload, robot_id)
             msg.records = [(robot_id, records.boot_id, r) for r in records.records]
@@ -232,10 +300,10 @@ class GroundStation:
             raise SchemaError(f"topic {name!r} is not one the ground station reads")
         return msg
 
-    def _reject(self, name: str, reason: str) -> _Message:
+    def _reject(self, name: str, reason: str) -> CheckedMessage:
         """A message rejected as a whole: one rejection row, one (rate-limited) log line."""
-        self._warn(_robot_of(name), "ground: message on %s rejected: %s", name[:120], reason)
-        msg = _Message(name, _robot_of(name))
+        self._warn(robot_of_topic(name), "ground: message on %s rejected: %s", name[:120], reason)
+        msg = CheckedMessage(name, robot_of_topic(name))
         msg.rejections.append((name, reason))
         return msg
 
@@ -247,49 +315,54 @@ class GroundStation:
         """Check each message on its own (a message that fails, in any way, is rejected alone),
         commit the batch, then acknowledge. If the batch's commit fails, each message is
         committed on its own, so one that cannot be stored holds back no other robot's."""
-        messages: list[_Message] = []
-        for name, payload in items:
-            self.stats.messages += 1
-            try:
-                msg = self._decode(name, payload)
-                if msg.profile is not None:
-                    self.store.put_profile(msg.robot_id, msg.profile)
-            except SchemaError as error:
-                msg = self._reject(name, str(error))
-            except Exception as error:  # a bug or a store failure: this message alone
-                log.exception("ground: message on %s could not be processed", name[:120])
-                msg = self._reject(name, f"not processed ({type(error).__name__}: {error})"[:500])
-            if msg.status is not None:
-                self.status[msg.robot_id] = {**msg.status, "received_unix_s": time.time()}
-                if not msg.status["online"]:
-                    log.warning(
-                        "ground: robot %s is offline (its last will or its goodbye)", msg.robot_id
-                    )
-            messages.append(msg)
+        messages = [self._checked(name, payload) for name, payload in items]
         try:
             results = [self._commit(messages)]
         except Exception:
             log.exception(
                 "ground: a batch of %d messages failed; committing each alone", len(items)
             )
-            results = []
-            for msg in messages:
-                try:
-                    results.append(self._commit([msg]))
-                except Exception as error:
-                    self._warn(
-                        msg.robot_id,
-                        "ground: message on %s not stored (%s: %s); the robot will retransmit",
-                        msg.topic[:120],
-                        type(error).__name__,
-                        error,
-                    )
-                    self.stats.rejected += 1
+            results = [r for r in map(self._commit_alone, messages) if r is not None]
         for result in results:
             self._acknowledge(result)
         self._notify()
 
-    def _commit(self, messages: list[_Message]) -> BatchResult:
+    def _checked(self, name: str, payload: bytes) -> CheckedMessage:
+        """One message checked (a profile stored, a status applied), or its rejection."""
+        self.stats.messages += 1
+        try:
+            msg = self._decode(name, payload)
+            if msg.profile is not None:
+                self.store.put_profile(msg.robot_id, msg.profile)
+        except SchemaError as error:
+            msg = self._reject(name, str(error))
+        except Exception as error:  # a bug or a store failure: this message alone
+            log.exception("ground: message on %s could not be processed", name[:120])
+            msg = self._reject(name, f"not processed ({type(error).__name__}: {error})"[:500])
+        if msg.status is not None:
+            self.status[msg.robot_id] = {**msg.status, "received_unix_s": time.time()}
+            if not msg.status["online"]:
+                log.warning(
+                    "ground: robot %s is offline (its last will or its goodbye)", msg.robot_id
+                )
+        return msg
+
+    def _commit_alone(self, msg: CheckedMessage) -> BatchResult | None:
+        """One message committed on its own (None if the store cannot hold it: not acked)."""
+        try:
+            return self._commit([msg])
+        except Exception as error:
+            self._warn(
+                msg.robot_id,
+                "ground: message on %s not stored (%s: %s); the robot will retransmit",
+                msg.topic[:120],
+                type(error).__name__,
+                error,
+            )
+            self.stats.rejected += 1
+            return None
+
+    def _commit(self, messages: list[CheckedMessage]) -> BatchResult:
         rejections = [r for m in messages for r in m.rejections]
         result = self.store.commit_batch(
             [r for m in messages for r in m.records],
@@ -306,6 +379,14 @@ class GroundStation:
                 seq,
                 robot_id,
                 reason,
+            )
+        for robot_id, command, counter in result.unknown_origin:
+            log.warning(
+                "ground: ALARM: robot %s accepted %s (counter %d), which this station never "
+                "sent: a command of unknown origin (someone else holds its command key?)",
+                robot_id,
+                command,
+                counter,
             )
         return result
 
@@ -324,7 +405,8 @@ class GroundStation:
     # ------------------------------------------------------------ commands
     def check_command(self, robot_id: str, command: str, value: Any) -> float | None:
         """The ΔT_max to send (None for stop/resume); CommandRefused with the reason."""
-        return checked_command(robot_id, command, value, self.keys, self.limits)
+        robot = robot_ranges(self.status.get(robot_id))
+        return checked_command(robot_id, command, value, self.keys, self.limits, robot)
 
     def send_command(
         self,

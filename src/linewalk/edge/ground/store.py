@@ -19,6 +19,7 @@ station keeps writing.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sqlite3
 import threading
@@ -28,37 +29,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from linewalk.edge.ground.store_csv import CSV_CHUNK_ROWS, _csv_cell, csv_chunks
-from linewalk.edge.ground.store_queries import PAGE_ROWS, StoreQueries
+from linewalk.edge.ground.store_queries import StoreQueries
 from linewalk.edge.ground.store_schema import (
-    _SCHEMA,
     ACCEPTED,
-    ALARM_COLUMNS,
-    COMMAND_COLUMNS,
     REFUSED,
     REJECTED,
+    SCHEMA,
     SENT,
-    TELEMETRY_COLUMNS,
+    UNKNOWN_ORIGIN,
+    UNKNOWN_ORIGIN_ALARM,
 )
+from linewalk.edge.telemetry.commands import CLOCK_SKEW_S, counter_at
 from linewalk.edge.telemetry.fields import finite_float
 from linewalk.edge.telemetry.private import private_file
 
-# the names this module held before it was split, importable from here as before
-__all__ = [
-    "ACCEPTED",
-    "ALARM_COLUMNS",
-    "COMMAND_COLUMNS",
-    "CSV_CHUNK_ROWS",
-    "PAGE_ROWS",
-    "REFUSED",
-    "REJECTED",
-    "SENT",
-    "TELEMETRY_COLUMNS",
-    "_SCHEMA",
-    "GroundStore",
-    "_csv_cell",
-    "csv_chunks",
-]
+log = logging.getLogger("linewalk.edge.ground")
 
 
 @dataclass(slots=True)
@@ -71,6 +56,8 @@ class BatchResult:
     duplicates: int = 0
     #: (robot, boot, sequence, reason) of the records refused for the first time
     new_refusals: list[tuple[str, str, int, str]] = field(default_factory=list)
+    #: (robot, command, counter) of commands a robot accepted that this station never issued
+    unknown_origin: list[tuple[str, str, int]] = field(default_factory=list)
 
 
 class GroundStore(StoreQueries):
@@ -83,7 +70,7 @@ class GroundStore(StoreQueries):
         self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(_SCHEMA)
+        self._db.executescript(SCHEMA)
         self._rlock = threading.Lock()
         self._rdb = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
 
@@ -144,8 +131,8 @@ class GroundStore(StoreQueries):
                     )
                     if cur.rowcount:
                         result.stored += 1
-                        if rec["kind"] == "command_result":
-                            self._answer(robot_id, rec, now)
+                        if rec["kind"] == "command_result" and not self._answer(robot_id, rec, now):
+                            result.unknown_origin.append((robot_id, rec["command"], rec["counter"]))
                     else:
                         result.duplicates += 1
                     held[key].append(rec["sequence"])
@@ -174,19 +161,54 @@ class GroundStore(StoreQueries):
                 raise
         return result
 
-    def _answer(self, robot_id: str, rec: dict[str, Any], now: float) -> None:
-        self._db.execute(
+    def _answer(self, robot_id: str, rec: dict[str, Any], now: float) -> bool:
+        """Complete the audit row of the command a robot answered; False if this station never
+        issued a command with that counter and the robot accepted it: then the audit log gets
+        a row of unknown origin and the station an alarm (inside the caller's transaction)."""
+        outcome = ACCEPTED if rec["accepted"] else REJECTED
+        cur = self._db.execute(
             "UPDATE commands SET outcome = ?, reason = ?, answered_unix_s = ? WHERE robot_id = ? "
             "AND counter = ? AND outcome = ?",
+            (outcome, rec["reason"], now, robot_id, rec["counter"], SENT),
+        )
+        if cur.rowcount or not rec["accepted"]:
+            return True
+        known = self._db.execute(
+            "SELECT 1 FROM commands WHERE robot_id = ? AND counter = ? LIMIT 1",
+            (robot_id, rec["counter"]),
+        ).fetchone()
+        if known:  # answered before: a stop the robot honoured again
+            return True
+        reason = "accepted by the robot; this station never issued it (a leaked key?)"
+        self._db.execute(
+            "INSERT INTO commands (robot_id, command, counter, user, role, source, address, "
+            "sent_unix_s, outcome, reason, answered_unix_s) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, "
+            "?, ?)",
             (
-                ACCEPTED if rec["accepted"] else REJECTED,
-                rec["reason"],
-                now,
                 robot_id,
+                rec["command"],
                 rec["counter"],
-                SENT,
+                UNKNOWN_ORIGIN,
+                UNKNOWN_ORIGIN,
+                UNKNOWN_ORIGIN,
+                UNKNOWN_ORIGIN,
+                now,
+                outcome,
+                reason,
+                now,
             ),
         )
+        self._db.execute(
+            "INSERT INTO station_alarms (robot_id, time_unix_s, alarm, reason) VALUES (?, ?, ?, ?)",
+            (
+                robot_id,
+                now,
+                UNKNOWN_ORIGIN_ALARM,
+                f"{robot_id} accepted {rec['command']} (counter {rec['counter']}), which this "
+                "station never sent: someone else holds its command key",
+            ),
+        )
+        return False
 
     def advance_contiguous(self, robot_id: str, boot_id: str) -> int:
         """Highest n such that sequences 0..n of the boot are all stored or refused (-1 if 0
@@ -252,7 +274,7 @@ class GroundStore(StoreQueries):
                 row = self._db.execute(
                     "SELECT counter FROM command_counters WHERE robot_id = ?", (robot_id,)
                 ).fetchone()
-                counter = max((row[0] + 1) if row else 0, int(now * 1000))
+                counter = self._next_counter(robot_id, row[0] if row else -1, now)
                 self._db.execute(
                     "INSERT INTO command_counters (robot_id, counter) VALUES (?, ?) "
                     "ON CONFLICT(robot_id) DO UPDATE SET counter = excluded.counter",
@@ -280,6 +302,24 @@ class GroundStore(StoreQueries):
             except BaseException:
                 self._db.execute("ROLLBACK")
                 raise
+        return counter
+
+    @staticmethod
+    def _next_counter(robot_id: str, last: int, now: float) -> int:
+        """Above the last one and at least the clock in milliseconds; the clock's own if the last
+        is ahead of the clock by more than the robots allow (this clock went back: the robots
+        take this station's commands again once their last counter is passed, at most that
+        allowance later)."""
+        counter = max(last + 1, counter_at(now))
+        if counter > counter_at(now + CLOCK_SKEW_S):
+            log.warning(
+                "ground: the command counter of %s (%d) is ahead of this station's clock; "
+                "counting from the clock again (%d)",
+                robot_id,
+                last,
+                counter_at(now),
+            )
+            counter = counter_at(now)
         return counter
 
     def refuse_command(
@@ -354,6 +394,7 @@ class GroundStore(StoreQueries):
                         ("refused_records", "received_unix_s"),
                         ("logins", "time_unix_s"),
                         ("commands", "sent_unix_s"),
+                        ("station_alarms", "time_unix_s"),
                     ):
                         out[table] = self._db.execute(
                             f"DELETE FROM {table} WHERE {column} < ?", (cut,)

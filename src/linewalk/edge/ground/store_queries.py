@@ -10,7 +10,12 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from linewalk.edge.ground.store_csv import csv_chunks
-from linewalk.edge.ground.store_schema import ALARM_COLUMNS, COMMAND_COLUMNS, TELEMETRY_COLUMNS
+from linewalk.edge.ground.store_schema import (
+    ALARM_COLUMNS,
+    COMMAND_COLUMNS,
+    STATION_ALARM_COLUMNS,
+    TELEMETRY_COLUMNS,
+)
 
 #: rows read from the database at a time by the exports (memory stays bounded)
 PAGE_ROWS = 5000
@@ -118,6 +123,12 @@ class StoreQueries:
         q += " ORDER BY id DESC LIMIT ?"
         args.append(limit)
         return [dict(zip(COMMAND_COLUMNS, row, strict=False)) for row in self._read(q, args)]
+
+    def station_alarms(self, robot_id: str, limit: int = 20) -> list[dict[str, Any]]:
+        """The station's own alarms about a robot (a command of unknown origin), newest first."""
+        q = f"SELECT {', '.join(STATION_ALARM_COLUMNS)} FROM station_alarms WHERE robot_id = ?"
+        rows = self._read(q + " ORDER BY id DESC LIMIT ?", (robot_id, limit))
+        return [dict(zip(STATION_ALARM_COLUMNS, row, strict=True)) for row in rows]
 
     def history(
         self,

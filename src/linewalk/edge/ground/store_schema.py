@@ -1,11 +1,11 @@
-"""The ground store's tables, the columns of its exports and the outcomes of a command in the
-audit log. Split out of :mod:`linewalk.edge.ground.store`."""
+"""The ground store's tables, the columns of its exports, the outcomes of a command in the audit
+log and the station's own alarms."""
 
 from __future__ import annotations
 
 from linewalk.edge.telemetry.schema import COMMON_RECORD_FIELDS, FIELDS
 
-_SCHEMA = """
+SCHEMA = """
 CREATE TABLE IF NOT EXISTS records (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     robot_id TEXT NOT NULL,
@@ -39,6 +39,10 @@ CREATE TABLE IF NOT EXISTS commands (
     sent_unix_s REAL NOT NULL, expires_unix_s REAL,
     outcome TEXT NOT NULL, reason TEXT NOT NULL DEFAULT '', answered_unix_s REAL);
 CREATE INDEX IF NOT EXISTS commands_robot ON commands (robot_id, counter);
+CREATE TABLE IF NOT EXISTS station_alarms (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, robot_id TEXT NOT NULL, time_unix_s REAL NOT NULL,
+    alarm TEXT NOT NULL, reason TEXT NOT NULL);
+CREATE INDEX IF NOT EXISTS station_alarms_robot ON station_alarms (robot_id, id);
 CREATE TABLE IF NOT EXISTS logins (
     id INTEGER PRIMARY KEY AUTOINCREMENT, time_unix_s REAL NOT NULL, user TEXT NOT NULL,
     address TEXT NOT NULL, outcome TEXT NOT NULL);
@@ -65,3 +69,9 @@ COMMAND_COLUMNS = [
 ]
 #: outcomes of a command in the audit log
 SENT, ACCEPTED, REJECTED, REFUSED = "sent", "accepted", "rejected", "refused_at_ground"
+#: who sent a command the robot answered but this station never issued (its audit row's user,
+#: role, source and address)
+UNKNOWN_ORIGIN = "unknown origin"
+#: the station's own alarm when a robot accepted such a command
+UNKNOWN_ORIGIN_ALARM = "command_of_unknown_origin"
+STATION_ALARM_COLUMNS = ["id", "robot_id", "time_unix_s", "alarm", "reason"]

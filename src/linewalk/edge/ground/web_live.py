@@ -13,6 +13,7 @@ from starlette.responses import JSONResponse
 
 from linewalk.edge.ground.station import GroundStation
 from linewalk.edge.telemetry.fields import dumps
+from linewalk.edge.telemetry.schema import SETTINGS_FIELDS
 
 
 def web_json(obj: Any) -> str:
@@ -79,11 +80,14 @@ def snapshot(station: GroundStation, robot_id: str) -> dict[str, Any]:
             "online": status["online"],
             "received_unix_s": status["received_unix_s"],
             "boot_id": status["boot_id"],
+            # the settings in force on the robot as its status announced them (absent: none)
+            "settings": {k: status[k] for k in SETTINGS_FIELDS if k in status},
         },
         "telemetry_period_s": period,
         "stale_after_s": max(STALE_PERIODS * period, STALE_MIN_S),
         "telemetry": latest[0] if latest else None,
         "alarms": store.latest(robot_id, "alarm", 20),
+        "station_alarms": store.station_alarms(robot_id, 20),
         "commands": store.commands(robot_id, 12),
         "profile": store.profile(robot_id),
         "stats": {

@@ -130,21 +130,9 @@ ACK_FIELDS: dict[str, FieldSpec] = {
     "highest_contiguous_sequence": _i("all of 0..this are stored (-1: not yet 0)", -1, 2**62),
 }
 
-STATUS_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s("robot"),
-    "boot_id": _s("boot"),
-    "online": FieldSpec(bool, "false in the will the broker sends when the robot drops off"),
-    # optional within version 1 (robots from before it do not send it)
-    "telemetry_period_s": FieldSpec(
-        float,
-        "wall-clock time between telemetry records (the "
-        "ground marks data stale after three; optional)",
-        0.001,
-        3600.0,
-        required=False,
-    ),
-    # the robot's settings, as operator commands left them (optional within version 1)
+#: the robot's settings as operator commands left them, in its status (optional within
+#: version 1: robots from before it do not send them)
+SETTINGS_FIELDS: dict[str, FieldSpec] = {
     "operator_stop": FieldSpec(
         bool,
         "an operator stop is in force (until an authenticated resume; optional)",
@@ -169,6 +157,23 @@ STATUS_FIELDS: dict[str, FieldSpec] = {
         *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
         required=False,
     ),
+}
+
+STATUS_FIELDS: dict[str, FieldSpec] = {
+    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": _s("robot"),
+    "boot_id": _s("boot"),
+    "online": FieldSpec(bool, "false in the will the broker sends when the robot drops off"),
+    # optional within version 1 (robots from before it do not send it)
+    "telemetry_period_s": FieldSpec(
+        float,
+        "wall-clock time between telemetry records (the "
+        "ground marks data stale after three; optional)",
+        0.001,
+        3600.0,
+        required=False,
+    ),
+    **SETTINGS_FIELDS,
 }
 
 PROFILE_FIELDS: dict[str, FieldSpec] = {
