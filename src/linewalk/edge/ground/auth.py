@@ -12,9 +12,9 @@ Roles, each with the rights of the one before: ``viewer`` (live view, history, C
 
 Sessions live in memory (a restart logs everyone out), expire after the configured lifetime,
 and are carried by an HttpOnly, Secure, SameSite=Strict cookie; every state-changing request
-must also carry the session's CSRF token. Logins are throttled per user name and per client
-address: after too many wrong passwords within a window the name (or the address) is locked for
-a while, and a locked login is refused before any password is checked.
+must also carry the session's CSRF token. A user has at most a configured number of sessions
+(a further login ends that user's oldest one, never another user's); logout ends the session on
+the server. Logins are throttled per user and address (:mod:`linewalk.edge.ground.throttle`).
 """
 
 from __future__ import annotations
@@ -27,14 +27,13 @@ import re
 import secrets
 import threading
 import time
-from collections import OrderedDict, deque
+from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 
-from linewalk.edge.ground.config import LoginPolicy
 from linewalk.edge.telemetry.private import private_file, write_private
 
 SCRYPT_N, SCRYPT_R, SCRYPT_P = 2**14, 8, 1
@@ -42,9 +41,6 @@ COOKIE = "__Host-linewalk_session"
 USER_NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 MIN_PASSWORD_LENGTH = 10
 MAX_PASSWORD_LENGTH = 1024
-#: at most this many sessions (the oldest ends first) and tracked login sources
-MAX_SESSIONS = 1000
-MAX_TRACKED_SOURCES = 10_000
 
 
 class Role(StrEnum):
@@ -247,25 +243,38 @@ class Session:
 
 
 class Sessions:
-    def __init__(self, users: UserDirectory, lifetime_s: float) -> None:
+    """Open sessions, at most ``max_per_user`` per user (a further login ends that user's
+    oldest one); expired ones are dropped as new ones open."""
+
+    def __init__(self, users: UserDirectory, lifetime_s: float, max_per_user: int = 10) -> None:
         self.users = users
         self.lifetime_s = lifetime_s
+        self.max_per_user = max_per_user
         self._sessions: OrderedDict[str, Session] = OrderedDict()
         self._lock = threading.Lock()
 
     def open(self, user: User) -> str:
         token = secrets.token_urlsafe(32)
+        now = time.monotonic()
         with self._lock:
+            for old in [t for t, s in self._sessions.items() if s.expires_monotonic_s < now]:
+                del self._sessions[old]
+            own = [t for t, s in self._sessions.items() if s.user == user.name]
+            for old in own[: max(len(own) - self.max_per_user + 1, 0)]:
+                del self._sessions[old]  # the oldest first (insertion order)
             self._sessions[token] = Session(
                 user.name,
                 user.role,
                 secrets.token_urlsafe(24),
-                time.monotonic() + self.lifetime_s,
+                now + self.lifetime_s,
                 user.password_hash,
             )
-            while len(self._sessions) > MAX_SESSIONS:
-                self._sessions.popitem(last=False)
         return token
+
+    def count(self, user: str | None = None) -> int:
+        """Open sessions (of ``user``, or all)."""
+        with self._lock:
+            return sum(1 for s in self._sessions.values() if user is None or s.user == user)
 
     def get(self, token: str | None) -> Session | None:
         if not token:
@@ -295,64 +304,3 @@ class Sessions:
     def close(self, token: str | None) -> None:
         with self._lock:
             self._sessions.pop(token or "", None)
-
-
-class LoginThrottle:
-    """Wrong passwords per user name and per address within a sliding window; when one reaches
-    its limit, that name or address is locked for ``lockout_s``."""
-
-    def __init__(self, policy: LoginPolicy) -> None:
-        self.policy = policy
-        self._failures: OrderedDict[tuple[str, str], deque[float]] = OrderedDict()
-        self._locked_until: dict[tuple[str, str], float] = {}
-        self._lock = threading.Lock()
-
-    def _limit(self, kind: str) -> int:
-        return (
-            self.policy.max_failures_per_user
-            if kind == "user"
-            else self.policy.max_failures_per_address
-        )
-
-    def retry_after_s(self, user: str, address: str, now: float | None = None) -> float:
-        """Seconds until this login may be tried (0: now)."""
-        t = time.monotonic() if now is None else now
-        with self._lock:
-            return max(
-                0.0,
-                max(
-                    self._locked_until.get(k, 0.0) - t
-                    for k in (("user", user), ("address", address))
-                ),
-            )
-
-    def failed(self, user: str, address: str, now: float | None = None) -> None:
-        t = time.monotonic() if now is None else now
-        with self._lock:
-            for key in (("user", user), ("address", address)):
-                failures = self._failures.setdefault(key, deque())
-                failures.append(t)
-                while failures and failures[0] < t - self.policy.failure_window_s:
-                    failures.popleft()
-                if len(failures) >= self._limit(key[0]):
-                    self._locked_until[key] = t + self.policy.lockout_s
-                    failures.clear()
-                self._failures.move_to_end(key)
-            while len(self._failures) > MAX_TRACKED_SOURCES:
-                self._failures.popitem(last=False)
-            for key in [k for k, until in self._locked_until.items() if until <= t]:
-                del self._locked_until[key]
-
-    def succeeded(self, user: str) -> None:
-        with self._lock:
-            self._failures.pop(("user", user), None)
-
-    def locked(self, now: float | None = None) -> list[tuple[str, str, float]]:
-        """(kind, name or address, seconds left) of everything locked now (the admin page)."""
-        t = time.monotonic() if now is None else now
-        with self._lock:
-            return [
-                (kind, name, until - t)
-                for (kind, name), until in self._locked_until.items()
-                if until > t
-            ]

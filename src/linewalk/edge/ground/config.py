@@ -62,17 +62,29 @@ class HttpSettings(Record):
 
 
 class LoginPolicy(Record):
-    """Rate limiting and lockout of dashboard logins (per user name and per client address)."""
+    """Throttling of dashboard logins (:mod:`linewalk.edge.ground.throttle`): a source that
+    reaches a limit of wrong passwords within the window waits before its next try, the wait
+    doubling at each further wrong one; and the sessions."""
 
-    #: wrong passwords for one user name within the window before it is locked
-    max_failures_per_user: int = Field(default=5, ge=1, le=1000)
-    #: wrong passwords from one address within the window before it is locked
+    #: wrong passwords for one user name from one address before further tries from there wait
+    max_failures_per_user_address: int = Field(default=5, ge=1, le=1000)
+    #: wrong passwords for one user name from addresses it has not logged in from correctly
+    #: within ``trusted_for_s`` before further tries from such addresses wait
+    max_failures_per_user: int = Field(default=10, ge=1, le=10_000)
+    #: wrong passwords from one address, whatever the user name, before it waits
     max_failures_per_address: int = Field(default=20, ge=1, le=10_000)
     failure_window_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    #: the first wait once a limit is reached (doubled at each further wrong password)
+    first_delay_s: float = Field(default=1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
+    #: the longest wait
     lockout_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    #: a correct login makes its address known for that user for this long
+    trusted_for_s: float = Field(default=30 * DAY_S, ge=0.0, allow_inf_nan=False)
     #: password checks (scrypt) running at once; further logins wait
     concurrent_checks: int = Field(default=2, ge=1, le=64)
     session_lifetime_s: float = Field(default=12 * 3600.0, gt=60.0, allow_inf_nan=False)
+    #: open sessions per user (a further login ends that user's oldest session only)
+    max_sessions_per_user: int = Field(default=10, ge=1, le=1000)
 
 
 class CommandLimits(CommandRanges):
@@ -175,13 +187,17 @@ max_connections = {d.http.max_connections}
 max_connections_per_address = {d.http.max_connections_per_address}
 max_body_bytes = {d.http.max_body_bytes}
 
-[login]
-max_failures_per_user = {d.login.max_failures_per_user}
+[login]                      # wrong passwords before a source waits (doubling each time)
+max_failures_per_user_address = {d.login.max_failures_per_user_address}
+max_failures_per_user = {d.login.max_failures_per_user}   # from addresses the user is not known at
 max_failures_per_address = {d.login.max_failures_per_address}
 failure_window_s = {d.login.failure_window_s:g}
-lockout_s = {d.login.lockout_s:g}
+first_delay_s = {d.login.first_delay_s:g}
+lockout_s = {d.login.lockout_s:g}             # the longest wait
+trusted_for_s = {d.login.trusted_for_s:.0f}   # 30 days
 concurrent_checks = {d.login.concurrent_checks}
 session_lifetime_s = {d.login.session_lifetime_s:g}
+max_sessions_per_user = {d.login.max_sessions_per_user}
 
 [commands]                   # refused at the ground outside these
 temperature_difference_limit_min_k = {d.commands.temperature_difference_limit_min_k:g}

@@ -113,6 +113,17 @@ class StoreQueries:
             )
         ]
 
+    def correct_logins(
+        self, since_unix_s: float, limit: int = 10_000
+    ) -> list[tuple[str, str, float]]:
+        """(user, address, time of the last correct login) of the pairs that logged in since."""
+        rows = self._read(
+            "SELECT user, address, MAX(time_unix_s) AS t FROM logins WHERE outcome = 'ok' "
+            "AND time_unix_s >= ? GROUP BY user, address ORDER BY t DESC LIMIT ?",
+            (since_unix_s, limit),
+        )
+        return [(u, a, float(t)) for u, a, t in rows]
+
     def commands(self, robot_id: str | None = None, limit: int = 20) -> list[dict[str, Any]]:
         """The audit log, newest first."""
         q = f"SELECT {', '.join(COMMAND_COLUMNS)} FROM commands"

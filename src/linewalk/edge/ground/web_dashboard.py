@@ -22,7 +22,6 @@ from starlette.responses import (
 
 from linewalk.edge.ground.auth import (
     COOKIE,
-    LoginThrottle,
     Role,
     Session,
     Sessions,
@@ -31,6 +30,7 @@ from linewalk.edge.ground.auth import (
 )
 from linewalk.edge.ground.config import HttpSettings, LoginPolicy
 from linewalk.edge.ground.station import GroundStation
+from linewalk.edge.ground.throttle import LoginThrottle
 from linewalk.edge.ground.web_live import Hub, SafeJSONResponse
 
 # ---------------------------------------------------------------- the app
@@ -50,8 +50,13 @@ class Dashboard:
     stopping: asyncio.Event | None = None
 
     def __post_init__(self) -> None:
-        self.sessions = Sessions(self.users, self.login.session_lifetime_s)
+        self.sessions = Sessions(
+            self.users, self.login.session_lifetime_s, self.login.max_sessions_per_user
+        )
         self.throttle = LoginThrottle(self.login)
+        # the addresses each user logged in from correctly (before a restart too)
+        since = time.time() - self.login.trusted_for_s
+        self.throttle.trust(self.station.store.correct_logins(since))
         self.hash_limiter = anyio.CapacityLimiter(self.login.concurrent_checks)
         #: checked for an unknown user name, so the time taken does not tell which names exist
         self.dummy_hash = hash_password(secrets.token_hex(16))
@@ -65,9 +70,11 @@ class Dashboard:
             "%Y-%m-%d %H:%M:%S", time.gmtime(float(t))
         )
 
-    def render(self, name: str, status: int = 200, **context: Any) -> HTMLResponse:
+    def render(
+        self, name: str, status: int = 200, headers: dict[str, str] | None = None, **context: Any
+    ) -> HTMLResponse:
         page = self.templates.get_template(name).render(**context)
-        return HTMLResponse(page, status, headers={"Cache-Control": "no-store"})
+        return HTMLResponse(page, status, headers={"Cache-Control": "no-store", **(headers or {})})
 
     def robots(self) -> list[str]:
         return sorted(set(self.station.store.robots()) | set(self.station.keys))

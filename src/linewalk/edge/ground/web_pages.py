@@ -4,12 +4,14 @@ Split out of :mod:`linewalk.edge.ground.web`."""
 from __future__ import annotations
 
 import logging
+import math
 import secrets
 from urllib.parse import parse_qs, quote
 
 import anyio
 from starlette.requests import Request
 from starlette.responses import (
+    PlainTextResponse,
     RedirectResponse,
     Response,
 )
@@ -36,32 +38,40 @@ async def login_page(request: Request) -> Response:
 
 
 async def login(request: Request) -> Response:
+    """A login, counted by the throttle before its password is checked; a source that must
+    wait is answered 429 with the wait, its password unchecked."""
     dash: Dashboard = request.app.state.dashboard
     form = parse_qs((await request.body()).decode("utf-8", "replace"), max_num_fields=10)
     user = form.get("user", [""])[0][:64]
     password = form.get("password", [""])[0]
     address = _address(request)
     store = dash.station.store
-    wait_s = dash.throttle.retry_after_s(user, address)
-    if wait_s > 0:
-        await anyio.to_thread.run_sync(store.record_login, user, address, "locked_out")
+    wait_s, attempt = dash.throttle.begin(user, address)
+    if attempt is None:
+        await anyio.to_thread.run_sync(store.record_login, user, address, "delayed")
         log.warning(
-            "dashboard: login for %r from %s refused: locked for %.0f s more", user, address, wait_s
+            "dashboard: login for %r from %s refused: that source waits %.0f s more after "
+            "wrong passwords",
+            user,
+            address,
+            wait_s,
         )
         return dash.render(
-            "login.html", 429, message=f"Too many failed logins: try again in {wait_s:.0f} s."
+            "login.html",
+            429,
+            message=f"Too many wrong passwords from here: try again in {math.ceil(wait_s)} s.",
+            headers={"Retry-After": str(math.ceil(wait_s))},
         )
     record = dash.users.get(user)
     stored = record.password_hash if record is not None else dash.dummy_hash
     ok = await anyio.to_thread.run_sync(
         verify_password, password[:MAX_PASSWORD_LENGTH], stored, limiter=dash.hash_limiter
     )
-    if not ok or record is None:
-        dash.throttle.failed(user, address)
+    if not ok or record is None:  # counted already
         await anyio.to_thread.run_sync(store.record_login, user, address, "failed")
         log.warning("dashboard: failed login for %r from %s", user, address)
         return dash.render("login.html", 401, message="Wrong user or password.")
-    dash.throttle.succeeded(user)
+    dash.throttle.succeeded(attempt)
     await anyio.to_thread.run_sync(store.record_login, user, address, "ok")
     log.info("dashboard: %s (%s) logged in from %s", user, record.role.value, address)
     response = RedirectResponse("/", 303)
@@ -72,11 +82,24 @@ async def login(request: Request) -> Response:
 
 
 async def logout(request: Request) -> Response:
+    """End the session on the server (and its cookie); without the session's CSRF token the
+    logout is refused (403) and the session stays open, as the answer says."""
     dash: Dashboard = request.app.state.dashboard
     token = request.cookies.get(COOKIE)
     session = dash.sessions.get(token)
     form = parse_qs((await request.body()).decode("utf-8", "replace"), max_num_fields=10)
-    if session is not None and secrets.compare_digest(form.get("csrf", [""])[0], session.csrf):
+    if session is not None:
+        if not secrets.compare_digest(form.get("csrf", [""])[0], session.csrf):
+            log.warning(
+                "dashboard: logout of %s from %s without its CSRF token refused",
+                session.user,
+                _address(request),
+            )
+            return PlainTextResponse(
+                "logout refused: the form's CSRF token is missing or wrong; the session is "
+                "still open (log out from the dashboard's own button)",
+                403,
+            )
         dash.sessions.close(token)
     response = RedirectResponse("/login", 303)
     response.delete_cookie(COOKIE, path="/", secure=True, httponly=True, samesite="strict")
@@ -127,7 +150,7 @@ async def admin_page(dash: Dashboard, request: Request, session: Session) -> Res
         session=session,
         users=list(dash.users.refresh().values()),
         users_error=dash.users.error,
-        locked=dash.throttle.locked(),
+        locked=dash.throttle.waiting(),
         logins=await anyio.to_thread.run_sync(store.logins, 50),
         rejections=await anyio.to_thread.run_sync(store.rejections, 50),
         robots=dash.robots(),
