@@ -21,7 +21,9 @@ Limits, enforced before the app reads anything (:class:`Guard` and :class:`Guard
 handshake's deadline is set in ``linewalk.edge.ground.service``): a request's line and headers must
 arrive within ``header_timeout_s``; a Content-Length that is
 not a non-negative integer is refused (400) and one above ``max_body_bytes`` too (413) without
-reading the body; a chunked body is read only up to that size; a body must arrive within
+reading the body; a request with both a Content-Length and chunked encoding is refused (400); a
+chunked body is read only up to that size; a JSON body nested deeper than
+``linewalk.edge.telemetry.fields.MAX_JSON_DEPTH`` is refused (400) before it is parsed; a body must arrive within
 ``body_timeout_s``; at most ``max_connections`` connections (503 beyond) and
 ``max_connections_per_address`` from one address (closed at once beyond).
 """

@@ -32,6 +32,7 @@ from linewalk.edge.ground.web_live import (
     snapshot,
     web_json,
 )
+from linewalk.edge.telemetry.fields import SchemaError, check_json_depth
 from linewalk.edge.telemetry.schema import COMMANDS
 
 
@@ -116,8 +117,12 @@ def _export(kind: str) -> Handler:
 async def command_api(dash: Dashboard, request: Request, session: Session) -> Response:
     if not secrets.compare_digest(request.headers.get("x-linewalk-csrf", ""), session.csrf):
         return SafeJSONResponse({"message": "missing or wrong CSRF token"}, 403)
-    try:
-        req = json.loads(await request.body())
+    body = await request.body()  # bounded in size by the Guard
+    try:  # and in depth before it is parsed (NaN is let through: refused and audited below)
+        check_json_depth(body, "the request")
+        req = json.loads(body)
+    except SchemaError as error:
+        return SafeJSONResponse({"message": f"not sent: {error}"}, 400)
     except ValueError as error:
         return SafeJSONResponse({"message": f"not sent: the request is not JSON ({error})"}, 400)
     if not isinstance(req, dict):

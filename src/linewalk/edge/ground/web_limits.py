@@ -168,6 +168,8 @@ class Guard:
         chunked = b"chunked" in headers.get(b"transfer-encoding", b"").lower()
         if length is None and not chunked:
             return None if scope["method"] in ("GET", "HEAD") else b""
+        if length is not None and chunked:  # which one frames the body? (request smuggling)
+            raise _Refuse(400, "both Transfer-Encoding: chunked and Content-Length: expected one")
         if length is not None:
             if not length.isdigit():
                 raise _Refuse(

@@ -5,8 +5,10 @@ one mapping of the interface) are :mod:`linewalk.edge.telemetry.schema`'s, which
 from __future__ import annotations
 
 import difflib
+import itertools
 import json
 import math
+import re
 import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -25,6 +27,11 @@ MAX_INTEGER_DIGITS = 24
 #: separators
 UNSAFE_TEXT_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
 REPLACEMENT = "\ufffd"
+#: the deepest nesting of arrays and objects a payload may have (the schema's messages need 4); a
+#: deeper one is refused before it is parsed (3,000 nested ``[`` made the parser recurse)
+MAX_JSON_DEPTH = 16
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
 
 
 class SchemaError(ValueError):
@@ -124,6 +131,7 @@ def decode_json(payload: bytes, limit: int, what: str, *, clean: bool = False) -
     (:func:`clean_text`); the ground station decodes what robots send this way."""
     if len(payload) > limit:
         raise SchemaError(f"{what}: payload of {len(payload)} bytes, at most {limit}")
+    check_json_depth(payload, what)
     try:
         obj = json.loads(
             payload.decode("utf-8"),
@@ -136,6 +144,26 @@ def decode_json(payload: bytes, limit: int, what: str, *, clean: bool = False) -
         raise SchemaError(f"{what}: {error}") from None
     except (ValueError, RecursionError, MemoryError) as error:  # JSONDecodeError, UTF-8 included
         raise SchemaError(f"{what}: not JSON ({str(error)[:200]})") from None
+
+
+def check_json_depth(payload: bytes, what: str) -> None:
+    """SchemaError if arrays and objects nest deeper than :data:`MAX_JSON_DEPTH` in
+    ``payload`` (found without parsing it)."""
+    depth = json_depth(payload)
+    if depth > MAX_JSON_DEPTH:
+        raise SchemaError(
+            f"{what}: arrays and objects nested {depth} deep, at most {MAX_JSON_DEPTH} (not parsed)"
+        )
+
+
+def json_depth(payload: bytes) -> int:
+    """How deep arrays and objects nest in ``payload`` (JSON text or not: the brackets outside
+    strings are counted, without parsing). Linear in the payload, in C but for the brackets."""
+    brackets = _JSON_STRING.sub(b"", payload).translate(None, _NOT_BRACKETS)
+    if not brackets:
+        return 0
+    steps = (1 if b in b"[{" else -1 for b in brackets)
+    return max(itertools.accumulate(steps))
 
 
 def _parse_int(text: str) -> int:
