@@ -51,6 +51,7 @@ def test_store_files_are_private_and_retention_deletes_by_age(tmp_path: Path) ->
         "refused_records": 0,
         "logins": 0,
         "commands": 0,
+        "station_alarms": 0,
     }
     later = now + 5000.0  # telemetry older than an hour, events younger than two
     assert store.prune(3600.0, 7200.0, now=later)["telemetry"] == 10
@@ -148,7 +149,7 @@ def test_deploy_files_start_what_the_docs_say() -> None:
 def test_charts_sample_the_whole_history_and_exports_read_in_pages(
     tmp_path: Path, monkeypatch
 ) -> None:  # type: ignore[no-untyped-def]
-    import linewalk.edge.ground.store as store_module
+    import linewalk.edge.ground.store_queries as store_module
 
     store = GroundStore(tmp_path / "ground.db")
     store.insert_batch([("r1", BOOT, telemetry(i)) for i in range(10)])
