@@ -49,6 +49,16 @@ class HttpSettings(Record):
     max_connections_per_address: int = Field(default=32, ge=1, le=10_000)
     #: request bodies above this are refused (413) from the Content-Length, before reading
     max_body_bytes: int = Field(default=8192, ge=1024, le=1_048_576)
+    #: live streams at once (each holds a connection: fewer than max_connections, so that
+    #: logins, snapshots and commands always find one); further ones are refused (429)
+    max_streams: int = Field(default=100, ge=2, le=10_000)
+    #: of max_streams, those only operators and admins may open
+    streams_reserved_for_operators: int = Field(default=20, ge=1, le=10_000)
+    #: live streams at once per user, and per address
+    max_streams_per_user: int = Field(default=8, ge=1, le=10_000)
+    max_streams_per_address: int = Field(default=8, ge=1, le=10_000)
+    #: history queries (the charts' data) running at once per user (further ones: 429)
+    max_history_queries_per_user: int = Field(default=2, ge=1, le=64)
 
     @model_validator(mode="after")
     def _per_address(self) -> HttpSettings:
@@ -57,6 +67,18 @@ class HttpSettings(Record):
             "max_connections_per_address",
             self.max_connections_per_address,
             f"at most max_connections = {self.max_connections}",
+        )
+        check(
+            self.max_streams <= self.max_connections // 2,
+            "max_streams",
+            self.max_streams,
+            f"at most half of max_connections = {self.max_connections}",
+        )
+        check(
+            self.streams_reserved_for_operators < self.max_streams,
+            "streams_reserved_for_operators",
+            self.streams_reserved_for_operators,
+            f"below max_streams = {self.max_streams}",
         )
         return self
 
@@ -186,6 +208,11 @@ idle_timeout_s = {d.http.idle_timeout_s}
 max_connections = {d.http.max_connections}
 max_connections_per_address = {d.http.max_connections_per_address}
 max_body_bytes = {d.http.max_body_bytes}
+max_streams = {d.http.max_streams}                # live streams at once
+streams_reserved_for_operators = {d.http.streams_reserved_for_operators}
+max_streams_per_user = {d.http.max_streams_per_user}
+max_streams_per_address = {d.http.max_streams_per_address}
+max_history_queries_per_user = {d.http.max_history_queries_per_user}
 
 [login]                      # wrong passwords before a source waits (doubling each time)
 max_failures_per_user_address = {d.login.max_failures_per_user_address}

@@ -4,6 +4,7 @@ connection (:class:`linewalk.edge.ground.store.GroundStore` inherits them)."""
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 import threading
 from collections.abc import Iterator, Sequence
@@ -19,6 +20,8 @@ from linewalk.edge.ground.store_schema import (
 
 #: rows read from the database at a time by the exports (memory stays bounded)
 PAGE_ROWS = 5000
+#: what a field name taken out of a record's body in SQL must look like
+FIELD_NAME = re.compile(r"^[a-z][a-z0-9_]{0,80}$")
 
 
 class StoreQueries:
@@ -176,6 +179,30 @@ class StoreQueries:
             [*args, total, step],
         )
         return [{"robot_id": robot_id, "boot_id": b, **json.loads(body)} for b, body in rows]
+
+    def sampled_columns(
+        self, robot_id: str, kind: str, boot_id: str | None, fields: Sequence[str], points: int
+    ) -> dict[str, list[Any]]:
+        """The records :meth:`sampled` picks, as one list per field (None where a record has
+        none), taken out of the bodies by SQLite: only those values reach Python, so memory
+        is bounded by ``points`` × ``len(fields)``, not by the records' size."""
+        for name in fields:
+            if not FIELD_NAME.match(name):
+                raise ValueError(
+                    f"field {name[:60]!r}: expected a name matching {FIELD_NAME.pattern}"
+                )
+        where = "robot_id = ? AND kind = ?" + (" AND boot_id = ?" if boot_id else "")
+        args: list[Any] = [robot_id, kind, *([boot_id] if boot_id else [])]
+        total = int(self._read(f"SELECT COUNT(*) FROM records WHERE {where}", args)[0][0])
+        step = max(1, -(-total // max(points, 1)))
+        values = ", ".join(f"json_extract(body, '$.{name}')" for name in fields) or "NULL"
+        rows = self._read(
+            f"SELECT {values} FROM records WHERE id IN (SELECT id FROM (SELECT id, ROW_NUMBER() "
+            f"OVER (ORDER BY id) AS n FROM records WHERE {where}) WHERE (? - n) % ? = 0) "
+            "ORDER BY id",
+            [*args, total, step],
+        )
+        return {name: [row[i] for row in rows] for i, name in enumerate(fields)}
 
     def _pages(self, robot_id: str, kind: str, boot_id: str | None) -> Iterator[dict[str, Any]]:
         """Every record of a kind, oldest first, read PAGE_ROWS at a time."""

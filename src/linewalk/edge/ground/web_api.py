@@ -32,6 +32,7 @@ from linewalk.edge.ground.web_live import (
     snapshot,
     web_json,
 )
+from linewalk.edge.ground.web_shares import CountedStreamingResponse
 from linewalk.edge.telemetry.fields import SchemaError, check_json_depth
 from linewalk.edge.telemetry.schema import COMMANDS
 
@@ -42,8 +43,14 @@ async def snapshot_api(dash: Dashboard, request: Request, session: Session) -> R
 
 
 async def stream_api(dash: Dashboard, request: Request, session: Session) -> Response:
+    """The live view as Server-Sent Events, within the user's, the address's and the station's
+    share of streams (429 beyond)."""
     robot = dash.robot(request)
     token = request.cookies.get(COOKIE)
+    address = _address(request)
+    refused = dash.shares.open_stream(session.user, address, session.role)
+    if refused:
+        return SafeJSONResponse({"message": f"no live stream: {refused}"}, 429)
 
     async def events() -> AsyncIterator[str]:
         seen = -1
@@ -66,8 +73,9 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
             yield f"data: {web_json(data)}\n\n"
             await asyncio.sleep(1.0 / STREAM_MAX_HZ)
 
-    return StreamingResponse(
+    return CountedStreamingResponse(
         events(),
+        lambda: dash.shares.close_stream(session.user, address, session.role),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
     )
@@ -82,11 +90,22 @@ def _points(request: Request) -> int:
 
 
 async def history_api(dash: Dashboard, request: Request, session: Session) -> Response:
+    """The charts' data, at most :data:`HISTORY_MAX_POINTS` points a series, within the user's
+    share of history queries running at once (429 beyond)."""
     robot = dash.robot(request)
     boot = request.query_params.get("boot") or None
-    data = await anyio.to_thread.run_sync(
-        history_columns, dash.station, robot, boot, _points(request)
-    )
+    if not dash.shares.begin_query(session.user):
+        limit = dash.http.max_history_queries_per_user
+        return SafeJSONResponse(
+            {"message": f"{session.user} has {limit} history queries running already (at most)"},
+            429,
+        )
+    try:
+        data = await anyio.to_thread.run_sync(
+            history_columns, dash.station, robot, boot, _points(request)
+        )
+    finally:
+        dash.shares.end_query(session.user)
     return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
 
 

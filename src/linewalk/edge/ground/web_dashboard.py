@@ -32,6 +32,7 @@ from linewalk.edge.ground.config import HttpSettings, LoginPolicy
 from linewalk.edge.ground.station import GroundStation
 from linewalk.edge.ground.throttle import LoginThrottle
 from linewalk.edge.ground.web_live import Hub, SafeJSONResponse
+from linewalk.edge.ground.web_shares import Shares
 
 # ---------------------------------------------------------------- the app
 
@@ -46,6 +47,7 @@ class Dashboard:
     login: LoginPolicy
     sessions: Sessions = field(init=False)
     throttle: LoginThrottle = field(init=False)
+    shares: Shares = field(init=False)
     hub: Hub = field(default_factory=Hub)
     stopping: asyncio.Event | None = None
 
@@ -54,6 +56,7 @@ class Dashboard:
             self.users, self.login.session_lifetime_s, self.login.max_sessions_per_user
         )
         self.throttle = LoginThrottle(self.login)
+        self.shares = Shares(self.http)
         # the addresses each user logged in from correctly (before a restart too)
         since = time.time() - self.login.trusted_for_s
         self.throttle.trust(self.station.store.correct_logins(since))

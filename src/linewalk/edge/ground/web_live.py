@@ -38,9 +38,10 @@ STALE_PERIODS = 3
 STALE_MIN_S = 1.0
 #: the period assumed for a robot whose status does not announce one [s]
 DEFAULT_TELEMETRY_PERIOD_S = 1.0
-#: points per chart series: the records are sampled evenly over the whole history
-HISTORY_DEFAULT_POINTS = 5_000
-HISTORY_MAX_POINTS = 50_000
+#: points per chart series: the records are sampled evenly over the whole history; at most
+#: what a screen shows (a 4K screen is 3,840 pixels wide)
+HISTORY_DEFAULT_POINTS = 2_000
+HISTORY_MAX_POINTS = 4_000
 #: the charts' series: telemetry field -> (label, chart)
 CHART_SERIES: dict[str, tuple[str, str]] = {
     "estimated_winding_temperature_front_c": ("winding front (est.) [°C]", "temperatures"),
@@ -103,12 +104,14 @@ def history_columns(
 ) -> dict[str, Any]:
     """The charts' data: wall-clock time and each series as columns (null where unknown), and
     the alarms to mark."""
-    rows = station.store.sampled(robot_id, "telemetry", boot_id, points)
+    columns = station.store.sampled_columns(
+        robot_id, "telemetry", boot_id, ["wall_time_unix_s", *CHART_SERIES], points
+    )
     alarms = station.store.history(robot_id, "alarm", boot_id, 2000)
     return {
         "robot_id": robot_id,
-        "time_unix_s": [r["wall_time_unix_s"] for r in rows],
-        "series": {name: [r.get(name) for r in rows] for name in CHART_SERIES},
+        "time_unix_s": columns["wall_time_unix_s"],
+        "series": {name: columns[name] for name in CHART_SERIES},
         "labels": {name: label for name, (label, _) in CHART_SERIES.items()},
         "charts": {name: chart for name, (_, chart) in CHART_SERIES.items()},
         "alarms": [
