@@ -27,7 +27,7 @@ from linewalk.edge.ground.config import (
     RetentionSettings,
 )
 from linewalk.edge.ground.station import GroundStation
-from linewalk.edge.ground.store import GroundStore
+from linewalk.edge.ground.store import BACKUP_PAUSE_S, BACKUP_STEP_PAGES, GroundStore
 from linewalk.edge.ground.web import Dashboard, build_app, guarded_protocol
 from linewalk.edge.telemetry.link import BrokerAddress
 
@@ -147,7 +147,9 @@ class Maintenance:
     def back_up(self) -> Path:
         self.backup_dir.mkdir(parents=True, exist_ok=True)
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-        path = self.store.backup(self.backup_dir / f"ground-{stamp}.db")
+        path = self.store.backup(  # in steps, so ingest commits between them
+            self.backup_dir / f"ground-{stamp}.db", BACKUP_STEP_PAGES, BACKUP_PAUSE_S
+        )
         kept = sorted(self.backup_dir.glob("ground-*.db"))
         for old in kept[: -self.backup.keep]:
             old.unlink()

@@ -24,7 +24,7 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,16 @@ from linewalk.edge.telemetry.fields import finite_float
 from linewalk.edge.telemetry.private import private_file
 
 log = logging.getLogger("linewalk.edge.ground")
+
+#: the station's own backups: pages (4 KiB each) copied per step, the pause after each (ingest
+#: commits in between), and the restarts (another process writing) before one step is taken
+BACKUP_STEP_PAGES = 256
+BACKUP_PAUSE_S = 0.01
+BACKUP_MAX_RESTARTS = 3
+
+
+class BackupRestarted(Exception):
+    """A step-by-step backup given up for a copy in one step."""
 
 
 @dataclass(slots=True)
@@ -405,21 +415,73 @@ class GroundStore(StoreQueries):
                 raise
         return out
 
-    def backup(self, target: str | os.PathLike[str]) -> Path:
-        """An online copy of the whole database (SQLite backup API, a consistent snapshot
-        while the station keeps writing), written 0600 under a temporary name, then renamed."""
+    def backup(
+        self,
+        target: str | os.PathLike[str],
+        step_pages: int = 0,
+        pause_s: float = 0.0,
+        between_steps: Callable[[], None] | None = None,
+    ) -> Path:
+        """An online copy of the whole database (a consistent snapshot while the station keeps
+        writing), written 0600 under a temporary name, then renamed.
+
+        ``step_pages`` > 0 (the station's own backups): copied from the writer connection
+        ``step_pages`` at a time, the writer's lock held only during a step and released for
+        ``pause_s`` (and ``between_steps``, a test's hook) between steps, so ingest commits
+        between steps and is never held up longer than one step; what it commits meanwhile is
+        in the copy (SQLite updates a backup for writes on its source connection). If another
+        process writes meanwhile (``ground command``'s audit rows), the copy restarts; after
+        :data:`BACKUP_MAX_RESTARTS` it is made in one step instead. ``step_pages`` 0 (another
+        process's copy, ``ground backup``): one step, a single read transaction on a
+        connection of its own (a step-by-step backup restarts on every write of the station)."""
         final = Path(target)
         tmp = final.with_name(f".{final.name}.partial")
         tmp.unlink(missing_ok=True)
         private_file(tmp)
-        source = sqlite3.connect(self.path)
         dest = sqlite3.connect(str(tmp))
         try:
-            # one step: a single read transaction, so a writer meanwhile (WAL) neither blocks
-            # it nor makes it restart (a step-by-step backup restarts on every write)
-            source.backup(dest, pages=-1)
+            try:
+                if step_pages <= 0:
+                    raise BackupRestarted("one step asked for")
+                self._stepped_backup(dest, step_pages, pause_s, between_steps)
+            except BackupRestarted:
+                source = sqlite3.connect(self.path)
+                try:
+                    source.backup(dest, pages=-1)
+                finally:
+                    source.close()
         finally:
             dest.close()
-            source.close()
         os.replace(tmp, final)
         return final
+
+    def _stepped_backup(
+        self,
+        dest: sqlite3.Connection,
+        step_pages: int,
+        pause_s: float,
+        between_steps: Callable[[], None] | None,
+    ) -> None:
+        restarts = 0
+        last_remaining: int | None = None
+
+        def progress(status: int, remaining: int, total: int) -> None:
+            nonlocal restarts, last_remaining
+            if last_remaining is not None and remaining > last_remaining:
+                restarts += 1  # another connection wrote: SQLite started the copy again
+                if restarts > BACKUP_MAX_RESTARTS:
+                    log.info("ground: the backup restarted %d times; copying in one step", restarts)
+                    raise BackupRestarted(f"restarted {restarts} times")
+            last_remaining = remaining
+            if remaining == 0:
+                return
+            self._lock.release()  # ingest commits now
+            try:
+                if between_steps is not None:
+                    between_steps()
+                time.sleep(pause_s)
+            finally:
+                self._lock.acquire()
+
+        with self._lock:
+            self._db.backup(dest, pages=step_pages, progress=progress)
