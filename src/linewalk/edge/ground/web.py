@@ -139,6 +139,7 @@ def build_app(dash: Dashboard) -> ASGIApp:
         dash.stopping.set()
         dash.hub.bump_threadsafe()
         dash.station.listeners.remove(dash.hub.bump_threadsafe)
+        dash.heavy.close()
 
     viewer, operator, admin = Role.VIEWER, Role.OPERATOR, Role.ADMIN
     routes = [

@@ -64,7 +64,7 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
                 yield ": keepalive\n\n"
                 continue
             seen = dash.hub.version
-            data = await anyio.to_thread.run_sync(snapshot, dash.station, robot)
+            data = await dash.snapshots.get(robot, seen)
             first = False
             if data["profile"] == sent_profile:
                 data["profile"] = None
@@ -101,9 +101,7 @@ async def history_api(dash: Dashboard, request: Request, session: Session) -> Re
             429,
         )
     try:
-        data = await anyio.to_thread.run_sync(
-            history_columns, dash.station, robot, boot, _points(request)
-        )
+        data = await dash.heavy.run(history_columns, dash.station, robot, boot, _points(request))
     finally:
         dash.shares.end_query(session.user)
     return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
@@ -120,9 +118,9 @@ def _export(kind: str) -> Handler:
             chunks = store.alarms_csv(robot, boot)
         else:
             chunks = store.commands_csv(robot)
-        # a plain iterator: Starlette reads it in a worker thread, a chunk at a time
+        # a page at a time on the heavy queries' threads (below ingest's priority)
         return StreamingResponse(
-            chunks,
+            dash.heavy.iterate(chunks),
             media_type="text/csv; charset=utf-8",
             headers={
                 "Content-Disposition": f'attachment; filename="linewalk-{robot}-{kind}.csv"',

@@ -31,8 +31,8 @@ from linewalk.edge.ground.auth import (
 from linewalk.edge.ground.config import HttpSettings, LoginPolicy
 from linewalk.edge.ground.station import GroundStation
 from linewalk.edge.ground.throttle import LoginThrottle
-from linewalk.edge.ground.web_live import Hub, SafeJSONResponse
-from linewalk.edge.ground.web_shares import Shares
+from linewalk.edge.ground.web_live import Hub, SafeJSONResponse, SharedSnapshots
+from linewalk.edge.ground.web_shares import HeavyWork, Shares
 
 # ---------------------------------------------------------------- the app
 
@@ -48,6 +48,8 @@ class Dashboard:
     sessions: Sessions = field(init=False)
     throttle: LoginThrottle = field(init=False)
     shares: Shares = field(init=False)
+    snapshots: SharedSnapshots = field(init=False)
+    heavy: HeavyWork = field(init=False)
     hub: Hub = field(default_factory=Hub)
     stopping: asyncio.Event | None = None
 
@@ -57,6 +59,8 @@ class Dashboard:
         )
         self.throttle = LoginThrottle(self.login)
         self.shares = Shares(self.http)
+        self.snapshots = SharedSnapshots(self.station)
+        self.heavy = HeavyWork()
         # the addresses each user logged in from correctly (before a restart too)
         since = time.time() - self.login.trusted_for_s
         self.throttle.trust(self.station.store.correct_logins(since))

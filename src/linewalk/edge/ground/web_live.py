@@ -126,6 +126,31 @@ def history_columns(
     }
 
 
+class SharedSnapshots:
+    """One snapshot per robot and change, shared by every live stream of that robot (30
+    streams woken by one commit query the store once, not 30 times), computed in a worker
+    thread; reused for at most ``max_age_s`` (the snapshot carries the station's clock)."""
+
+    def __init__(self, station: GroundStation, max_age_s: float = 1.0 / STREAM_MAX_HZ) -> None:
+        self.station = station
+        self.max_age_s = max_age_s
+        self._cache: dict[str, tuple[int, float, asyncio.Future[dict[str, Any]]]] = {}
+        self.computed = 0
+
+    async def get(self, robot_id: str, version: int) -> dict[str, Any]:
+        """The snapshot of ``robot_id`` at ``version`` of the hub (a copy the caller may change
+        at its top level)."""
+        now = time.monotonic()
+        entry = self._cache.get(robot_id)
+        if entry is None or entry[0] != version or now - entry[1] > self.max_age_s:
+            future = asyncio.ensure_future(
+                anyio.to_thread.run_sync(snapshot, self.station, robot_id)
+            )
+            self.computed += 1
+            entry = self._cache[robot_id] = (version, now, future)
+        return dict(await asyncio.shield(entry[2]))
+
+
 class Hub:
     """Wakes the live streams (on the event loop) when the station changes (on its threads)."""
 

@@ -5,16 +5,22 @@ needs, logins and the operator's Stop included."""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import os
 import threading
 from collections import Counter
-from collections.abc import Callable
-from typing import Any
+from collections.abc import AsyncIterator, Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, TypeVar
 
 from starlette.responses import StreamingResponse
 from starlette.types import Receive, Scope, Send
 
 from linewalk.edge.ground.auth import Role
 from linewalk.edge.ground.config import HttpSettings
+
+T = TypeVar("T")
 
 
 class Shares:
@@ -99,3 +105,38 @@ class CountedStreamingResponse(StreamingResponse):
             await super().__call__(scope, receive, send)
         finally:
             self.on_close()
+
+
+#: how much lower (in nice steps) the threads of the dashboard's heavy queries run than ingest
+HEAVY_NICE = 10
+#: heavy queries (the charts' data, the CSV exports' pages) running at once, station-wide
+HEAVY_THREADS = 2
+
+
+def _lower_priority() -> None:
+    """Run this thread ``HEAVY_NICE`` steps below the process (Linux: a thread's own nice; a
+    process may always lower its priority). Elsewhere, nothing."""
+    with contextlib.suppress(AttributeError, OSError):
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + HEAVY_NICE)
+
+
+class HeavyWork:
+    """The dashboard's heavy queries on ``threads`` threads of their own at a lower priority
+    than ingest (which keeps the process's), so that under load the scheduler gives the
+    robots' acknowledgements the CPU first; further queries wait their turn."""
+
+    def __init__(self, threads: int = HEAVY_THREADS) -> None:
+        self._pool = ThreadPoolExecutor(threads, "dashboard-heavy", initializer=_lower_priority)
+
+    async def run(self, fn: Callable[..., T], *args: Any) -> T:
+        return await asyncio.get_running_loop().run_in_executor(self._pool, fn, *args)
+
+    async def iterate(self, chunks: Iterator[T]) -> AsyncIterator[T]:
+        """An iterator's items, each pulled on the pool (a CSV export, a page at a time)."""
+        done = object()
+        while (item := await self.run(next, chunks, done)) is not done:
+            yield item
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
