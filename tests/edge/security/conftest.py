@@ -6,6 +6,8 @@ lines, repeated in the terminal summary)."""
 from __future__ import annotations
 
 import re
+import socket
+import ssl
 import subprocess
 import time
 from collections.abc import Iterator
@@ -118,3 +120,14 @@ def station_factory(broker: Broker, tmp_path: Path) -> Iterator[Any]:  # noqa: F
 
 def elapsed(since: float) -> float:
     return time.monotonic() - since
+
+
+def tls_socket(
+    station: Station, source: str = "127.0.0.1", timeout_s: float = 10.0
+) -> ssl.SSLSocket:
+    """A TLS connection to the station's dashboard from ``source``, its certificate verified."""
+    context = ssl.create_default_context(cafile=str(station.broker.ca_file))
+    raw = socket.create_connection(
+        ("127.0.0.1", station.port), timeout=timeout_s, source_address=(source, 0)
+    )
+    return context.wrap_socket(raw, server_hostname="127.0.0.1")

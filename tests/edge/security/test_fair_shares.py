@@ -24,8 +24,7 @@ from linewalk.edge.ground.store import GroundStore
 from linewalk.edge.ground.web_live import HISTORY_MAX_POINTS
 from linewalk.edge.ground.web_shares import Shares
 
-from .conftest import Broker, Station, probe, wait_for
-from .test_http_limits import _tls
+from .conftest import Broker, Station, probe, tls_socket, wait_for
 
 RECORDS = 50_000
 
@@ -64,7 +63,7 @@ def test_stream_shares_per_user_address_and_the_operators_reserve() -> None:
 
 def _stream(station: Station, cookie: str, source: str) -> tuple[int, ssl.SSLSocket]:
     """Open a live stream; (HTTP status, the socket, left open)."""
-    sock = _tls(station, source)
+    sock = tls_socket(station, source)
     sock.sendall(
         f"GET /api/stream?robot=r1 HTTP/1.1\r\nHost: x\r\nCookie: {cookie}\r\n\r\n".encode()
     )

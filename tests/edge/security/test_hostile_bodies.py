@@ -11,8 +11,7 @@ import pytest
 
 from linewalk.edge.telemetry.fields import MAX_JSON_DEPTH, SchemaError, decode_json, json_depth
 
-from .conftest import Station, probe
-from .test_http_limits import _tls
+from .conftest import Station, probe, tls_socket
 
 
 def test_nesting_is_measured_without_parsing() -> None:
@@ -54,7 +53,7 @@ def test_deeply_nested_command_body_is_refused_before_parsing(station_factory) -
 def test_chunked_and_content_length_together_are_refused(station_factory) -> None:  # type: ignore[no-untyped-def]
     station: Station = station_factory()
     body = b"user=op&password=guess"
-    sock = _tls(station)
+    sock = tls_socket(station)
     sock.sendall(
         b"POST /login HTTP/1.1\r\nHost: x\r\nContent-Type: application/x-www-form-urlencoded\r\n"
         b"Content-Length: %d\r\nTransfer-Encoding: chunked\r\n\r\n%x\r\n%s\r\n0\r\n\r\n"

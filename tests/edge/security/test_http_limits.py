@@ -12,18 +12,10 @@ import threading
 import time
 from collections.abc import Callable
 
-from .conftest import Broker, Station, elapsed, probe, wait_for
+from .conftest import Broker, Station, elapsed, probe, tls_socket, wait_for
 
 BODY_MIB = 200
 CHUNK = b"x" * (1 << 20)
-
-
-def _tls(station: Station, source: str = "127.0.0.1", timeout_s: float = 10.0) -> ssl.SSLSocket:
-    context = ssl.create_default_context(cafile=str(station.broker.ca_file))
-    raw = socket.create_connection(
-        ("127.0.0.1", station.port), timeout=timeout_s, source_address=(source, 0)
-    )
-    return context.wrap_socket(raw, server_hostname="127.0.0.1")
 
 
 def _flood(
@@ -31,7 +23,7 @@ def _flood(
 ) -> tuple[str, int, float]:
     """Send ``head`` and then up to BODY_MIB MiB; (status line, bytes of body the server took
     before it closed the connection, seconds)."""
-    sock = _tls(station)
+    sock = tls_socket(station)
     sock.sendall(head)
     sent = 0
     t0 = time.monotonic()
@@ -96,7 +88,7 @@ def test_slow_clients_time_out(station_factory) -> None:  # type: ignore[no-unty
     n = 100
     socks = []
     for _ in range(n):
-        s = _tls(station, timeout_s=15)
+        s = tls_socket(station, timeout_s=15)
         s.sendall(b"GET /login HTTP/1.1\r\nHost: x\r\n")  # never finishes its headers
         socks.append(s)
     # and connections that never even start the TLS handshake
@@ -106,7 +98,7 @@ def test_slow_clients_time_out(station_factory) -> None:  # type: ignore[no-unty
         )
         for _ in range(20)
     ]
-    slow_body = _tls(station, source="127.0.0.3", timeout_s=15)
+    slow_body = tls_socket(station, source="127.0.0.3", timeout_s=15)
     slow_body.sendall(b"POST /login HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\nuser=op")
     t0 = time.monotonic()
     closed_at: list[float] = [0.0] * n
