@@ -50,7 +50,10 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
     address = _address(request)
     refused = dash.shares.open_stream(session.user, address, session.role)
     if refused:
-        return SafeJSONResponse({"message": f"no live stream: {refused}"}, 429)
+        # the connection closed too: a refused client holds no idle keep-alive connection
+        return SafeJSONResponse(
+            {"message": f"no live stream: {refused}"}, 429, headers={"Connection": "close"}
+        )
 
     async def events() -> AsyncIterator[str]:
         seen = -1
@@ -99,6 +102,7 @@ async def history_api(dash: Dashboard, request: Request, session: Session) -> Re
         return SafeJSONResponse(
             {"message": f"{session.user} has {limit} history queries running already (at most)"},
             429,
+            headers={"Connection": "close"},
         )
     try:
         data = await dash.heavy.run(history_columns, dash.station, robot, boot, _points(request))
