@@ -536,19 +536,22 @@ def test_commands_over_mqtt(broker: Broker, ground: GroundStation, tmp_path: Pat
     evil.publish(ct, forged, qos=1).wait_for_publish(5)
     evil.publish(ct, expired, qos=1).wait_for_publish(5)
     evil.publish(ct, b"\x00garbage" * 1000, qos=1).wait_for_publish(5)
-    counter = ground.send_command("r1", "stop")
+    ground.send_command("r1", "stop")
     wait_for(lambda: rt.gate.stopped, 10, "the stop to be applied")
-    # replay the captured stop after a resume: refused
-    replay = sign_command(key, "r1", "stop", counter)  # same counter, even freshly signed
-    ground.send_command("r1", "resume")
+    resumed = ground.send_command("r1", "resume")
     wait_for(lambda: not rt.gate.stopped, 10, "the resume")
-    evil.publish(ct, replay, qos=1).wait_for_publish(5)
     ground.send_command("r1", "set_temperature_difference_limit", 9.5)
     wait_for(
         lambda: rt.controller.policy.params.temperature_difference_limit_k == 9.5,  # type: ignore[union-attr]
         10,
         "ΔT_max to change",
     )
+    # replay the captured resume after a new stop: refused (a replayed stop would be honoured,
+    # harmlessly: issue 25 row 1)
+    ground.send_command("r1", "stop")
+    wait_for(lambda: rt.gate.stopped, 10, "the second stop")
+    replay = sign_command(key, "r1", "resume", resumed)  # same counter, even freshly signed
+    evil.publish(ct, replay, qos=1).wait_for_publish(5)
     wait_for(lambda: rt.stats.commands_rejected >= 4, 10, "the rejections")
     rt.stop()
     worker.join(10)
@@ -560,15 +563,15 @@ def test_commands_over_mqtt(broker: Broker, ground: GroundStation, tmp_path: Pat
     rejected = [r["reason"] for r in results if not r["accepted"]]
     report(
         "commands",
-        sent=7,
+        sent=8,
         stored=len(results),
-        lost=7 - len(results),
+        lost=8 - len(results),
         duplicates=0,
         rejected=len(rejected),
         accepted=len(accepted),
     )
-    assert accepted == ["stop", "resume", "set_temperature_difference_limit"]
-    assert len(rejected) == 4 and not rt.gate.stopped
+    assert accepted == ["stop", "resume", "set_temperature_difference_limit", "stop"]
+    assert len(rejected) == 4 and rt.gate.stopped
     assert any("not JSON" in r or "at most 4096" in r for r in rejected)
     assert any("signature" in r for r in rejected) and any("expired" in r for r in rejected)
     assert any("replay" in r for r in rejected)

@@ -36,11 +36,14 @@ class _NoLink:
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         self.on_command = None
+        self.settings = None
         self.stats = "no link"
 
     def start(self) -> None: ...
 
     def wake(self) -> None: ...
+
+    def announce_status(self) -> None: ...
 
     def stop(self, flush_timeout_s: float = 0.0) -> None: ...
 

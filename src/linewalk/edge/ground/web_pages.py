@@ -60,7 +60,7 @@ async def login(request: Request) -> Response:
             "login.html",
             429,
             message=f"Too many wrong passwords from here: try again in {math.ceil(wait_s)} s.",
-            headers={"Retry-After": str(math.ceil(wait_s))},
+            headers={"Retry-After": str(math.ceil(wait_s)), "Connection": "close"},
         )
     record = dash.users.get(user)
     stored = record.password_hash if record is not None else dash.dummy_hash
