@@ -44,6 +44,8 @@ def test_stream_shares_per_user_address_and_the_operators_reserve() -> None:
     assert [shares.open_stream("v2", "10.0.0.1", viewer) for _ in range(3)][2].startswith(
         "10.0.0.1 has 5"
     )
+    assert shares.open_stream("op2", "10.0.0.1", operator) == ""  # viewers do not keep it off
+    shares.close_stream("op2", "10.0.0.1", operator)
     for user, address in (("v3", "10.0.0.3"), ("v4", "10.0.0.4"), ("v4", "10.0.0.4")):
         assert shares.open_stream(user, address, viewer) == ""
     assert "kept for operators" in shares.open_stream("v5", "10.0.0.5", viewer)  # 8 of 12

@@ -54,7 +54,8 @@ class HttpSettings(Record):
     max_streams: int = Field(default=100, ge=2, le=10_000)
     #: of max_streams, those only operators and admins may open
     streams_reserved_for_operators: int = Field(default=20, ge=1, le=10_000)
-    #: live streams at once per user, and per address
+    #: live streams at once per user, and per address (viewers' streams; operators are not kept
+    #: off by viewers at their address)
     max_streams_per_user: int = Field(default=8, ge=1, le=10_000)
     max_streams_per_address: int = Field(default=8, ge=1, le=10_000)
     #: history queries (the charts' data) running at once per user (further ones: 429)

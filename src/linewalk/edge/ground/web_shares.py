@@ -43,27 +43,31 @@ class Shares:
     def open_stream(self, user: str, address: str, role: Role) -> str:
         """Count a new live stream; "" if granted, else why not (the caller answers 429).
         Viewers' streams are at most ``max_streams - streams_reserved_for_operators``, whatever
-        the operators hold; all streams at most ``max_streams``."""
+        the operators hold, and ``max_streams_per_address`` per address (operators' are not held
+        to that: viewers filling an address do not keep its operators off); all streams at most
+        ``max_streams``, ``max_streams_per_user`` per user."""
         h = self.http
+        operator = role.allows(Role.OPERATOR)
         with self._lock:
             total = sum(self._streams_of_user.values())
             viewers_limit = h.max_streams - h.streams_reserved_for_operators
             if self._streams_of_user[user] >= h.max_streams_per_user:
                 return f"{user} has {h.max_streams_per_user} live streams open already (at most)"
-            if self._streams_of_address[address] >= h.max_streams_per_address:
+            # an operator behind the same address as the viewers filling it still gets one
+            if not operator and self._streams_of_address[address] >= h.max_streams_per_address:
                 return (
                     f"{address} has {h.max_streams_per_address} live streams open already (at most)"
                 )
             if total >= h.max_streams:
                 return f"the station has {total} live streams open, at most {h.max_streams}"
-            if not role.allows(Role.OPERATOR) and self._viewers >= viewers_limit:
+            if not operator and self._viewers >= viewers_limit:
                 return (
                     f"viewers hold {self._viewers} live streams, at most {viewers_limit} (the "
                     f"other {h.streams_reserved_for_operators} are kept for operators)"
                 )
             self._streams_of_user[user] += 1
             self._streams_of_address[address] += 1
-            self._viewers += 0 if role.allows(Role.OPERATOR) else 1
+            self._viewers += 0 if operator else 1
             return ""
 
     def close_stream(self, user: str, address: str, role: Role) -> None:
