@@ -8,7 +8,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from telemetry.conftest import start_robot
+from telemetry.conftest import (
+    browser,
+    browser_login,
+    csp_violations,
+    needs_browser,
+    start_robot,
+    started_dashboard,
+)
+from telemetry.test_schema import telemetry
 
 from linewalk.edge.ground.station import GroundStation
 from linewalk.edge.ground.store_schema import UNKNOWN_ORIGIN, UNKNOWN_ORIGIN_ALARM
@@ -60,3 +68,45 @@ def test_a_command_this_station_did_not_send_is_audited_and_alarmed(
     assert [a["alarm"] for a in alarms] == [UNKNOWN_ORIGIN_ALARM]
     assert page["station_alarms"][0]["alarm"] == UNKNOWN_ORIGIN_ALARM
     assert any(c["user"] == UNKNOWN_ORIGIN for c in page["commands"])
+
+
+@needs_browser
+def test_the_dashboard_shows_the_station_alarm(
+    broker: Broker, ground: GroundStation, tmp_path: Path
+) -> None:
+    ground.store.commit_batch(
+        [
+            (
+                "r1",
+                "boot-1",
+                {
+                    **telemetry(0),
+                    "kind": "command_result",
+                    "command": "resume",
+                    "counter": 12345,
+                    "accepted": True,
+                    "reason": "",
+                },
+            )
+        ]
+    )
+    server = started_dashboard(broker, ground)
+    driver = browser(broker, tmp_path)
+    try:
+        browser_login(driver, f"https://127.0.0.1:{server.port}")
+        wait_for(
+            lambda: (
+                UNKNOWN_ORIGIN_ALARM
+                in driver.execute_script(
+                    "return document.getElementById('station-alarms').textContent"
+                )
+            ),
+            20,
+            "the station alarm on the page",
+        )
+        commands = driver.execute_script("return document.getElementById('commands').textContent")
+        assert UNKNOWN_ORIGIN in commands
+        assert not csp_violations(driver)
+    finally:
+        driver.quit()
+        server.stop()

@@ -123,6 +123,7 @@ function render(s) {
     }
   }
   rows("alarms", s.alarms.map(a => [fmt(a.time_s, 1), a.alarm, a.reason, fmt(a.position_m, 1)]));
+  rows("station-alarms", (s.station_alarms || []).map(a => [clock(a.time_unix_s), a.alarm, a.reason]));
   const now = serverNow();
   rows("commands", s.commands.map(c => {
     const what = c.command + (c.temperature_difference_limit_k === null ? "" :
