@@ -108,7 +108,11 @@ def test_a_viewer_logging_in_1001_times_ends_only_its_own_oldest_sessions(tmp_pa
 
 def test_parallel_guesses_are_counted_before_the_check(station_factory) -> None:  # type: ignore[no-untyped-def]
     station: Station = station_factory(
-        **{"login.max_failures_per_user_address": 5, "login.first_delay_s": 120.0}
+        **{
+            "login.max_failures_per_user_address": 5,
+            "login.first_delay_s": 120.0,
+            "http.max_connections_per_address": 64,  # 32 at once, with room to spare
+        }
     )
     statuses: list[int] = []
     lock = threading.Lock()
