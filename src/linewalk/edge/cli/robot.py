@@ -311,6 +311,8 @@ def _run_runtime(
             robot_id,
         )
     link.on_command = runtime.on_command
+    link.settings = runtime.operator.settings
+    runtime.operator.on_settings = link.announce_status
     link.start()
     if stop.event.is_set():
         runtime.stop()

@@ -15,6 +15,7 @@ from pydantic import Field, model_validator
 
 from linewalk.core.params.base import ParameterError, Record, build, check
 from linewalk.core.params.presets import read_toml
+from linewalk.edge.telemetry.commands import MAX_LIFETIME_S, CommandRanges
 
 DAY_S = 86_400.0
 
@@ -48,6 +49,17 @@ class HttpSettings(Record):
     max_connections_per_address: int = Field(default=32, ge=1, le=10_000)
     #: request bodies above this are refused (413) from the Content-Length, before reading
     max_body_bytes: int = Field(default=8192, ge=1024, le=1_048_576)
+    #: live streams at once (each holds a connection: fewer than max_connections, so that
+    #: logins, snapshots and commands always find one); further ones are refused (429)
+    max_streams: int = Field(default=100, ge=2, le=10_000)
+    #: of max_streams, those only operators and admins may open
+    streams_reserved_for_operators: int = Field(default=20, ge=1, le=10_000)
+    #: live streams at once per user, and per address (viewers' streams; operators are not kept
+    #: off by viewers at their address)
+    max_streams_per_user: int = Field(default=8, ge=1, le=10_000)
+    max_streams_per_address: int = Field(default=8, ge=1, le=10_000)
+    #: history queries (the charts' data) running at once per user (further ones: 429)
+    max_history_queries_per_user: int = Field(default=2, ge=1, le=64)
 
     @model_validator(mode="after")
     def _per_address(self) -> HttpSettings:
@@ -57,44 +69,54 @@ class HttpSettings(Record):
             self.max_connections_per_address,
             f"at most max_connections = {self.max_connections}",
         )
+        check(
+            self.max_streams <= self.max_connections // 2,
+            "max_streams",
+            self.max_streams,
+            f"at most half of max_connections = {self.max_connections}",
+        )
+        check(
+            self.streams_reserved_for_operators < self.max_streams,
+            "streams_reserved_for_operators",
+            self.streams_reserved_for_operators,
+            f"below max_streams = {self.max_streams}",
+        )
         return self
 
 
 class LoginPolicy(Record):
-    """Rate limiting and lockout of dashboard logins (per user name and per client address)."""
+    """Throttling of dashboard logins (:mod:`linewalk.edge.ground.throttle`): a source that
+    reaches a limit of wrong passwords within the window waits before its next try, the wait
+    doubling at each further wrong one; and the sessions."""
 
-    #: wrong passwords for one user name within the window before it is locked
-    max_failures_per_user: int = Field(default=5, ge=1, le=1000)
-    #: wrong passwords from one address within the window before it is locked
+    #: wrong passwords for one user name from one address before further tries from there wait
+    max_failures_per_user_address: int = Field(default=5, ge=1, le=1000)
+    #: wrong passwords for one user name from addresses it has not logged in from correctly
+    #: within ``trusted_for_s`` before further tries from such addresses wait
+    max_failures_per_user: int = Field(default=10, ge=1, le=10_000)
+    #: wrong passwords from one address, whatever the user name, before it waits
     max_failures_per_address: int = Field(default=20, ge=1, le=10_000)
     failure_window_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    #: the first wait once a limit is reached (doubled at each further wrong password)
+    first_delay_s: float = Field(default=1.0, gt=0.0, le=3600.0, allow_inf_nan=False)
+    #: the longest wait
     lockout_s: float = Field(default=900.0, gt=0.0, allow_inf_nan=False)
+    #: a correct login makes its address known for that user for this long
+    trusted_for_s: float = Field(default=30 * DAY_S, ge=0.0, allow_inf_nan=False)
     #: password checks (scrypt) running at once; further logins wait
     concurrent_checks: int = Field(default=2, ge=1, le=64)
     session_lifetime_s: float = Field(default=12 * 3600.0, gt=60.0, allow_inf_nan=False)
+    #: open sessions per user (a further login ends that user's oldest session only)
+    max_sessions_per_user: int = Field(default=10, ge=1, le=1000)
 
 
-class CommandLimits(Record):
-    """What the ground station lets an operator send (refused with a message otherwise)."""
+class CommandLimits(CommandRanges):
+    """What the ground station lets an operator send (refused with a message otherwise): the
+    ranges of :class:`~linewalk.edge.telemetry.commands.CommandRanges` (the robot's own are
+    announced in its status, and the station refuses outside either), and a command's
+    lifetime."""
 
-    temperature_difference_limit_min_k: float = Field(
-        default=2.0, gt=0.0, le=100.0, allow_inf_nan=False
-    )
-    temperature_difference_limit_max_k: float = Field(
-        default=20.0, gt=0.0, le=100.0, allow_inf_nan=False
-    )
-    lifetime_s: float = Field(default=30.0, gt=1.0, le=120.0, allow_inf_nan=False)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> CommandLimits:
-        check(
-            self.temperature_difference_limit_min_k < self.temperature_difference_limit_max_k,
-            "temperature_difference_limit_max_k",
-            self.temperature_difference_limit_max_k,
-            f"above temperature_difference_limit_min_k = "
-            f"{self.temperature_difference_limit_min_k} K",
-        )
-        return self
+    lifetime_s: float = Field(default=30.0, gt=1.0, le=MAX_LIFETIME_S, allow_inf_nan=False)
 
 
 class RetentionSettings(Record):
@@ -187,14 +209,23 @@ idle_timeout_s = {d.http.idle_timeout_s}
 max_connections = {d.http.max_connections}
 max_connections_per_address = {d.http.max_connections_per_address}
 max_body_bytes = {d.http.max_body_bytes}
+max_streams = {d.http.max_streams}                # live streams at once
+streams_reserved_for_operators = {d.http.streams_reserved_for_operators}
+max_streams_per_user = {d.http.max_streams_per_user}
+max_streams_per_address = {d.http.max_streams_per_address}
+max_history_queries_per_user = {d.http.max_history_queries_per_user}
 
-[login]
-max_failures_per_user = {d.login.max_failures_per_user}
+[login]                      # wrong passwords before a source waits (doubling each time)
+max_failures_per_user_address = {d.login.max_failures_per_user_address}
+max_failures_per_user = {d.login.max_failures_per_user}   # from addresses the user is not known at
 max_failures_per_address = {d.login.max_failures_per_address}
 failure_window_s = {d.login.failure_window_s:g}
-lockout_s = {d.login.lockout_s:g}
+first_delay_s = {d.login.first_delay_s:g}
+lockout_s = {d.login.lockout_s:g}             # the longest wait
+trusted_for_s = {d.login.trusted_for_s:.0f}   # 30 days
 concurrent_checks = {d.login.concurrent_checks}
 session_lifetime_s = {d.login.session_lifetime_s:g}
+max_sessions_per_user = {d.login.max_sessions_per_user}
 
 [commands]                   # refused at the ground outside these
 temperature_difference_limit_min_k = {d.commands.temperature_difference_limit_min_k:g}

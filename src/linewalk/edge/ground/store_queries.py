@@ -4,16 +4,24 @@ connection (:class:`linewalk.edge.ground.store.GroundStore` inherits them)."""
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 import threading
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 from linewalk.edge.ground.store_csv import csv_chunks
-from linewalk.edge.ground.store_schema import ALARM_COLUMNS, COMMAND_COLUMNS, TELEMETRY_COLUMNS
+from linewalk.edge.ground.store_schema import (
+    ALARM_COLUMNS,
+    COMMAND_COLUMNS,
+    STATION_ALARM_COLUMNS,
+    TELEMETRY_COLUMNS,
+)
 
 #: rows read from the database at a time by the exports (memory stays bounded)
 PAGE_ROWS = 5000
+#: what a field name taken out of a record's body in SQL must look like
+FIELD_NAME = re.compile(r"^[a-z][a-z0-9_]{0,80}$")
 
 
 class StoreQueries:
@@ -108,6 +116,17 @@ class StoreQueries:
             )
         ]
 
+    def correct_logins(
+        self, since_unix_s: float, limit: int = 10_000
+    ) -> list[tuple[str, str, float]]:
+        """(user, address, time of the last correct login) of the pairs that logged in since."""
+        rows = self._read(
+            "SELECT user, address, MAX(time_unix_s) AS t FROM logins WHERE outcome = 'ok' "
+            "AND time_unix_s >= ? GROUP BY user, address ORDER BY t DESC LIMIT ?",
+            (since_unix_s, limit),
+        )
+        return [(u, a, float(t)) for u, a, t in rows]
+
     def commands(self, robot_id: str | None = None, limit: int = 20) -> list[dict[str, Any]]:
         """The audit log, newest first."""
         q = f"SELECT {', '.join(COMMAND_COLUMNS)} FROM commands"
@@ -118,6 +137,12 @@ class StoreQueries:
         q += " ORDER BY id DESC LIMIT ?"
         args.append(limit)
         return [dict(zip(COMMAND_COLUMNS, row, strict=False)) for row in self._read(q, args)]
+
+    def station_alarms(self, robot_id: str, limit: int = 20) -> list[dict[str, Any]]:
+        """The station's own alarms about a robot (a command of unknown origin), newest first."""
+        q = f"SELECT {', '.join(STATION_ALARM_COLUMNS)} FROM station_alarms WHERE robot_id = ?"
+        rows = self._read(q + " ORDER BY id DESC LIMIT ?", (robot_id, limit))
+        return [dict(zip(STATION_ALARM_COLUMNS, row, strict=True)) for row in rows]
 
     def history(
         self,
@@ -154,6 +179,30 @@ class StoreQueries:
             [*args, total, step],
         )
         return [{"robot_id": robot_id, "boot_id": b, **json.loads(body)} for b, body in rows]
+
+    def sampled_columns(
+        self, robot_id: str, kind: str, boot_id: str | None, fields: Sequence[str], points: int
+    ) -> dict[str, list[Any]]:
+        """The records :meth:`sampled` picks, as one list per field (None where a record has
+        none), taken out of the bodies by SQLite: only those values reach Python, so memory
+        is bounded by ``points`` × ``len(fields)``, not by the records' size."""
+        for name in fields:
+            if not FIELD_NAME.match(name):
+                raise ValueError(
+                    f"field {name[:60]!r}: expected a name matching {FIELD_NAME.pattern}"
+                )
+        where = "robot_id = ? AND kind = ?" + (" AND boot_id = ?" if boot_id else "")
+        args: list[Any] = [robot_id, kind, *([boot_id] if boot_id else [])]
+        total = int(self._read(f"SELECT COUNT(*) FROM records WHERE {where}", args)[0][0])
+        step = max(1, -(-total // max(points, 1)))
+        values = ", ".join(f"json_extract(body, '$.{name}')" for name in fields) or "NULL"
+        rows = self._read(
+            f"SELECT {values} FROM records WHERE id IN (SELECT id FROM (SELECT id, ROW_NUMBER() "
+            f"OVER (ORDER BY id) AS n FROM records WHERE {where}) WHERE (? - n) % ? = 0) "
+            "ORDER BY id",
+            [*args, total, step],
+        )
+        return {name: [row[i] for row in rows] for i, name in enumerate(fields)}
 
     def _pages(self, robot_id: str, kind: str, boot_id: str | None) -> Iterator[dict[str, Any]]:
         """Every record of a kind, oldest first, read PAGE_ROWS at a time."""

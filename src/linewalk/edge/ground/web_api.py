@@ -32,6 +32,8 @@ from linewalk.edge.ground.web_live import (
     snapshot,
     web_json,
 )
+from linewalk.edge.ground.web_shares import CountedStreamingResponse
+from linewalk.edge.telemetry.fields import SchemaError, check_json_depth
 from linewalk.edge.telemetry.schema import COMMANDS
 
 
@@ -41,8 +43,17 @@ async def snapshot_api(dash: Dashboard, request: Request, session: Session) -> R
 
 
 async def stream_api(dash: Dashboard, request: Request, session: Session) -> Response:
+    """The live view as Server-Sent Events, within the user's, the address's and the station's
+    share of streams (429 beyond)."""
     robot = dash.robot(request)
     token = request.cookies.get(COOKIE)
+    address = _address(request)
+    refused = dash.shares.open_stream(session.user, address, session.role)
+    if refused:
+        # the connection closed too: a refused client holds no idle keep-alive connection
+        return SafeJSONResponse(
+            {"message": f"no live stream: {refused}"}, 429, headers={"Connection": "close"}
+        )
 
     async def events() -> AsyncIterator[str]:
         seen = -1
@@ -56,7 +67,7 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
                 yield ": keepalive\n\n"
                 continue
             seen = dash.hub.version
-            data = await anyio.to_thread.run_sync(snapshot, dash.station, robot)
+            data = await dash.snapshots.get(robot, seen)
             first = False
             if data["profile"] == sent_profile:
                 data["profile"] = None
@@ -65,8 +76,9 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
             yield f"data: {web_json(data)}\n\n"
             await asyncio.sleep(1.0 / STREAM_MAX_HZ)
 
-    return StreamingResponse(
+    return CountedStreamingResponse(
         events(),
+        lambda: dash.shares.close_stream(session.user, address, session.role),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
     )
@@ -81,11 +93,21 @@ def _points(request: Request) -> int:
 
 
 async def history_api(dash: Dashboard, request: Request, session: Session) -> Response:
+    """The charts' data, at most :data:`HISTORY_MAX_POINTS` points a series, within the user's
+    share of history queries running at once (429 beyond)."""
     robot = dash.robot(request)
     boot = request.query_params.get("boot") or None
-    data = await anyio.to_thread.run_sync(
-        history_columns, dash.station, robot, boot, _points(request)
-    )
+    if not dash.shares.begin_query(session.user):
+        limit = dash.http.max_history_queries_per_user
+        return SafeJSONResponse(
+            {"message": f"{session.user} has {limit} history queries running already (at most)"},
+            429,
+            headers={"Connection": "close"},
+        )
+    try:
+        data = await dash.heavy.run(history_columns, dash.station, robot, boot, _points(request))
+    finally:
+        dash.shares.end_query(session.user)
     return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
 
 
@@ -100,9 +122,9 @@ def _export(kind: str) -> Handler:
             chunks = store.alarms_csv(robot, boot)
         else:
             chunks = store.commands_csv(robot)
-        # a plain iterator: Starlette reads it in a worker thread, a chunk at a time
+        # a page at a time on the heavy queries' threads (below ingest's priority)
         return StreamingResponse(
-            chunks,
+            dash.heavy.iterate(chunks),
             media_type="text/csv; charset=utf-8",
             headers={
                 "Content-Disposition": f'attachment; filename="linewalk-{robot}-{kind}.csv"',
@@ -116,8 +138,12 @@ def _export(kind: str) -> Handler:
 async def command_api(dash: Dashboard, request: Request, session: Session) -> Response:
     if not secrets.compare_digest(request.headers.get("x-linewalk-csrf", ""), session.csrf):
         return SafeJSONResponse({"message": "missing or wrong CSRF token"}, 403)
-    try:
-        req = json.loads(await request.body())
+    body = await request.body()  # bounded in size by the Guard
+    try:  # and in depth before it is parsed (NaN is let through: refused and audited below)
+        check_json_depth(body, "the request")
+        req = json.loads(body)
+    except SchemaError as error:
+        return SafeJSONResponse({"message": f"not sent: {error}"}, 400)
     except ValueError as error:
         return SafeJSONResponse({"message": f"not sent: the request is not JSON ({error})"}, 400)
     if not isinstance(req, dict):

@@ -13,6 +13,7 @@ from starlette.responses import JSONResponse
 
 from linewalk.edge.ground.station import GroundStation
 from linewalk.edge.telemetry.fields import dumps
+from linewalk.edge.telemetry.schema import SETTINGS_FIELDS
 
 
 def web_json(obj: Any) -> str:
@@ -37,9 +38,10 @@ STALE_PERIODS = 3
 STALE_MIN_S = 1.0
 #: the period assumed for a robot whose status does not announce one [s]
 DEFAULT_TELEMETRY_PERIOD_S = 1.0
-#: points per chart series: the records are sampled evenly over the whole history
-HISTORY_DEFAULT_POINTS = 5_000
-HISTORY_MAX_POINTS = 50_000
+#: points per chart series: the records are sampled evenly over the whole history; at most
+#: what a screen shows (a 4K screen is 3,840 pixels wide)
+HISTORY_DEFAULT_POINTS = 2_000
+HISTORY_MAX_POINTS = 4_000
 #: the charts' series: telemetry field -> (label, chart)
 CHART_SERIES: dict[str, tuple[str, str]] = {
     "estimated_winding_temperature_front_c": ("winding front (est.) [°C]", "temperatures"),
@@ -79,11 +81,14 @@ def snapshot(station: GroundStation, robot_id: str) -> dict[str, Any]:
             "online": status["online"],
             "received_unix_s": status["received_unix_s"],
             "boot_id": status["boot_id"],
+            # the settings in force on the robot as its status announced them (absent: none)
+            "settings": {k: status[k] for k in SETTINGS_FIELDS if k in status},
         },
         "telemetry_period_s": period,
         "stale_after_s": max(STALE_PERIODS * period, STALE_MIN_S),
         "telemetry": latest[0] if latest else None,
         "alarms": store.latest(robot_id, "alarm", 20),
+        "station_alarms": store.station_alarms(robot_id, 20),
         "commands": store.commands(robot_id, 12),
         "profile": store.profile(robot_id),
         "stats": {
@@ -99,12 +104,14 @@ def history_columns(
 ) -> dict[str, Any]:
     """The charts' data: wall-clock time and each series as columns (null where unknown), and
     the alarms to mark."""
-    rows = station.store.sampled(robot_id, "telemetry", boot_id, points)
+    columns = station.store.sampled_columns(
+        robot_id, "telemetry", boot_id, ["wall_time_unix_s", *CHART_SERIES], points
+    )
     alarms = station.store.history(robot_id, "alarm", boot_id, 2000)
     return {
         "robot_id": robot_id,
-        "time_unix_s": [r["wall_time_unix_s"] for r in rows],
-        "series": {name: [r.get(name) for r in rows] for name in CHART_SERIES},
+        "time_unix_s": columns["wall_time_unix_s"],
+        "series": {name: columns[name] for name in CHART_SERIES},
         "labels": {name: label for name, (label, _) in CHART_SERIES.items()},
         "charts": {name: chart for name, (_, chart) in CHART_SERIES.items()},
         "alarms": [
@@ -117,6 +124,31 @@ def history_columns(
             for a in alarms
         ],
     }
+
+
+class SharedSnapshots:
+    """One snapshot per robot and change, shared by every live stream of that robot (30
+    streams woken by one commit query the store once, not 30 times), computed in a worker
+    thread; reused for at most ``max_age_s`` (the snapshot carries the station's clock)."""
+
+    def __init__(self, station: GroundStation, max_age_s: float = 1.0 / STREAM_MAX_HZ) -> None:
+        self.station = station
+        self.max_age_s = max_age_s
+        self._cache: dict[str, tuple[int, float, asyncio.Future[dict[str, Any]]]] = {}
+        self.computed = 0
+
+    async def get(self, robot_id: str, version: int) -> dict[str, Any]:
+        """The snapshot of ``robot_id`` at ``version`` of the hub (a copy the caller may change
+        at its top level)."""
+        now = time.monotonic()
+        entry = self._cache.get(robot_id)
+        if entry is None or entry[0] != version or now - entry[1] > self.max_age_s:
+            future = asyncio.ensure_future(
+                anyio.to_thread.run_sync(snapshot, self.station, robot_id)
+            )
+            self.computed += 1
+            entry = self._cache[robot_id] = (version, now, future)
+        return dict(await asyncio.shield(entry[2]))
 
 
 class Hub:
