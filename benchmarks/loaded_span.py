@@ -56,7 +56,7 @@ def deg(rad: float) -> float:
     return math.degrees(rad)
 
 
-def report(line: LineSection, robot: RobotParams, wire: WireParams, repeats: int) -> None:
+def report(line: LineSection, robot: RobotParams, wire: WireParams, repeats: int) -> None:  # noqa: C901 (a report read top to bottom)
     m, a = robot.mass_kg, robot.wheelbase_m
     weight = m * G
     print(f"\n=== {robot.name}: {m:g} kg, wheelbase {a:g} m ===")

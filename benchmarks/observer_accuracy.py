@@ -68,7 +68,7 @@ def run(mission: Mission, strategy: str) -> tuple[SimulationResult, SensorHarnes
     return result, harness, time.perf_counter() - start
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:  # noqa: C901 (a report read top to bottom)
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--mission", default=str(ROOT / "examples" / "reference-114-119.toml"))
     parser.add_argument("--strategies", nargs="+", default=["paper", "baseline"])

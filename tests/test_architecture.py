@@ -89,45 +89,30 @@ def import_graph(src: Path = SRC) -> dict[str, set[str]]:
     return {name: _imports(path, set(paths), src) for name, path in paths.items()}
 
 
+def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen: set[str] = set()
+    todo = [start]
+    while todo:
+        node = todo.pop()
+        for child in graph.get(node, ()):
+            if child not in seen:
+                seen.add(child)
+                todo.append(child)
+    return seen
+
+
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components of more than one module (Tarjan, iterative)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
+    """The strongly connected components of more than one module: the modules each reaches
+    and is reached by (a few hundred modules: reachability from each is quick enough)."""
+    reach = {node: _reachable(graph, node) for node in graph}
     found: list[list[str]] = []
-    for root in sorted(graph):
-        if root in index:
+    done: set[str] = set()
+    for node in sorted(graph):
+        if node in done or node not in reach[node]:
             continue
-        work = [(root, iter(sorted(graph[root])))]
-        index[root] = low[root] = len(index)
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            node, children = work[-1]
-            child = next(children, None)
-            if child is not None:
-                if child not in index:
-                    index[child] = low[child] = len(index)
-                    stack.append(child)
-                    on_stack.add(child)
-                    work.append((child, iter(sorted(graph.get(child, ())))))
-                elif child in on_stack:
-                    low[node] = min(low[node], index[child])
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[node])
-            if low[node] == index[node]:
-                component = []
-                while True:
-                    member = stack.pop()
-                    on_stack.discard(member)
-                    component.append(member)
-                    if member == node:
-                        break
-                if len(component) > 1:
-                    found.append(sorted(component))
+        component = sorted({other for other in reach[node] if node in reach[other]} | {node})
+        done.update(component)
+        found.append(component)
     return found
 
 

@@ -230,7 +230,7 @@ class Predictor:
         end (``end``: to that segment instead), from the model state (or ``state``)."""
         self.predictions += 1
         from_nominal = self.p.planner == "qp"
-        until, block, nblocks, offset_a = edges[-1], 0, len(offsets), offsets[0]
+        until = edges[-1]
         est = self.start
         tw1, ts1, tw2, ts2 = est.state if state is None else state
         ta, d0 = est.ambient_c, tw1 - tw2
@@ -250,16 +250,14 @@ class Predictor:
         end = int(self.route.stretch_end[index]) if end is None else end
         traj, bmax, bmin = [] if trajectory is None else trajectory, dmax, dmin
         ambients = (
-            None if est.forecast is None else est.ambients_along(durs, index, first_fraction, end)
+            [ta] * (end - index)
+            if est.forecast is None
+            else est.ambients_along(durs, index, first_fraction, end)
         )
+        segment_offsets = _segment_offsets(index, end, edges, offsets)
         for k in range(index, end):
-            if ambients is not None:
-                ta = ambients[k - index]
-            while block + 1 < nblocks and k >= edges[block + 1]:
-                block += 1
-                offset_a = offsets[block]
+            ta, offset_a = ambients[k - index], segment_offsets[k - index]
             if k == until:
-                offset_a = 0.0
                 bmax, bmin = dmax, dmin
             if k == index:
                 dur = durs[k] * first_fraction
@@ -400,3 +398,18 @@ class Predictor:
         k, frac = self.segment_at(position_m)
         n = len(self.route.start_m)
         return self.rollout(k, [k, n], [0.0], frac, end=n, state=state)
+
+
+def _segment_offsets(index: int, end: int, edges: list[int], offsets: list[float]) -> list[float]:
+    """The front offset [A] on each segment from ``index`` to ``end``: ``offsets[b]`` from
+    ``edges[b]`` on, 0 from the last edge (the segments the plan does not cover)."""
+    out = []
+    block, offset_a = 0, offsets[0]
+    for k in range(index, end):
+        while block + 1 < len(offsets) and k >= edges[block + 1]:
+            block += 1
+            offset_a = offsets[block]
+        if k == edges[-1]:
+            offset_a = 0.0
+        out.append(offset_a)
+    return out

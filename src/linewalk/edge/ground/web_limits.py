@@ -162,6 +162,15 @@ class Guard:
 
         await self.app(scope, replay, send_secured)
 
+    def _check_length(self, length: bytes) -> None:
+        """A Content-Length that is a number within the body limit."""
+        if not length.isdigit():
+            raise _Refuse(400, f"Content-Length = {length[:40]!r}: expected a non-negative integer")
+        if int(length) > self.max_body_bytes:
+            raise _Refuse(
+                413, f"Content-Length = {int(length)} bytes: at most {self.max_body_bytes}"
+            )
+
     async def _body(self, scope: Scope, receive: Receive) -> bytes | None:
         headers = dict(scope["headers"])
         length = headers.get(b"content-length")
@@ -171,14 +180,7 @@ class Guard:
         if length is not None and chunked:  # which one frames the body? (request smuggling)
             raise _Refuse(400, "both Transfer-Encoding: chunked and Content-Length: expected one")
         if length is not None:
-            if not length.isdigit():
-                raise _Refuse(
-                    400, f"Content-Length = {length[:40]!r}: expected a non-negative integer"
-                )
-            if int(length) > self.max_body_bytes:
-                raise _Refuse(
-                    413, f"Content-Length = {int(length)} bytes: at most {self.max_body_bytes}"
-                )
+            self._check_length(length)
         body = bytearray()
         try:
             with anyio.fail_after(self.body_timeout_s):

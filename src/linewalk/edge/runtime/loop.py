@@ -180,11 +180,20 @@ class RobotRuntime(RuntimeRecords):
         self.check_result = check
         return alarm_item(EventKind.DEPARTURE_CHECK, reason, 0.0, self.t_s)
 
+    def _ending(self, m: Measurement) -> EventKind | None:
+        """Why the runtime ends after this step (the mission's end, an empty battery, the time
+        limit), or None."""
+        if m.position_m >= self.mission.line.total_arc_length_m - 1e-6:
+            return EventKind.MISSION_COMPLETE
+        if m.state_of_charge <= self.mission.robot.battery.min_state_of_charge:
+            return EventKind.BATTERY_EMPTY
+        if self.t_s >= self.max_time_s:
+            return EventKind.TIMEOUT
+        return None
+
     def run(self) -> str:
         """Run until the mission ends, the time limit, or :meth:`stop`; why it ended."""
         h = self.step_s
-        line_end = self.mission.line.total_arc_length_m - 1e-6
-        battery_min = self.mission.robot.battery.min_state_of_charge
         loop = ClosedLoop(
             self.gate,
             self.estimator,
@@ -217,13 +226,7 @@ class RobotRuntime(RuntimeRecords):
                 if self.t_s + 1e-9 >= next_telemetry or items:
                     items.insert(0, ("telemetry", self.telemetry(m, est, command), self.t_s))
                     next_telemetry += self.telemetry_period_s
-                end: EventKind | None = None
-                if m.position_m >= line_end:
-                    end = EventKind.MISSION_COMPLETE
-                elif m.state_of_charge <= battery_min:
-                    end = EventKind.BATTERY_EMPTY
-                elif self.t_s >= self.max_time_s:
-                    end = EventKind.TIMEOUT
+                end = self._ending(m)
                 if end is not None:
                     items.append(
                         alarm_item(end, f"runtime ended: {end.value}", m.position_m, self.t_s)

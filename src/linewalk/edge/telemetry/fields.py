@@ -78,18 +78,7 @@ def _check_value(name: str, spec: FieldSpec, value: Any) -> None:
         if not spec.nullable:
             raise SchemaError(f"{name} = null: not nullable (expected {spec.type_name})")
         return
-    if spec.kind is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if ok and not math.isfinite(value):
-            raise SchemaError(f"{name} = {shown}: not finite (send null for unknown)")
-    elif spec.kind is int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
-    else:
-        ok = isinstance(value, spec.kind)
-    if not ok:
-        raise SchemaError(
-            f"{name} = {shown}: expected {spec.type_name}, got {type(value).__name__}"
-        )
+    _check_type(name, spec, value, shown)
     if spec.kind in (float, int):
         if spec.minimum is not None and value < spec.minimum:
             raise SchemaError(f"{name} = {shown}: below the minimum {spec.minimum:g} {unit}")
@@ -102,6 +91,22 @@ def _check_value(name: str, spec: FieldSpec, value: Any) -> None:
             raise SchemaError(
                 f"{name} = {value!r}: expected one of {', '.join(map(repr, spec.choices))}"
             )
+
+
+def _check_type(name: str, spec: FieldSpec, value: Any, shown: str) -> None:
+    """The value's JSON type is the field's (a bool is no number; a float must be finite)."""
+    if spec.kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if ok and not math.isfinite(value):
+            raise SchemaError(f"{name} = {shown}: not finite (send null for unknown)")
+    elif spec.kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, spec.kind)
+    if not ok:
+        raise SchemaError(
+            f"{name} = {shown}: expected {spec.type_name}, got {type(value).__name__}"
+        )
 
 
 def check_fields(obj: Any, specs: Mapping[str, FieldSpec], what: str) -> dict[str, Any]:

@@ -210,7 +210,7 @@ def disturbance_n(p, x, clamped, speed, slope, wr):
     return x[X_DIST]
 
 
-def controller_step(p, x, line, nspan, pos, speed, slope_measured, clamped, rated_f, rated_r):
+def controller_step(p, x, line, nspan, pos, speed, slope_measured, clamped, rated_f, rated_r):  # noqa: C901 (the kernel's copy of the step: issue 21 item 4 replaces it)
     """MissionController.step: (mode, front current, duty, speed setpoint, binding, slope
     braked for)."""
     state = safety_update(p, x, clamped)

@@ -162,7 +162,7 @@ def return_energy_j(env, k, position):
     return before + frac * (env[k, V_RETURN_J] - before)
 
 
-def emit(x, ev, t, code, position, span):
+def emit(x, ev, t, code, position, span):  # noqa: C901 (the kernel's copy of the step: issue 21 item 4 replaces it)
     n = int(x[X_N_EVENTS])
     if n >= ev.shape[0]:
         x[X_STATUS] = STATUS_EVENTS
@@ -236,7 +236,7 @@ def unplanned_needed(p, x, env, k, t, speed, mode):
     return False
 
 
-def guard(p, x, line, nspan, env, nseg, ev, t, speed, slope_m, clamped, command, thermal):
+def guard(p, x, line, nspan, env, nseg, ev, t, speed, slope_m, clamped, command, thermal):  # noqa: C901 (the kernel's copy of the step: issue 21 item 4 replaces it)
     """Supervisor._guard: (mode, front current, duty, setpoint, binding, replaced)."""
     mode, front_a, duty, vset, binding = command
     pos = x[X_POS]

@@ -191,7 +191,7 @@ def watch_plant(p, x, env, nseg, ev, t, mode, span):
     edge(x, ev, X_E_FULL, x[X_SOC] >= p[P_B_SOCMAX], t, pos, span, EV_BATTERY_FULL)
 
 
-def run_one(p, x, line, nspan, env, nseg, noise, s, ev, tr, fl):
+def run_one(p, x, line, nspan, env, nseg, noise, s, ev, tr, fl):  # noqa: C901 (the kernel's copy of the step: issue 21 item 4 replaces it)
     """One scenario from its initial state in x to its end (or its hand-back, X_STATUS)."""
     h = p[P_H]
     forget_geometry(x)
