@@ -21,6 +21,7 @@ from linewalk.core.mission import ESTIMATORS, STRATEGIES, Mission, load_mission
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
 from linewalk.core.params.records import MotorParams
+from linewalk.core.version import VERSION
 from linewalk.core.weather.series import (
     MAX_IRRADIANCE_W_PER_M2,
     MAX_WIND_SPEED_M_PER_S,
@@ -112,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=DefaultsHelpFormatter,
         description="Digital twin of a power-line inspection robot braking down catenary spans.",
     )
+    parser.add_argument("--version", action="version", version=f"linewalk {VERSION}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def mission_flags(p: argparse.ArgumentParser) -> None:
