@@ -19,7 +19,6 @@ from linewalk.edge.cli.common import (
     _progress_wanted,
     _run_outputs,
 )
-from linewalk.running.sim.result import SimulationResult
 
 # ---------------------------------------------------------------- commands
 
@@ -106,43 +105,26 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     limit and the ΔT bound held (perfect knowledge, a CasADi/IPOPT trajectory optimisation)."""
     import csv
 
-    from linewalk.running.planning.offline import offline_optimum
+    from linewalk.running.planning.plan import NOTHING_TO_PLAN, plan_mission
 
     mission = load_mission(args.mission)
-    bound = (
-        mission.config.optimal.temperature_difference_bound_k
-        if args.bound_k is None
-        else args.bound_k
-    )
-    from linewalk.running.planning.check import check_mission
-
     # what the supervisor will do on this line, from the same check as `linewalk check`
-    check = check_mission(
-        mission, ambient_c=args.ambient_c, strategy="offline-optimum", simulate_run=False
-    )
-    halts = [st for st in check.of_kind("cannot_proceed") if st.reached]
-    if halts and halts[0].data.get("halt_m", 0.0) <= 0.0:
-        for line in check.lines():
+    plan = plan_mission(mission, ambient_c=args.ambient_c, bound_k=args.bound_k, grid_m=args.grid_m)
+    if plan.optimum is None:
+        for line in plan.check.lines():
             print(f"  check: {line}")
-        print(
-            "linewalk plan: nothing to plan: the robot cannot leave the first tower",
-            file=sys.stderr,
-        )
+        print(f"linewalk plan: {NOTHING_TO_PLAN}", file=sys.stderr)
         return EXIT_PLAN_INFEASIBLE
-    result = offline_optimum(mission, args.ambient_c, bound, args.grid_m)
-    summary = result.summary()
-    status = result.status(mission.line)
-    summary["status"] = status
-    summary["feasible"] = not result.infeasibilities(mission.line)
+    summary = plan.summary()
     width = max(len(k) for k in summary)
     for key, value in summary.items():
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"  {key:<{width}}  {shown}")
-    for line in check.lines():
+    for line in plan.check.lines():
         print(f"  check: {line}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    columns = result.to_columns()
+    columns = plan.optimum.to_columns()
     length = max(len(v) for v in columns.values())
     with open(out / "plan.csv", "w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
@@ -150,22 +132,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         for i in range(length):
             writer.writerow([f"{v[i]:.6g}" if i < len(v) else "" for v in columns.values()])
     (out / "plan.json").write_text(
-        json.dumps(
-            {
-                **summary,
-                "infeasible": result.infeasibilities(mission.line),
-                "bound_not_held": result.bound_exceptions(mission.line),
-                "check": check.to_dict(),
-            },
-            indent=2,
-            ensure_ascii=False,
-        )
-        + "\n",
-        encoding="utf-8",
+        json.dumps(plan.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
     )
     print(f"written to {out}")
-    if not summary["feasible"]:
-        print(f"linewalk plan: the plan is not feasible: {status}", file=sys.stderr)
+    if not plan.feasible:
+        print(f"linewalk plan: the plan is not feasible: {plan.status}", file=sys.stderr)
         return EXIT_PLAN_INFEASIBLE
     return EXIT_OK
 
@@ -183,33 +154,28 @@ def _strategy_list(text: str) -> list[str]:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from linewalk.edge.io.report import format_comparison_table, write_compare_report
-    from linewalk.running.sim.simulator import build_controller, simulate
+    from linewalk.running.sim.compare import compare
 
     names = _strategy_list(args.strategies)
     mission = load_mission(args.mission)
-    ambient = run_ambient_c(mission.config, args.ambient_c, "--ambient-c")
-    drivetrain = mission.drivetrain()
-    for name in names:  # fail on a misspelt name before spending time on the others
-        build_controller(name, mission, drivetrain, ambient)
+    run_ambient_c(mission.config, args.ambient_c, "--ambient-c")  # named as given
+    results = compare(
+        mission,
+        names,
+        ambient_c=args.ambient_c,
+        step_s=args.step_s,
+        estimator=args.estimator,
+        progress=_progress_wanted(args),
+    )
     out = Path(args.out)
-    results: dict[str, SimulationResult] = {}
-    for name in names:
-        result = simulate(
-            mission,
-            name,
-            ambient_c=args.ambient_c,
-            step_s=args.step_s,
-            estimator=args.estimator,
-            progress=_progress_wanted(args),
-        )
+    for name, result in results.items():
         _run_outputs(result, mission, out / name, plots=not args.no_plots)
-        results[name] = result
     write_compare_report(results, out)
     if not args.no_plots:
         from linewalk.edge.io.plots import plot_compare
 
         plot_compare(results, out / "compare.png", _paper_thresholds(mission)[0])
-    print(f"{mission.config.name}: ambient {ambient:g} °C")
+    print(f"{mission.config.name}: ambient {results.ambient_c:g} °C")
     print(format_comparison_table(results))
     print(f"written to {out}")
     return EXIT_OK

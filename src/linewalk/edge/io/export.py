@@ -35,13 +35,14 @@ from linewalk.core.models.derating import (
 )
 from linewalk.core.params.records import MotorParams
 from linewalk.edge.io.heating_curve import heating_curve
+from linewalk.running.sim.record import CODE_NAMES
 from linewalk.running.sim.result import SimulationResult
 
 if TYPE_CHECKING:
     from linewalk.core.models.housing import HousingSurface
 
-#: Signals that hold integer codes; written as integers rather than floats.
-INTEGER_SIGNALS = ("span_index", "mode_code", "safety_code")
+#: Signals that hold integers: the span and the codes (CODE_NAMES), written as integers.
+INTEGER_SIGNALS = ("span_index", *CODE_NAMES)
 #: Signals that hold text.
 TEXT_SIGNALS = ("binding",)
 #: Metadata entries with more elements than this are left out of the JSON (bulky arrays).
@@ -128,20 +129,9 @@ def write_audit_json(result: SimulationResult, path: str | Path) -> Path:
 
 
 def to_dataframe(result: SimulationResult) -> pd.DataFrame:
-    """The signals as a DataFrame, one row per recorded step, columns in recording order.
-
-    Integer codes (:data:`INTEGER_SIGNALS`) become integers, ``binding`` a string column; the
-    signal units and light metadata go into ``DataFrame.attrs``.
-    """
-    columns: dict[str, Any] = {}
-    for name, values in result.signals.items():
-        if name in TEXT_SIGNALS:
-            columns[name] = pd.Series(["" if v is None else str(v) for v in values], dtype="string")
-        elif name in INTEGER_SIGNALS and np.all(np.isfinite(values)):
-            columns[name] = np.asarray(values).astype(np.int64)
-        else:
-            columns[name] = np.asarray(values, dtype=float)
-    frame = pd.DataFrame(columns)
+    """The signals as the trace files hold them: :meth:`SimulationResult.to_dataframe` with the
+    integer codes as integers, the light metadata in ``DataFrame.attrs`` beside the units."""
+    frame = result.to_dataframe(code_names=False)
     frame.attrs["signal_units"] = jsonable(result.metadata.get("signal_units", {}))
     frame.attrs["metadata"] = light_metadata(result)
     return frame

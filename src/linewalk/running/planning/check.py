@@ -31,13 +31,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from linewalk.control.safety.envelope import MEANS_NAMES, Means
 from linewalk.core.interface import EventKind
 from linewalk.core.mission import Mission, run_ambient_c
 from linewalk.core.units import joules_to_wh
 from linewalk.running.sim.result import SimulationResult
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 EXIT_FEASIBLE = 0
 EXIT_NEEDS_HELP = 3
@@ -116,6 +119,19 @@ class CheckResult:
             "prediction": self.prediction,
             "stretches": [s.to_dict() for s in self.stretches],
         }
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per stretch: ``start_m``, ``end_m``, ``span``, ``kind`` (a categorical of
+        :data:`KINDS`, mildest first), ``reason``, ``reached`` and the numbers behind it
+        (``force_needed_n``, ``slope_deg``, …; empty where a kind has none). Needs pandas
+        (the ``report`` extra)."""
+        import pandas as pd
+
+        columns = ["start_m", "end_m", "span", "kind", "reason", "reached"]
+        rows = [{c: getattr(s, c) for c in columns} | s.data for s in self.stretches]
+        frame = pd.DataFrame(rows, columns=None if rows else columns)
+        frame["kind"] = pd.Categorical(frame["kind"], categories=KINDS, ordered=True)
+        return frame
 
     def lines(self) -> list[str]:
         """One printable line per stretch, then the verdict."""

@@ -7,12 +7,34 @@ import math
 
 import numpy as np
 
+from linewalk.control.safety.envelope_map import MEANS_NAMES, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervisor import Supervisor
 from linewalk.core.interface import MODE_CODES, Command, Measurement, Mode, WindingEstimate
 from linewalk.running.plant.simulated import SimulatedPlant, StepFlows
 
 SAFETY_CODES = {SafetyState.RUN: 0, SafetyState.STOPPING: 1, SafetyState.HOLDING: 2}
+#: the escalation recorded while the supervisor halts the robot, or has halted it, before a
+#: stretch no means holds (:func:`escalation_code`)
+HALTING_CODE = int(Means.BEYOND)
+
+#: the names of the trace's integer codes, from the tables that define them: the drive modes
+#: (linewalk.core.interface.MODE_CODES), the safety states (SAFETY_CODES) and the supervisor's
+#: escalations (linewalk.control.safety.envelope_map.Means; HALTING_CODE while it halts)
+CODE_NAMES: dict[str, dict[int, str]] = {
+    "mode_code": {code: mode.value for mode, code in MODE_CODES.items()},
+    "safety_code": {code: state.value for state, code in SAFETY_CODES.items()},
+    "escalation_code": {
+        **{int(m): MEANS_NAMES[m] for m in Means if m is not Means.BEYOND},
+        HALTING_CODE: "halting",
+    },
+}
+
+
+def _codes_text(signal: str) -> str:
+    """'0 brake, 1 servo, 2 hold': a code signal's unit entry, from CODE_NAMES."""
+    return ", ".join(f"{code} {name}" for code, name in sorted(CODE_NAMES[signal].items()))
+
 
 SIGNAL_UNITS = {
     "time_s": "s",
@@ -21,8 +43,8 @@ SIGNAL_UNITS = {
     "elevation_m": "m",
     "slope_angle_deg": "°",
     "span_index": "-",
-    "mode_code": "0 brake, 1 servo, 2 hold",
-    "safety_code": "0 run, 1 stopping, 2 holding",
+    "mode_code": _codes_text("mode_code"),
+    "safety_code": _codes_text("safety_code"),
     "speed_m_per_s": "m/s",
     "current_front_a": "A",
     "current_rear_a": "A",
@@ -48,8 +70,47 @@ SIGNAL_UNITS = {
     "battery_voltage_v": "V",
     "power_to_battery_w": "W",
     "power_brake_resistor_w": "W",
-    "escalation_code": "0 none, 1 above rating, 2 powered braking, 3 halting or halted",
+    "escalation_code": _codes_text("escalation_code"),
     "binding": "text",
+}
+
+#: what each signal is, one line each (the API reference's trace page is built from these,
+#: SIGNAL_UNITS and CODE_NAMES)
+SIGNAL_DESCRIPTIONS = {
+    "time_s": "mission time since the start",
+    "position_m": "arc length along the wire from the first tower",
+    "horizontal_chainage_m": "horizontal distance from the first tower",
+    "elevation_m": "the wire's elevation at the robot's position",
+    "slope_angle_deg": "the wire's slope in the direction of travel (positive rising)",
+    "span_index": "the span the robot is on, 0 for the first tower's",
+    "mode_code": "the drive mode the power electronics ran",
+    "safety_code": "the thermal supervisor's state",
+    "speed_m_per_s": "speed along the wire",
+    "current_front_a": "front motor current, mean magnitude over the step",
+    "current_rear_a": "rear motor current, mean magnitude over the step",
+    "current_rms_front_a": "front motor current, RMS over the PWM waveform",
+    "current_rms_rear_a": "rear motor current, RMS over the PWM waveform",
+    "rear_duty": "u, duty of the rear chopper",
+    "front_share": "λ the controller intended: front braking force / total (NaN outside brake mode)",
+    "servo_front_share": "front wheel force / total wheel force achieved in servo mode (NaN outside it)",
+    "commanded_front_current_a": "the front regenerative converter's current set-point",
+    "winding_temperature_front_c": "true front winding temperature (the plant's)",
+    "winding_temperature_rear_c": "true rear winding temperature (the plant's)",
+    "housing_temperature_front_c": "true front housing temperature (the plant's)",
+    "housing_temperature_rear_c": "true rear housing temperature (the plant's)",
+    "estimated_winding_temperature_front_c": "the estimator's front winding temperature",
+    "estimated_winding_temperature_rear_c": "the estimator's rear winding temperature",
+    "measured_flange_temperature_front_c": "what the front flange sensor reads",
+    "measured_flange_temperature_rear_c": "what the rear flange sensor reads",
+    "measured_winding_temperature_front_c": "the front winding thermometer's reading (NaN between readings)",
+    "measured_winding_temperature_rear_c": "the rear winding thermometer's reading (NaN between readings)",
+    "winding_temperature_difference_k": "true winding temperature front − rear",
+    "state_of_charge": "the battery's state of charge, 0 to 1",
+    "battery_voltage_v": "the battery's terminal voltage as measured",
+    "power_to_battery_w": "chemical power into the battery (> 0 charging)",
+    "power_brake_resistor_w": "power dissipated in the rear brake resistor",
+    "escalation_code": "the supervisor's escalation beyond unpowered braking within rating",
+    "binding": "which limit shaped the command (docs/glossary.md), empty if none",
 }
 
 #: the numeric signals, in the order of a row
@@ -57,8 +118,9 @@ COLUMNS = tuple(name for name in SIGNAL_UNITS if name != "binding")
 
 
 def escalation_code(sup: Supervisor) -> int:
+    """The supervisor's escalation as the trace records it (CODE_NAMES["escalation_code"])."""
     if sup.halt is not None or sup.halting:
-        return 3
+        return HALTING_CODE
     return int(sup.escalation)
 
 

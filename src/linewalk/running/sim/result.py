@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from linewalk.core.units import joules_to_wh
 from linewalk.core.vocabulary import RUN_EVENT_KINDS, EventKind
 from linewalk.running.plant.simulated import EnergyFlows
+from linewalk.running.sim.record import CODE_NAMES, SIGNAL_UNITS
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import xarray as xr
 
 #: Event kinds a run can report (one vocabulary with the supervisor and the robot runtime).
 EVENT_KINDS = RUN_EVENT_KINDS
@@ -174,3 +179,82 @@ class SimulationResult:
             "energy_audit_residual_percent": EnergyAudit.residual_percent(total),
             "event_counts": {k: len(self.events_of(k)) for k in EVENT_KINDS if self.events_of(k)},
         }
+
+    def to_dataframe(self, *, code_names: bool = True) -> pd.DataFrame:
+        """The signals as a pandas DataFrame: one row per recorded step, one column per signal,
+        each name spelling its unit (``time_s``, ``winding_temperature_front_c``; the units are
+        in ``frame.attrs["signal_units"]``, the meanings on the API reference's trace page).
+
+        With ``code_names`` the integer codes ``mode_code``, ``safety_code`` and
+        ``escalation_code`` are categoricals of their names (:data:`CODE_NAMES`:
+        ``"servo"``, ``"holding"``, ``"powered_braking"``, …; escalation ordered mildest
+        first), else integers as in ``trace.csv``. ``span_index`` is an integer, ``binding`` a
+        string. Needs pandas (the ``report`` extra)."""
+        import pandas as pd
+
+        columns: dict[str, Any] = {}
+        for name, values in self.signals.items():
+            if name == "binding":
+                columns[name] = pd.Series(
+                    ["" if v is None else str(v) for v in values], dtype="string"
+                )
+            elif (name in CODE_NAMES or name == "span_index") and np.all(np.isfinite(values)):
+                codes = np.asarray(values).astype(np.int64)
+                columns[name] = (
+                    _categorical(name, codes) if code_names and name in CODE_NAMES else codes
+                )
+            else:
+                columns[name] = np.asarray(values, dtype=float)
+        frame = pd.DataFrame(columns)
+        frame.attrs["signal_units"] = {k: SIGNAL_UNITS.get(k, "") for k in self.signals}
+        return frame
+
+    def to_xarray(self) -> xr.Dataset:
+        """The signals as an xarray Dataset along ``time_s``, with ``position_m`` and
+        ``span_index`` as coordinates too (``ds.swap_dims(time_s="position_m")`` puts the
+        trace along the wire). Each variable has its ``units`` (1: dimensionless); the integer
+        codes carry CF's ``flag_values`` and ``flag_meanings`` (:data:`CODE_NAMES`). The run's
+        scalar metadata (mission, strategy, ambient, step) are the Dataset's attributes.
+        Needs xarray (the ``xarray`` extra)."""
+        import xarray as xr
+
+        time = np.asarray(self.signals["time_s"], dtype=float)
+        variables: dict[str, Any] = {}
+        for name, values in self.signals.items():
+            if name == "time_s":
+                continue
+            if name in CODE_NAMES:
+                names = CODE_NAMES[name]
+                attrs = {
+                    "flag_values": sorted(names),
+                    "flag_meanings": " ".join(names[k] for k in sorted(names)),
+                }
+                variables[name] = ("time_s", np.asarray(values).astype(np.int64), attrs)
+            elif name == "binding":
+                variables[name] = (
+                    "time_s",
+                    np.asarray(["" if v is None else str(v) for v in values]),
+                )
+            else:
+                unit = SIGNAL_UNITS.get(name, "")
+                variables[name] = (
+                    "time_s",
+                    np.asarray(values, dtype=float),
+                    {"units": "1" if unit == "-" else unit},
+                )
+        coords = {"time_s": ("time_s", time, {"units": "s"})}
+        data = xr.Dataset(variables, coords=coords)
+        data = data.set_coords([c for c in ("position_m", "span_index") if c in data])
+        data.attrs = {k: v for k, v in self.metadata.items() if isinstance(v, (str, int, float))}
+        return data
+
+
+def _categorical(signal: str, codes: np.ndarray) -> Any:
+    """A code signal as a pandas Categorical of its names (CODE_NAMES; codes 0, 1, … in order)."""
+    import pandas as pd
+
+    names = CODE_NAMES[signal]
+    categories = [names[code] for code in range(len(names))]
+    return pd.Categorical.from_codes(
+        codes, categories=categories, ordered=signal == "escalation_code"
+    )

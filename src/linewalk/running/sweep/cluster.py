@@ -22,12 +22,15 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from linewalk.core.params.base import ParameterError
+from linewalk.core.params.base import ParameterError, unknown_name
 from linewalk.core.params.sweep import SweepConfig, load_sweep
 from linewalk.running.sweep.runner import CHUNK_ENGINES, ScenarioRows, error_rows, run_scenario
 from linewalk.running.sweep.scenarios import ScenarioSpec, expand
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: how often finished rows are written to the dataset [s]
 FLUSH_PERIOD_S = 5.0
@@ -43,6 +46,17 @@ class SweepRun:
     failed: int  # of those, error rows
     wall_time_s: float
     ran_ids: tuple[str, ...]
+    out: Path  # the sweep's Parquet dataset
+
+    def to_dataframe(self, table: str = "scenarios") -> pd.DataFrame:
+        """A table of the sweep's dataset (every scenario in it, not only those run now): one
+        of ``scenarios`` (one row each, the newest), ``spans``, ``events`` or ``traces``
+        (linewalk.edge.io.sweep_store). Needs pandas and pyarrow (the ``sweep`` extra)."""
+        from linewalk.edge.io.sweep_store import TABLES, SweepStore
+
+        if table not in TABLES:
+            raise ParameterError(unknown_name("table", table, TABLES))
+        return SweepStore(self.out).read(table)
 
 
 @contextmanager
@@ -129,7 +143,8 @@ def run_sweep(
             threads = sum(client.nthreads().values())
             tasks = make_tasks(todo, config.chunk_size, threads)
             failed = _stream(client, tasks, store, progress, ran, numba_threads)
-    return SweepRun(len(specs), skipped, len(ran), failed, time.perf_counter() - start, tuple(ran))
+    wall_s = time.perf_counter() - start
+    return SweepRun(len(specs), skipped, len(ran), failed, wall_s, tuple(ran), Path(out))
 
 
 def make_tasks(
