@@ -100,7 +100,7 @@ PROFILE_ELEVATION_RANGE_M = (
 #: the envelope of a records message
 ENVELOPE_FIELDS: dict[str, FieldSpec] = {
     "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s(f"robot's id, {ROBOT_ID_PATTERN.pattern}"),
+    "robot_id": _s(f"robot's id, `{ROBOT_ID_PATTERN.pattern}`"),
     "boot_id": _s("random id of the robot process's boot, 32 hex digits"),
 }
 
