@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import runpy
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_every_example_is_covered():
-    assert {p.name for p in EXAMPLES.glob("*.py")} == {"quickstart.py"}
+    assert {p.name for p in EXAMPLES.glob("*.py")} == {"quickstart.py", "api_tour.py"}
     # a robot and a motor file are parts of the mission that names them, not examples
     parts = {p.name for p in EXAMPLES.glob("*.toml") if p.stem.endswith(("-robot", "-motor"))}
     assert parts == {"paper-field-114-119-robot.toml", "paper-field-114-119-motor.toml"}
@@ -34,6 +35,24 @@ def test_quickstart_answers_the_planners_questions(capsys, monkeypatch):
     for strategy in ("servo", "baseline", "paper"):
         assert out.count(f"\n{strategy} ") + out.startswith(strategy) == 1
     assert "thermal_stop at" in out and "#118-#119" in out  # where it must pause at 57 °C
+
+
+def test_api_tour_reads_the_trace_and_the_comparison_as_tables(capsys, monkeypatch):
+    """The tour's promises: the check's stretches, the time in each drive mode by name and
+    span, the two strategies in one table, and (with CasADi) the plan's figures."""
+    monkeypatch.setattr(sys, "argv", ["api_tour.py", "--ambient-c", "38"])
+    with pytest.raises(SystemExit) as done:
+        runpy.run_path(str(EXAMPLES / "api_tour.py"), run_name="__main__")
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert "verdict: feasible only with powered braking" in out
+    assert "kinds: ['above_rating', 'powered_braking']" in out
+    assert "\n  brake " in out and "\n  servo " in out  # the codes by their names
+    assert "mode_code   brake  servo" in out  # minutes per span and mode
+    assert "\nbaseline " in out and "\npaper " in out
+    assert "energy_to_battery_wh" in out and "max_abs_winding_temperature_difference_k" in out
+    if importlib.util.find_spec("casadi") is not None:
+        assert "plan: optimal" in out and "offline optimum" in out
 
 
 def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
