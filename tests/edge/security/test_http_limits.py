@@ -85,84 +85,102 @@ def test_content_length_negative_or_huge_is_refused_before_reading(station_facto
     assert station.https().login("op") == 303  # still serving
 
 
+#: the station's header and body deadlines in test_slow_clients_time_out [s]
+DEADLINE_S = 2.0
+#: a connection closed within this of its own opening was refused, not timed out [s]: half the
+#: deadline, so that on a loaded machine the station's refusal may take up to 1 s and a timed-out
+#: connection's handshake tail up to 1 s without a wrong count
+REFUSED_WITHIN_S = DEADLINE_S / 2
+#: how late after its deadline a connection may close on a loaded machine [s] (generous: the
+#: check is that the station closes it at all, not how punctually)
+LATE_S = 8.0
+
+
+class _Watched:
+    """A connection watched from the moment it is open: how long after its own opening it was
+    closed (on a shared machine the openings of 100 TLS connections spread over seconds, so
+    one start time for all of them would count early timeouts as refusals)."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.opened = time.monotonic()
+        self.closed_after_s = 0.0
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+        self.thread.start()
+
+    def _watch(self) -> None:
+        try:
+            while self.sock.recv(4096):
+                pass
+        except (OSError, ssl.SSLError):
+            pass
+        self.closed_after_s = elapsed(self.opened)
+
+
+def _half_request(station: Station) -> _Watched:
+    sock = _tls(station, timeout_s=DEADLINE_S + LATE_S + 5)
+    sock.sendall(b"GET /login HTTP/1.1\r\nHost: x\r\n")  # never finishes its headers
+    return _Watched(sock)
+
+
 def test_slow_clients_time_out(station_factory) -> None:  # type: ignore[no-untyped-def]
+    """100 connections from one address that never finish their headers (50 allowed): 50 are
+    refused at once, the others closed at the header deadline; TCP connections that never start
+    TLS are closed at the handshake deadline, a slow body gets a 408, and another address is
+    served meanwhile. Each close is timed from its own connection's opening, with the margins
+    above (REFUSED_WITHIN_S, LATE_S), so that a loaded machine does not change the counts."""
     station: Station = station_factory(
         **{
-            "http.header_timeout_s": 2.0,
-            "http.body_timeout_s": 2.0,
+            "http.header_timeout_s": DEADLINE_S,
+            "http.body_timeout_s": DEADLINE_S,
             "http.max_connections_per_address": 50,
         }
     )
     n = 100
-    socks = []
-    for _ in range(n):
-        s = _tls(station, timeout_s=15)
-        s.sendall(b"GET /login HTTP/1.1\r\nHost: x\r\n")  # never finishes its headers
-        socks.append(s)
-    # and connections that never even start the TLS handshake
-    silent = [
-        socket.create_connection(
-            ("127.0.0.1", station.port), timeout=15, source_address=("127.0.0.4", 0)
+    watched = [_half_request(station) for _ in range(n)]
+    silent = [  # connections that never even start the TLS handshake
+        _Watched(
+            socket.create_connection(
+                ("127.0.0.1", station.port),
+                timeout=DEADLINE_S + LATE_S + 5,
+                source_address=("127.0.0.4", 0),
+            )
         )
         for _ in range(20)
     ]
-    slow_body = _tls(station, source="127.0.0.3", timeout_s=15)
+    slow_body = _tls(station, source="127.0.0.3", timeout_s=DEADLINE_S + LATE_S + 5)
     slow_body.sendall(b"POST /login HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\nuser=op")
     t0 = time.monotonic()
-    closed_at: list[float] = [0.0] * n
     served_meanwhile = station.https(source="127.0.0.2").request("/login")[0]
-
-    def watch(i: int, s: ssl.SSLSocket) -> None:
-        try:
-            while s.recv(4096):
-                pass
-        except (OSError, ssl.SSLError):
-            pass
-        closed_at[i] = elapsed(t0)
-
-    silent_closed_at: list[float] = [0.0] * len(silent)
-
-    def watch_silent(i: int, s: socket.socket) -> None:
-        try:
-            while s.recv(4096):
-                pass
-        except OSError:
-            pass
-        silent_closed_at[i] = elapsed(t0)
-
-    threads = [
-        threading.Thread(target=watch, args=(i, s), daemon=True) for i, s in enumerate(socks)
-    ]
-    threads += [
-        threading.Thread(target=watch_silent, args=(i, s), daemon=True)
-        for i, s in enumerate(silent)
-    ]
-    for t in threads:
-        t.start()
     answer = slow_body.recv(4096).decode("latin-1").splitlines()[0]
     body_s = elapsed(t0)
-    for t in threads:
-        t.join(15)
-    at_once = sum(1 for c in closed_at if c < 1.0)
-    timed_out = [c for c in closed_at if c >= 1.0]
+    for w in [*watched, *silent]:
+        w.thread.join(DEADLINE_S + LATE_S + 5)
+    closed = [w.closed_after_s for w in watched]
+    refused = [c for c in closed if c < REFUSED_WITHIN_S]
+    timed_out = [c for c in closed if c >= REFUSED_WITHIN_S]
+    silent_closed = [w.closed_after_s for w in silent]
     probe(
         "slow_clients",
         f"{n} TLS connections sending half a request line and headers, "
         f"one body of 7 of 100 bytes, {len(silent)} TCP connections silent",
-        f"{at_once} closed at once (over 50 from one address), "
-        f"{len(timed_out)} closed after {min(timed_out):.1f}-{max(timed_out):.1f} s, the slow "
-        f"body answered {answer!r} after {body_s:.1f} s; {len(silent)} TCP connections that "
-        f"never started TLS closed after {min(silent_closed_at):.1f}-"
-        f"{max(silent_closed_at):.1f} s; a request from another address meanwhile: "
-        f"{served_meanwhile}",
+        f"{len(refused)} closed at once (over 50 from one address), "
+        f"{len(timed_out)} closed {min(timed_out, default=0):.1f}-{max(timed_out, default=0):.1f} s "
+        f"after opening, the slow body answered {answer!r} after {body_s:.1f} s; "
+        f"{len(silent)} TCP connections that never started TLS closed "
+        f"{min(silent_closed):.1f}-{max(silent_closed):.1f} s after opening; a request from "
+        f"another address meanwhile: {served_meanwhile}",
     )
-    assert all(c > 0 for c in closed_at) and max(closed_at) < 5.0
-    assert at_once >= n - 50 - 1 and len(timed_out) >= 49
-    assert answer.startswith("HTTP/1.1 408") and body_s < 5.0
+    assert all(0 < c < DEADLINE_S + LATE_S for c in closed)
+    # 50 may stay, the 50 beyond are refused (one more or less: the count is at accept time)
+    assert len(refused) >= n - 50 - 1 and len(timed_out) >= 49
+    assert all(c >= REFUSED_WITHIN_S for c in timed_out)
+    assert answer.startswith("HTTP/1.1 408") and body_s < DEADLINE_S + LATE_S
     assert served_meanwhile == 200
-    assert all(0 < c < 5.0 for c in silent_closed_at)
-    for s in [*socks, slow_body, *silent]:
-        s.close()
+    assert all(REFUSED_WITHIN_S <= c < DEADLINE_S + LATE_S for c in silent_closed)
+    for w in [*watched, *silent]:
+        w.sock.close()
+    slow_body.close()
     assert "sent no complete request within 2 s" in station.log_text()
 
 
