@@ -2,16 +2,30 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
+# what is installed into $(VENV), one stamp per extra: make demo installs only the demo extra
+# (the plots and the CSV trace), make test the test extra (everything the tests need)
+DEMO_STAMP := $(VENV)/.installed-demo
 STAMP := $(VENV)/.installed
 LINT_STAMP := $(VENV)/.installed-dev
+DOCS_STAMP := $(VENV)/.installed-docs
 
-.PHONY: demo test lint fuzz bench figures broker broker-stop clean
+.PHONY: demo test test-fast lint docs fuzz bench figures broker broker-stop clean
 
-$(STAMP): pyproject.toml
+$(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+
+$(DEMO_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(PY) -m pip install --quiet -e '.[demo]'
+	touch $(DEMO_STAMP)
+
+$(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+$(DOCS_STAMP): pyproject.toml | $(VENV)/bin/python
+	$(PY) -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
 
 $(LINT_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev]'
@@ -23,13 +37,24 @@ lint: $(LINT_STAMP)
 	$(VENV)/bin/ruff format --check src tests benchmarks examples
 	$(VENV)/bin/mypy
 
-## the reference mission with every strategy, report written under out/
-demo: $(STAMP)
-	$(VENV)/bin/linewalk compare examples/reference-114-119.toml --out out/reference-114-119
+## the reference mission with every strategy the lean install runs, report written under out/
+## (offline-optimum needs CasADi, the planning extra: after `make test`,
+## `make demo DEMO_STRATEGIES=servo,baseline,paper,optimal,offline-optimum`)
+DEMO_STRATEGIES ?= servo,baseline,paper,optimal
+demo: $(DEMO_STAMP)
+	$(VENV)/bin/linewalk compare examples/reference-114-119.toml --strategies $(DEMO_STRATEGIES) --out out/reference-114-119
 
 ## the whole test suite
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+## the fast part: every test not marked slow (pyproject.toml's markers)
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
+
+## the user guide and the API reference (mkdocs.yml) into build/site; a warning fails the build
+docs: $(DOCS_STAMP)
+	$(VENV)/bin/mkdocs build --strict
 
 ## the long safety fuzz: hypothesis's random profile, then 500 generated cases of up to 30 spans;
 ## failing cases are written to build/fuzz-failures as missions `linewalk simulate` runs again

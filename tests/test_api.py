@@ -259,6 +259,15 @@ def test_compare_refuses_a_misspelt_or_repeated_strategy_before_it_runs(small_mi
         lw.compare(small_mission, [])
     with pytest.raises(ParameterError, match="ambient_temperature_c"):
         lw.compare(small_mission, ["paper"], ambient_c=300.0)
+    # a strategy whose library is not installed (the lean demo install has no CasADi)
+    find_spec = module.importlib.util.find_spec
+    monkeypatch.setattr(
+        module.importlib.util,
+        "find_spec",
+        lambda name, *args: None if name == "casadi" else find_spec(name, *args),
+    )
+    with pytest.raises(ParameterError, match=r"needs casadi.*\[planning\].*--strategies paper"):
+        lw.compare(small_mission, ["paper", "offline-optimum"])
 
 
 def test_check_to_dataframe_lists_the_stretches():

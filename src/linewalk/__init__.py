@@ -6,7 +6,7 @@ The Python API, as the command line has it::
 
     mission = lw.load_mission("examples/reference-114-119.toml")
     run = lw.simulate(mission, strategy="paper")          # linewalk simulate
-    trace = run.to_dataframe()                            # pandas, the report extra
+    trace = run.to_dataframe()                            # pandas, the demo extra
     runs = lw.compare(mission, ["baseline", "paper"])     # linewalk compare
     check = lw.check(mission)                             # linewalk check
     plan = lw.plan(mission)                               # linewalk plan

@@ -121,6 +121,24 @@ def test_write_run_writes_all_files(result: SimulationResult, tmp_path: Path) ->
     assert [s["span"] for s in audit["per_span"]] == result.metadata["span_names"]
 
 
+def test_write_run_without_pyarrow_writes_the_csv_trace_only(
+    result: SimulationResult, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lean install (`make demo`, the demo extra) has no pyarrow: the run's files without
+    trace.parquet, the rest as always."""
+    find_spec = export.importlib.util.find_spec
+
+    def without_pyarrow(name: str, *args: object) -> object:
+        return None if name == "pyarrow" else find_spec(name, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(export.importlib.util, "find_spec", without_pyarrow)
+    assert not export.parquet_available()
+    written = export.write_run(result, tmp_path / "run")
+    assert set(written) == {"trace.csv", "summary.json", "events.json", "audit.json"}
+    assert not (tmp_path / "run" / "trace.parquet").exists()
+    assert export.read_trace(written["trace.csv"]).shape[0] == len(result.signals["time_s"])
+
+
 def test_summary_json_is_complete_and_finite(result: SimulationResult, tmp_path: Path) -> None:
     doc = _strict_json(export.write_summary_json(result, tmp_path / "summary.json"))
     assert isinstance(doc, dict)

@@ -6,7 +6,9 @@ the core. Column and key names are the signal names, which already spell their u
 
 Files written by :func:`write_run`:
 
-- ``trace.csv``, ``trace.parquet``: one row per recorded step, one column per signal;
+- ``trace.csv``, ``trace.parquet``: one row per recorded step, one column per signal (the
+  Parquet file where pyarrow is installed: the ``report`` extra has it, the lean ``demo`` extra
+  does not);
 - ``summary.json``: ``{"summary", "events", "audit", "metadata"}``;
 - ``events.json``: the events alone; ``audit.json``: the energy audit alone [Wh].
 
@@ -15,6 +17,7 @@ JSON never contains NaN or infinity: non-finite numbers are written as ``null``.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -166,20 +169,26 @@ def read_trace(path: str | Path) -> pd.DataFrame:
     return frame
 
 
+def parquet_available() -> bool:
+    """Whether pyarrow, the Parquet engine, is installed (the ``report`` extra)."""
+    return importlib.util.find_spec("pyarrow") is not None
+
+
 def write_run(result: SimulationResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write trace (CSV and Parquet), summary, events and audit into ``out_dir``.
+    """Write trace (CSV, and Parquet where pyarrow is installed), summary, events and audit
+    into ``out_dir``.
 
     Returns the written paths by file name (``"trace.csv"`` → path, ...).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return {
-        "trace.csv": write_trace_csv(result, out / "trace.csv"),
-        "trace.parquet": write_trace_parquet(result, out / "trace.parquet"),
-        "summary.json": write_summary_json(result, out / "summary.json"),
-        "events.json": write_events_json(result, out / "events.json"),
-        "audit.json": write_audit_json(result, out / "audit.json"),
-    }
+    written = {"trace.csv": write_trace_csv(result, out / "trace.csv")}
+    if parquet_available():
+        written["trace.parquet"] = write_trace_parquet(result, out / "trace.parquet")
+    written["summary.json"] = write_summary_json(result, out / "summary.json")
+    written["events.json"] = write_events_json(result, out / "events.json")
+    written["audit.json"] = write_audit_json(result, out / "audit.json")
+    return written
 
 
 # ---------------------------------------------------------------- motor curves

@@ -124,7 +124,7 @@ class CheckResult:
         """One row per stretch: ``start_m``, ``end_m``, ``span``, ``kind`` (a categorical of
         :data:`KINDS`, mildest first), ``reason``, ``reached`` and the numbers behind it
         (``force_needed_n``, ``slope_deg``, …; empty where a kind has none). Needs pandas
-        (the ``report`` extra)."""
+        (the ``demo`` extra)."""
         import pandas as pd
 
         columns = ["start_m", "end_m", "span", "kind", "reason", "reached"]

@@ -63,7 +63,7 @@ class MissionPlan:
 
     def to_dataframe(self) -> pd.DataFrame:
         """The optimum's trajectory, one row per segment of the grid (``plan.csv``'s columns,
-        :meth:`OfflineResult.to_columns`). Needs pandas (the ``report`` extra)."""
+        :meth:`OfflineResult.to_columns`). Needs pandas (the ``demo`` extra)."""
         import pandas as pd
 
         return pd.DataFrame(self._optimum().to_columns())

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -17,6 +18,9 @@ from linewalk.running.sim.simulator import simulate
 
 if TYPE_CHECKING:
     import pandas as pd
+
+#: the strategies that need an optional library: strategy → (module, the extra that has it)
+STRATEGY_NEEDS = {"offline-optimum": ("casadi", "planning")}
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,7 @@ class Comparison(Mapping[str, SimulationResult]):
         """One row per strategy (the index, ``strategy``), one column per summary figure
         (``peak_winding_temperature_front_c``, ``energy_to_battery_wh``, …: each name spells
         its unit) and ``completed``; the events are each run's own
-        (:attr:`SimulationResult.events`). Needs pandas (the ``report`` extra)."""
+        (:attr:`SimulationResult.events`). Needs pandas (the ``demo`` extra)."""
         import pandas as pd
 
         rows = {
@@ -60,8 +64,9 @@ class Comparison(Mapping[str, SimulationResult]):
 
 
 def strategy_names(strategies: Sequence[str] | None) -> list[str]:
-    """``strategies`` checked (known, each once, at least one), before any run spends time
-    on them; None: every strategy of :data:`linewalk.core.mission.STRATEGIES`."""
+    """``strategies`` checked (known, each once, at least one, its library installed:
+    :data:`STRATEGY_NEEDS`), before any run spends time on them; None: every strategy of
+    :data:`linewalk.core.mission.STRATEGIES`."""
     if strategies is None:
         return list(STRATEGIES)
     if isinstance(strategies, str):  # one name, not its letters
@@ -77,6 +82,14 @@ def strategy_names(strategies: Sequence[str] | None) -> list[str]:
     twice = sorted({name for name in names if names.count(name) > 1})
     if twice:
         raise ParameterError(f"strategies = {names!r}: {', '.join(twice)} named twice")
+    for name in names:
+        module, extra = STRATEGY_NEEDS.get(name, ("", ""))
+        if module and importlib.util.find_spec(module) is None:
+            raise ParameterError(
+                f"strategy = {name!r} needs {module}, which is not installed: "
+                f"pip install -e '.[{extra}]' (make test installs it), or leave {name} out "
+                f"(--strategies {','.join(n for n in names if n != name)})"
+            )
     return names
 
 

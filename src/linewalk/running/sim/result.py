@@ -189,7 +189,7 @@ class SimulationResult:
         ``escalation_code`` are categoricals of their names (:data:`CODE_NAMES`:
         ``"servo"``, ``"holding"``, ``"powered_braking"``, …; escalation ordered mildest
         first), else integers as in ``trace.csv``. ``span_index`` is an integer, ``binding`` a
-        string. Needs pandas (the ``report`` extra)."""
+        string. Needs pandas (the ``demo`` extra)."""
         import pandas as pd
 
         columns: dict[str, Any] = {}
