@@ -177,7 +177,10 @@ def _options(parser: argparse.ArgumentParser, path: str = "") -> list[Option]:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
                 out += _options(sub, f"{path} {name}".strip())
-        elif action.option_strings and not isinstance(action, argparse._HelpAction):
+        elif action.option_strings and not isinstance(
+            action,
+            (argparse._HelpAction, argparse._VersionAction),  # no value, no default
+        ):
             out.append((f"{path} {action.option_strings[-1]}".strip(), parser, action))
     return out
 

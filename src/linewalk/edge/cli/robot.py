@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from linewalk.edge.cli.backends import backend_name, backends_help
 from linewalk.edge.cli.runtime_common import (
     EXIT_OK,
     SIGNAL_FLUSH_S,
@@ -26,6 +27,7 @@ from linewalk.edge.cli.runtime_common import (
     _positive,
     _secret,
 )
+from linewalk.edge.telemetry.bundle import BROKER_FILE, DEFAULT_BROKER_PORT, read_broker_port
 
 # ---------------------------------------------------------------- robot
 
@@ -39,13 +41,7 @@ def robot_parser() -> argparse.ArgumentParser:
         "hardware layer, telemetry through a durable outbox to the "
         "broker (TLS), signed commands from the ground.",
     )
-    p.add_argument(
-        "--backend",
-        choices=("sim", "linux", "simulator"),
-        required=True,
-        help="sim: runtime on the simulated plant; linux: sysfs board; simulator: "
-        "publish the mission simulator's own run",
-    )
+    p.add_argument("--backend", type=backend_name, required=True, help=backends_help())
     p.add_argument("--mission", type=Path, required=True, help="mission TOML file")
     p.add_argument(
         "--bundle",
@@ -60,7 +56,12 @@ def robot_parser() -> argparse.ArgumentParser:
         default="127.0.0.1",
         help="broker host name or address; must be named in its certificate",
     )
-    p.add_argument("--broker-port", type=_port, default=8883, help="broker TLS port")
+    p.add_argument(
+        "--broker-port",
+        type=_port,
+        default=None,
+        help=f"broker TLS port (default: the bundle's {BROKER_FILE}, else {DEFAULT_BROKER_PORT})",
+    )
     p.add_argument("--strategy", default=None, help="strategy (default: the mission's)")
     p.add_argument(
         "--speedup",
@@ -148,8 +149,19 @@ def _robot_setup(args: argparse.Namespace) -> tuple[Any, str, Any, bytes]:
     ca = bundle / "ca.crt"
     if not ca.is_file():
         raise BadInput(f"--bundle: {ca} is missing (the CA certificate that verifies the broker)")
-    address = BrokerAddress(args.broker_host, args.broker_port, robot_id, password, str(ca))
+    address = BrokerAddress(args.broker_host, _broker_port(args), robot_id, password, str(ca))
     return mission, robot_id, address, key
+
+
+def _broker_port(args: argparse.Namespace) -> int:
+    """--broker-port, else the port the bundle was made for, else the default."""
+    if args.broker_port is not None:
+        return int(args.broker_port)
+    try:
+        port = read_broker_port(args.bundle)
+    except ValueError as error:
+        raise BadInput(f"--bundle: {error}") from None
+    return DEFAULT_BROKER_PORT if port is None else port
 
 
 def robot_main(argv: Sequence[str]) -> int:
@@ -157,7 +169,7 @@ def robot_main(argv: Sequence[str]) -> int:
     _logging(args.log_level)
     os.umask(0o077)
     mission, robot_id, address, command_key = _robot_setup(args)
-    hardware = None if args.backend == "simulator" else _hardware(args, mission)
+    hardware = None if args.backend == "mission-simulator" else _hardware(args, mission)
     try:
         return _robot_run(args, mission, robot_id, address, command_key, hardware)
     finally:
@@ -214,7 +226,7 @@ def _robot_run(
         args.outbox,
         len(outbox),
     )
-    if hardware is None:  # the simulator backend
+    if hardware is None:  # the mission-simulator backend
         from linewalk.edge.telemetry.simbridge import SimulationPublisher
         from linewalk.running.sim.simulator import simulate
 
@@ -275,7 +287,7 @@ def _robot_run(
 
 
 def _hardware(args: argparse.Namespace, mission: Any) -> Any:
-    if args.backend == "sim":
+    if args.backend == "simulated-hardware":
         from linewalk.edge.runtime.hardware import SimHardware
 
         return SimHardware(mission)

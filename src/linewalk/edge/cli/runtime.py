@@ -6,7 +6,7 @@
     linewalk ground user list | remove | passwd --config C ...
     linewalk ground command --config C --robot r1 stop
     linewalk ground backup --config C --out FILE       # online copy of the store
-    linewalk robot --bundle DIR/robots/r1 --backend sim --mission M --speedup 50
+    linewalk robot --bundle DIR/robots/r1 --backend simulated-hardware --mission M --speedup 50
 
 Secrets are read from files, never from the command line. A robot reads only its bundle
 (``mqtt.password``, ``command.key``, ``ca.crt``). Bad input (a flag, the config file, the users

@@ -7,7 +7,8 @@
     DIR/tls/https.{key,crt}         the dashboard's certificate, signed by the CA
     DIR/secrets/                    ground.password, ground-cli.password, <robot>.key
     DIR/broker/                     mosquitto.conf, acl, passwords (hashed by mosquitto_passwd)
-    DIR/robots/<robot>/             the robot's bundle: mqtt.password, command.key, ca.crt
+    DIR/robots/<robot>/             the robot's bundle: mqtt.password, command.key, ca.crt,
+                                    broker.toml (the broker's port)
 
 Run again with more robot ids, it adds them and changes nothing that exists (a robot's broker
 password is kept in the hashed password file; its bundle may be moved off this machine). Keys,
@@ -35,14 +36,15 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from linewalk.edge.ground.config import render_config
+from linewalk.edge.telemetry.bundle import BROKER_FILE, render_broker_file
 from linewalk.edge.telemetry.private import private_dir, private_file, write_private
 from linewalk.edge.telemetry.schema import GROUND_CLI_USER, GROUND_USER, check_robot_id
 
 CA_LIFETIME_DAYS = 3650
 CERT_LIFETIME_DAYS = 825
 DEFAULT_HOSTS = ("localhost", "127.0.0.1", "::1")
-#: the three files of a robot's bundle, and nothing else
-BUNDLE_FILES = ("mqtt.password", "command.key", "ca.crt")
+#: the files of a robot's bundle, and nothing else
+BUNDLE_FILES = ("mqtt.password", "command.key", "ca.crt", BROKER_FILE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -252,6 +254,9 @@ def init(
         _secret(bundle / "command.key", key)
         shutil.copyfile(layout.tls / "ca.crt", bundle / "ca.crt")
         _add_broker_user(layout.broker / "passwords", robot, password)
+    for robot in robots:  # the port, in every bundle still here (a new port reaches them too)
+        if layout.bundle(robot).is_dir():
+            write_private(layout.bundle(robot) / BROKER_FILE, render_broker_file(broker_port))
     (layout.broker / "acl").write_text(
         resources.files("linewalk.edge.ground").joinpath("broker/acl").read_text()
     )
