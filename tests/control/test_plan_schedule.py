@@ -83,6 +83,23 @@ def test_threaded_request_returns_before_the_solve_finishes() -> None:
         s.close()
 
 
+def test_a_threaded_plan_is_not_used_in_the_step_that_requested_it() -> None:
+    """However fast the worker (here: finished before the step asks, as on a loaded machine
+    where the control thread is descheduled), the plan is used from the next step on, as on
+    the simulated clock (test_plan_wiring's threaded run agrees with the simulated one)."""
+    s: PlanScheduler[str] = PlanScheduler(Clock.THREADED, max_age_s=1e6)
+    try:
+        assert s.request(1.0, lambda: "fast")
+        while s.busy():  # the worker is done before the step's own current()
+            time.sleep(0.001)
+        assert s.current(1.0) is None
+        assert not s.request(1.0, lambda: "again")  # still this step's: one in flight
+        got = s.current(1.5)
+        assert got is not None and got.plan == "fast" and got.ready_s == 1.5
+    finally:
+        s.close()
+
+
 def test_threaded_failure_keeps_the_last_plan() -> None:
     s: PlanScheduler[str] = PlanScheduler(Clock.THREADED, max_age_s=1e6)
 

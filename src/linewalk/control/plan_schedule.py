@@ -4,7 +4,8 @@ it is ready; the control step never waits for one.
 Two clocks, one set of rules (:class:`PlanScheduler`):
 
 * ``threaded`` (the robot): the solve runs on one worker thread; its plan is usable from the
-  first control step after it finished, in wall-clock time.
+  first control step after it finished, in wall-clock time (never in the step that requested
+  it, however fast it was).
 * ``simulated`` (the twin): the solve runs at once in the caller's thread, so that a simulation
   is reproducible, but its plan becomes usable only ``latency_s`` of *simulated* time after the
   request — what the robot would see if each solve took that long. Its wall time is recorded
@@ -66,6 +67,7 @@ class PlanScheduler(Generic[P]):
     _pending: Scheduled[P] | None = None  # simulated: solved, not yet usable
     _future: Future[Scheduled[P]] | None = None
     _future_started_wall_s: float = 0.0
+    _future_requested_s: float = -math.inf
     _pool: ThreadPoolExecutor | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -86,9 +88,10 @@ class PlanScheduler(Generic[P]):
 
     def request(self, t_s: float, solve: Callable[[], P]) -> bool:
         """Start a solve of the state at ``t_s`` (``solve`` must hold its own snapshot of that
-        state: it may run on another thread). False if one is still in flight (skipped)."""
+        state: it may run on another thread). False if one is still in flight, or finished
+        but not yet usable (skipped)."""
         self._collect(t_s)
-        if self.busy():
+        if self.busy() or self._future is not None:
             return False
         if self.clock is Clock.SIMULATED:
             start = time.perf_counter()
@@ -105,6 +108,7 @@ class PlanScheduler(Generic[P]):
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="linewalk-plan")
         self._future_started_wall_s = time.monotonic()
+        self._future_requested_s = t_s
         self._future = self._pool.submit(self._timed, solve, t_s)
         return True
 
@@ -123,7 +127,10 @@ class PlanScheduler(Generic[P]):
         if self._pending is not None and t_s + 1e-9 >= self._pending.ready_s:
             self._ready, self._pending = self._pending, None
         future = self._future
-        if future is not None and future.done():
+        # a solve requested in this very step is not used in it, however fast it finished (on
+        # a loaded machine the worker may finish before the step asks): from the next step on,
+        # as the simulated clock's latency has it, so that the two clocks agree
+        if future is not None and future.done() and t_s > self._future_requested_s + 1e-9:
             self._future = None
             error = future.exception()
             if error is not None:
