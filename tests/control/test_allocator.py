@@ -39,6 +39,7 @@ def reference_optimal(reference_mission) -> tuple[SimulationResult, OptimalContr
     return run_optimal(reference_mission, 2.0)
 
 
+@pytest.mark.slow
 def test_every_limit_kept_on_the_reference_mission(reference_optimal, reference_mission):
     result, _ = reference_optimal
     for kind in (
@@ -84,6 +85,7 @@ def test_every_limit_kept_on_the_reference_mission(reference_optimal, reference_
     assert s["housing_temperature_rear_c"].max() < robot.encoder_max_temperature_c
 
 
+@pytest.mark.slow
 def test_bound_held_at_2_k_on_the_reference_mission(reference_optimal, reference_runs):
     result, _ = reference_optimal
     diff = np.abs(result.signals["winding_temperature_difference_k"])
@@ -235,6 +237,7 @@ def test_route_segments_end_at_every_tower(reference_mission):
             assert route.start_m[j] > route.start_m[k]
 
 
+@pytest.mark.slow
 def test_descent_speed_choice_buys_capacity_and_time(tmp_path):
     """A steep span (60 m drop over 400 m, 12.6° at the top): at the 0.3 m/s inspection speed
     the two channels have little spare capacity there. With a configured maximum of 0.5 m/s the allocator descends
@@ -321,6 +324,7 @@ def test_descent_speed_is_reached_at_the_tower_not_after_it():
     assert command(2.0 * ramp_m) == pytest.approx(float(v[j - 1]))  # too early: the foot's own
 
 
+@pytest.mark.slow
 def test_two_offsets_across_a_tower_on_the_long_descent():
     """The heavy robot's long descent (benchmark mission, 0 °C, 0.5 m/s allowed): one offset
     cannot hold the bound across a tower (gentle foot, steep top of the next span), so the

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from conftest import make_mission
 
 from linewalk.control.optimal import AllocatorParams, build_optimal_controller
@@ -92,6 +93,7 @@ def _run(tmp_path, rows, early: bool, stop_c: float, resume_c: float):
     return simulate(mission, "optimal", ambient_c=40.0, controller=c), c
 
 
+@pytest.mark.slow
 def test_stop_ends_early_when_the_rest_of_the_section_stays_cool(tmp_path):
     late, _ = _run(tmp_path, SHORT_REST, False, 50.3, 44.0)
     early, _ = _run(tmp_path, SHORT_REST, True, 50.3, 44.0)
@@ -121,6 +123,7 @@ def test_stop_ends_early_when_the_rest_of_the_section_stays_cool(tmp_path):
     assert early.events_of("mission_complete")
 
 
+@pytest.mark.slow
 def test_stop_is_not_ended_early_when_the_rest_would_overheat(tmp_path):
     result, _ = _run(tmp_path, LONG_REST, True, 50.0, 43.0)
     resumes = result.events_of("thermal_resume")

@@ -30,6 +30,7 @@ def _mounted(mission, factor):
     return dataclasses.replace(mission, robot=robot)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("factor", [0.7, 1.0, 1.4])
 def test_adapted_resistance_follows_the_true_one(mission, factor):
     """The model says 4.65 K/W; the plant's housing loses heat through factor × that. After

@@ -136,6 +136,7 @@ def test_more_accurate_than_the_paper_mapping(descent: Mission) -> None:
                 assert rms_o <= 1.0 and max_o <= 3.0, motor
 
 
+@pytest.mark.slow
 def test_no_false_alarm_over_the_clean_reference_mission(reference_mission: Mission) -> None:
     observer = WindingObserver(reference_mission.drivetrain())
     run(reference_mission, {"obs": observer}, "obs")

@@ -79,6 +79,7 @@ def test_a_stale_plan_is_not_used(descent: Mission) -> None:
     assert result.events_of("mission_complete")
 
 
+@pytest.mark.slow
 def test_the_threaded_clock_paced_as_on_the_robot_gives_the_simulated_clocks_run(
     descent: Mission,
 ) -> None:

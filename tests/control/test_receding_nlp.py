@@ -44,6 +44,7 @@ def planner_for(mission, params):
     return controller, RecedingPlanner(controller.allocator)
 
 
+@pytest.mark.slow
 def test_window_over_the_whole_mission_is_the_offline_optimum(one_span):
     """Same route (10 m), same bound (no margin), same state, one graph: the first segment's
     front current agrees with the offline optimum's to 1e-4 A, the whole schedule to 1e-3 A,
@@ -62,6 +63,7 @@ def test_window_over_the_whole_mission_is_the_offline_optimum(one_span):
     assert sol.energy_j / 3600.0 == pytest.approx(res.energy_to_battery_wh, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_a_hot_winding_moves_the_front_current_away_from_it(one_span):
     """Front winding 3 K hotter than the rear (beyond the bound): the plan takes less front
     current than from a balanced state; rear 3 K hotter: more."""
@@ -78,6 +80,7 @@ def test_a_hot_winding_moves_the_front_current_away_from_it(one_span):
     assert offsets["rear_hot"] > offsets["balanced"] + 0.05
 
 
+@pytest.mark.slow
 def test_nlp_planner_runs_a_mission_within_the_bound(tmp_path):
     m = make_mission(
         tmp_path, [("A", 200.0, 200.0), ("B", None, 180.0)], ambient_temperature_c=AMBIENT_C

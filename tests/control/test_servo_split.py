@@ -151,6 +151,7 @@ def test_balancing_share_solves_its_quadratic():
     assert edge == pytest.approx(0.2)
 
 
+@pytest.mark.slow
 def test_allocator_splits_climbs_to_pull_the_windings_together(reference_mission):
     """Same mission, 2 K bound, with and without the split: on the climbs the split moves the
     hotter motor's load to the cooler one, so the difference at the end of each climb is

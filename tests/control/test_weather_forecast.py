@@ -234,6 +234,7 @@ def _estimate(temperature_c: float) -> Any:
     return WindingEstimate(temperature_c, temperature_c, temperature_c, temperature_c)
 
 
+@pytest.mark.slow
 def test_constant_weather_plans_as_the_measured_ambient_bit_for_bit(tmp_path: Path) -> None:
     m = make_mission(tmp_path, ROWS, ambient_temperature_c=38.0, weather=calm(38.0))
     air = m.motor_air()
@@ -289,6 +290,7 @@ def _peak_flange_c(run: Any) -> float:
     return float(max(s["housing_temperature_front_c"].max(), s["housing_temperature_rear_c"].max()))
 
 
+@pytest.mark.slow
 def test_the_check_is_not_optimistic_for_a_robot_late_into_a_hotter_afternoon(
     tmp_path: Path,
 ) -> None:
@@ -313,6 +315,7 @@ def test_the_check_is_not_optimistic_for_a_robot_late_into_a_hotter_afternoon(
 # ------------------------------------------------------- the window NLP and the offline optimum
 
 
+@pytest.mark.slow
 def test_the_nlp_window_over_the_mission_is_the_offline_optimum_in_the_same_forecast(
     tmp_path: Path,
 ) -> None:

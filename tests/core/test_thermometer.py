@@ -90,6 +90,7 @@ def runs(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_plant_reads_the_windings_only_while_clamped_in_the_final_hold(runs):
     result, _ = runs[True]
     s = result.signals
