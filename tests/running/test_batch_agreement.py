@@ -123,6 +123,7 @@ def generated():
     return scenarios, run_kernel(list(enumerate(scenarios)), traces=True)
 
 
+@pytest.mark.slow
 def test_the_kernel_runs_at_least_100_generated_scenarios(generated):
     scenarios, results = generated
     on_kernel = [r for r in results if r.engine == "kernel"]
@@ -132,6 +133,7 @@ def test_the_kernel_runs_at_least_100_generated_scenarios(generated):
     } == set(STRATEGIES)
 
 
+@pytest.mark.slow
 def test_kernel_agrees_with_simulate_on_generated_scenarios(generated):
     scenarios, results = generated
     for scenario, result in zip(scenarios, results, strict=True):
@@ -145,6 +147,7 @@ def loaded():
     return scenarios, run_kernel(list(enumerate(scenarios)), traces=True)
 
 
+@pytest.mark.slow
 def test_the_kernel_runs_the_loaded_wire(loaded):
     scenarios, results = loaded
     assert all(isinstance(scenario_mission(s).line, LoadedSection) for s in scenarios)
@@ -157,6 +160,7 @@ def test_the_kernel_runs_the_loaded_wire(loaded):
     assert any(abs(span["wire_stored_wh"]) > 0.0 for r in on_kernel for span in r.spans)
 
 
+@pytest.mark.slow
 def test_kernel_agrees_with_simulate_on_the_loaded_wire(loaded):
     scenarios, results = loaded
     for scenario, result in zip(scenarios, results, strict=True):
@@ -169,6 +173,7 @@ def reference():
     return load_mission(ROOT / "examples" / "reference-114-119.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("line_model", ["unloaded", "loaded"])
 def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, line_model):
     """57 °C: the flanges reach the 80 °C stop on the last climb (a stop of 18 min), and the
@@ -189,6 +194,7 @@ def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, 
     assert result.summary["thermal_stop_time_s"] > 600.0
 
 
+@pytest.mark.slow
 def test_event_details_agree_on_limits_speeds_and_the_time_limit(reference):
     """The details the kernel's events rebuild (docs/batch.md, "Event details") are the
     reference's texts: both motors' encoder and winding limits (lowered so the true

@@ -115,6 +115,7 @@ def _synthetic(datasheet, thermometer: bool, seed: int = 3) -> tuple[Segment, Th
     return Segment("synthetic", time, seg.ambient_c, {"front": signals, "rear": signals}), truth
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("thermometer", [False, True])
 def test_fit_recovers_known_parameters(short, thermometer):
     """Known parameters 15-25 % off the datasheet: every parameter the report calls identified
@@ -253,6 +254,7 @@ def true_run(tmp_path_factory):
     return folder, motors, result
 
 
+@pytest.mark.slow
 def test_calibrated_robot_from_a_simulator_log_loads_and_matches(true_run):
     """The simulator's log of a robot unlike its datasheet: the fitted robot file loads in a
     mission, its motors carry the fitted values, and what the report calls identified is within
@@ -291,6 +293,7 @@ def test_calibrated_robot_from_a_simulator_log_loads_and_matches(true_run):
     assert "FITTED" in header
 
 
+@pytest.mark.slow
 def test_ground_history_gives_the_traces_fit(true_run, tmp_path):
     """The same run as the ground station stores it (telemetry records: mean currents, the mode
     as text, no RMS and no ambient) through its SQLite store and its CSV export: the fitted
@@ -347,6 +350,7 @@ def test_ground_history_gives_the_traces_fit(true_run, tmp_path):
                     assert p.value == pytest.approx(q.value, rel=0.01), (path.suffix, motor, p.name)
 
 
+@pytest.mark.slow
 def test_cli_calibrate(true_run, tmp_path, capsys):
     """`linewalk calibrate` writes the robot, motors and report (exit 0); a log without the
     flange readings is bad input naming them (exit 2)."""

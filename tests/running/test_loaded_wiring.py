@@ -193,6 +193,7 @@ def test_normal_loads_on_their_own_slopes_by_hand() -> None:
 # --- 4. energy -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", ["servo", "paper", "optimal"])
 def test_energy_audit_closes_on_the_loaded_reference(loaded_reference, strategy: str) -> None:
     result = simulate(loaded_reference, strategy)

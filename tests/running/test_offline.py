@@ -53,6 +53,7 @@ def test_without_a_bound_the_optimum_is_the_max_power_current(one_span, optima):
     assert optima[100.0].energy_to_battery_wh == pytest.approx(baseline, rel=0.03)
 
 
+@pytest.mark.slow
 def test_allocator_within_a_few_percent_of_the_offline_optimum(one_span, optima):
     for bound in (2.0, 8.0):
         controller = build_optimal_controller(one_span, one_span.drivetrain(), 38.0, bound_k=bound)

@@ -79,6 +79,7 @@ def example_runs():
     return pf.run_pair(load_mission(EXAMPLE))
 
 
+@pytest.mark.slow
 def test_the_fitted_example_stays_within_half_a_kelvin_of_the_paper(example_runs):
     """Regression guard on a FITTED example: its estimated values were fitted to these four
     numbers (benchmarks/paper_field.py --fit), so agreement here is by construction; the test

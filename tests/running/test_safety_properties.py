@@ -55,6 +55,7 @@ def _assert_safe(mission, strategy: str, spans, ambient: float, weather=None) ->
     assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", STRATEGIES)
 @given(spans=lines(2, 4), robot=robot_draws(), ambient=ambients)
 def test_every_strategy_is_safe_on_generated_lines(strategy, spans, robot, ambient):
@@ -76,6 +77,7 @@ def weathers(draw: st.DrawFn, ambient_c: float) -> dict[str, float]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", STRATEGIES)
 @settings(max_examples=max(3, settings.default.max_examples // 2))  # half the profile's: CI time
 @given(spans=lines(2, 3), robot=robot_draws(), data=st.data())
@@ -93,6 +95,7 @@ def test_every_strategy_is_safe_in_wind_and_sun(strategy, spans, robot, data):
     _assert_safe(mission, strategy, spans, ambient, weather)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "path",
     sorted(
@@ -108,6 +111,7 @@ def test_regression_cases_stay_safe(path: Path):
     assert not found, "\n".join(f"{v.invariant}: {v.detail}" for v in found)
 
 
+@pytest.mark.slow
 @given(
     spans=lines(2, 6),
     robot=robot_draws(),

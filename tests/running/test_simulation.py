@@ -26,6 +26,7 @@ def span_mask(result: SimulationResult, name: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- energy audit
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_energy_audit_closes_within_half_a_percent(reference_runs, strategy):
     result = reference_runs[strategy]
@@ -98,6 +99,7 @@ def test_mission_completes_without_nan(reference_runs):
 
 
 # --------------------------------------------------------------------------- convergence
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_results_invariant_to_the_step(reference_mission, reference_runs, strategy):
     """Halving the default step (0.5 s) changes the figures by less than the stated tolerances."""

@@ -78,6 +78,7 @@ def local_run(tmp_path_factory):
     return path, folder / "out", run
 
 
+@pytest.mark.slow
 def test_a_small_sweep_end_to_end_on_a_local_cluster(local_run, tmp_path):
     path, out, run = local_run
     assert (run.total, run.skipped, run.ran, run.failed) == (SCENARIOS, 0, SCENARIOS, 8)
@@ -124,6 +125,7 @@ def test_a_rerun_runs_nothing_and_another_sweep_is_refused(local_run):
         run_sweep(other, out, progress=False)
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_where_it_stopped(local_run, tmp_path, monkeypatch):
     """Interrupted twice: after half (--limit) and by Ctrl-C in the middle of the stream; each
     rerun runs only what is missing and the dataset ends equal to the uninterrupted one."""
@@ -232,6 +234,7 @@ def wait_for_port(port: int, process: subprocess.Popen[bytes], timeout_s: float 
     raise RuntimeError(f"dask scheduler not listening on 127.0.0.1:{port} after {timeout_s} s")
 
 
+@pytest.mark.slow
 def test_a_running_cluster_gives_the_local_clusters_rows(local_run, loopback_cluster, tmp_path):
     from dask.distributed import Client
 

@@ -51,6 +51,7 @@ def peaks(result: SimulationResult) -> tuple[float, float]:
     return float(winding), float(flange)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["paper-mapping", "observer"])
 def test_calm_dark_weather_without_the_robots_speed_is_todays_run_exactly(
     tmp_path: Path, estimator: str
@@ -67,6 +68,7 @@ def test_calm_dark_weather_without_the_robots_speed_is_todays_run_exactly(
     assert today.events_of("thermal_stop")  # the case exercises the thermal stop
 
 
+@pytest.mark.slow
 def test_wind_lowers_the_peaks_and_the_sun_raises_them(tmp_path: Path) -> None:
     # resume at 46 °C: 400 W/m² on a housing at rest in calm air holds it ≈ 4.8 K above the air
     safety = {"flange_stop_c": 48.0, "flange_resume_c": 46.0}
@@ -157,6 +159,7 @@ DAY = [
 ]
 
 
+@pytest.mark.slow
 def test_the_observer_and_the_check_see_the_plants_ambient_function(tmp_path: Path) -> None:
     forecast = write_forecast(tmp_path, DAY)
     weather = {"line_azimuth_deg": 0.0, "csv": forecast.name, "max_gap_s": 21600.0}
@@ -216,6 +219,7 @@ def test_the_design_point_is_the_weakest_wind_and_the_hottest_sol_air(tmp_path: 
     assert calm_ambient == 40.0 and calm_dt.housing_air_factor == 1.0
 
 
+@pytest.mark.slow
 def test_window_end_to_end_on_a_short_mission(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
