@@ -26,6 +26,7 @@ def test_every_example_is_covered():
     }
 
 
+@pytest.mark.slow
 def test_quickstart_answers_the_planners_questions(capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["quickstart.py", "--ambient-c", "57"])
     with pytest.raises(SystemExit) as done:
@@ -37,6 +38,7 @@ def test_quickstart_answers_the_planners_questions(capsys, monkeypatch):
     assert "thermal_stop at" in out and "#118-#119" in out  # where it must pause at 57 °C
 
 
+@pytest.mark.slow
 def test_api_tour_reads_the_trace_and_the_comparison_as_tables(capsys, monkeypatch):
     """The tour's promises: the check's stretches, the time in each drive mode by name and
     span, the two strategies in one table, and (with CasADi) the plan's figures."""
@@ -105,6 +107,7 @@ def test_paper_field_example_runs_and_stops_at_the_papers_80_c(tmp_path):
     assert summary["completed"] is True and summary["thermal_stop_count"] >= 1
 
 
+@pytest.mark.slow
 def test_network_sweep_is_the_utilitys_question_and_runs(tmp_path):
     """The network sweep's comments promise a 100-span line in ten sections × 12 months × 3
     designs × 2 strategies; CI runs its first two scenarios on two workers (the whole sweep's

@@ -61,6 +61,7 @@ def _assert_clean_error(capsys: pytest.CaptureFixture[str], *fragments: str) -> 
 # ---------------------------------------------------------------- simulate / compare
 
 
+@pytest.mark.slow
 def test_simulate_writes_run_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
     assert main(["simulate", str(MISSION), "--strategy", "paper", "--out", str(out), *FAST]) == 0
@@ -114,6 +115,7 @@ def test_simulate_no_plots_and_ambient_override(tmp_path: Path) -> None:
     assert summary["ambient_temperature_c"] == 10.0
 
 
+@pytest.mark.slow
 def test_compare_writes_a_row_per_strategy(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -423,6 +425,7 @@ def test_simulate_with_the_observer(tmp_path):
     assert main(["simulate", str(MISSION), "--out", str(out), "--estimator", "kalman"]) == 2
 
 
+@pytest.mark.slow
 def test_plan_prints_the_offline_optimum(tmp_path, capsys):
     code = main(["plan", str(MISSION), "--out", str(tmp_path), "--grid-m", "20"])
     assert code == 0
@@ -547,6 +550,7 @@ def test_check_exit_codes_and_json(tmp_path, capsys):
     assert data["feasible"] is False
 
 
+@pytest.mark.slow
 def test_check_late_s_sets_how_late_the_forecast_allows(tmp_path, capsys):
     """`linewalk check --late-s`: with a [weather] forecast the twin runs in the worst over the
     given lateness (0: the forecast as it is), which can only make it hotter; a negative value

@@ -10,6 +10,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from telemetry.conftest import REFERENCE, start_robot
 
 from linewalk.edge.ground.station import GroundStation
@@ -86,6 +87,7 @@ def _boot_telemetry(ground: GroundStation, boot: str) -> list[dict[str, object]]
     return [r for r in ground.store.history("r1", "telemetry") if r["boot_id"] == boot]
 
 
+@pytest.mark.slow
 def test_an_operator_stop_survives_kill_9_and_restart(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:

@@ -7,12 +7,15 @@ from __future__ import annotations
 import threading
 import time
 
+import pytest
+
 from .conftest import Station, elapsed, probe
 
 CLIENTS = 16
 ROUND_S = 4.0
 
 
+@pytest.mark.slow
 def test_lockout_after_repeated_wrong_passwords(station_factory) -> None:  # type: ignore[no-untyped-def]
     station: Station = station_factory(
         **{

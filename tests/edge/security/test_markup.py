@@ -11,6 +11,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from telemetry.conftest import REFERENCE, browser, browser_login, csp_violations, needs_browser
 
 from linewalk.edge.telemetry import schema
@@ -70,6 +71,7 @@ def _page_state(driver) -> dict[str, object]:  # type: ignore[no-untyped-def]
     }""")
 
 
+@pytest.mark.slow
 @needs_browser
 def test_markup_from_a_ledger_or_a_robot_renders_as_text_and_sends_nothing(
     station_factory, broker: Broker, tmp_path: Path

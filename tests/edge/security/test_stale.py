@@ -7,6 +7,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
 from telemetry.conftest import (
     REFERENCE,
     browser,
@@ -40,6 +41,7 @@ def _until(driver, label: str, timeout_s: float) -> float:  # type: ignore[no-un
     )
 
 
+@pytest.mark.slow
 @needs_browser
 def test_stale_and_offline_are_shown(broker: Broker, ground: GroundStation, tmp_path: Path) -> None:
     from selenium.webdriver.common.by import By

@@ -29,6 +29,7 @@ def _run(*args: str, stdin: bytes = b"") -> subprocess.CompletedProcess[bytes]:
     return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 
+@pytest.mark.slow
 @needs_broker
 def test_init_users_and_bad_input(tmp_path: Path) -> None:
     station = tmp_path / "station"

@@ -105,6 +105,7 @@ def _csrf(driver) -> str:  # type: ignore[no-untyped-def]
     return str(driver.execute_script("return document.body.dataset.csrf"))
 
 
+@pytest.mark.slow
 @needs_browser
 def test_browser_logs_in_and_sees_live_values(
     live: DashboardServer, broker: Broker, tmp_path: Path

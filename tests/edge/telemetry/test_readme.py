@@ -73,6 +73,7 @@ def readme_ports() -> Iterator[None]:
         fcntl.flock(lock, fcntl.LOCK_UN)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     not HAVE_MOSQUITTO or not (ROOT / ".venv" / "bin" / "linewalk").exists(),
     reason="needs mosquitto and this checkout's .venv (make test makes it)",

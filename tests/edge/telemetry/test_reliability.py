@@ -205,6 +205,7 @@ def test_a_lost_batch_is_resent_while_later_ones_are_acknowledged(
     assert len(lost_messages) == 3 and link.stats.retransmits >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["graceful", "kill9"])
 def test_broker_restarted(broker: Broker, ground: GroundStation, tmp_path: Path, how: str) -> None:
     box, link = robot(broker, tmp_path)
@@ -229,6 +230,7 @@ def test_broker_restarted(broker: Broker, ground: GroundStation, tmp_path: Path,
     assert link.stats.connects >= 2
 
 
+@pytest.mark.slow
 def test_link_cut_and_restored(
     broker: Broker, ground: GroundStation, proxy: Proxy, tmp_path: Path
 ) -> None:
@@ -314,6 +316,7 @@ def _serve(broker: Broker, tmp_path: Path) -> subprocess.Popen[bytes]:
     )
 
 
+@pytest.mark.slow
 def test_ground_station_killed(broker: Broker, tmp_path: Path) -> None:
     db = broker.layout.root / "ground.db"
     station = _serve(broker, tmp_path)
@@ -370,6 +373,7 @@ def _robot_process(broker: Broker, tmp_path: Path, max_time_s: float) -> subproc
     )
 
 
+@pytest.mark.slow
 def test_robot_process_killed_at_random_points(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:

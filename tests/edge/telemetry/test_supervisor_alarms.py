@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from linewalk.edge.runtime.hardware import SimHardware
 from linewalk.edge.runtime.loop import RobotRuntime
 from linewalk.edge.telemetry.outbox import Outbox
@@ -29,6 +31,7 @@ def _ridge(tmp_path: Path):
     )
 
 
+@pytest.mark.slow
 def test_runtime_reports_the_check_and_the_halt(tmp_path: Path):
     mission = _ridge(tmp_path)
     box = Outbox(str(tmp_path / "o.db"), fsync="normal")
