@@ -79,6 +79,7 @@ def test_steep_spur_shows_what_the_robot_does_when_physics_says_no(tmp_path):
     assert data["prediction"]["peak_winding_temperature_front_c"] < 155.0
 
 
+@pytest.mark.slow
 def test_reference_hot_day_runs_in_the_forecasts_weather(tmp_path):
     """The hot-day example: the run starts at 14:00 in the Seville forecast (38.8 °C) with the
     clear sky's sun; the sun heats the flanges above the reference run's at 38 °C."""

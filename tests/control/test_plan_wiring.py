@@ -33,6 +33,7 @@ def _run(mission: Mission, **settings: object):  # type: ignore[no-untyped-def]
     return simulate(mission, "optimal", ambient_c=25.0, controller=c), c
 
 
+@pytest.mark.slow
 def test_plans_are_solved_beside_the_step_and_used_a_period_later(descent: Mission) -> None:
     result, c = _run(descent)
     assert c.scheduler.clock is Clock.SIMULATED and c.scheduler.latency_s == 0.5

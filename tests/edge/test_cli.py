@@ -517,6 +517,7 @@ def test_bad_input_gaps_are_one_message_and_exit_2(tmp_path, capsys):
     assert "latin-towers.csv: not UTF-8 text: byte 0xe9 at line 1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_check_exit_codes_and_json(tmp_path, capsys):
     """`linewalk check`: 3 on the reference mission (powered braking at the top of #115-#116
     at hot windings), 4 where a climb is beyond the drives, check.json with the stretches."""

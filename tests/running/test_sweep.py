@@ -426,6 +426,7 @@ def hot_day_sweep(tmp_path: Path, ambients: str) -> tuple[Path, Path]:
     return sweep, mission
 
 
+@pytest.mark.slow
 def test_a_weather_sweep_is_the_reference_run_of_its_mission_shifted_to_each_ambient(
     tmp_path, monkeypatch
 ):

@@ -115,6 +115,7 @@ def test_a_small_sweep_end_to_end_on_a_local_cluster(local_run, tmp_path):
     assert "Run on: kernel 16." in summary
 
 
+@pytest.mark.slow
 def test_a_rerun_runs_nothing_and_another_sweep_is_refused(local_run):
     path, out, _ = local_run
     again = run_sweep(path, out, workers=2, progress=False)

@@ -18,6 +18,7 @@ from linewalk.edge.ground.station import GroundStation
 from .conftest import Broker, elapsed, probe, python_cli, wait_for
 
 
+@pytest.mark.slow
 def test_a_robot_cannot_take_the_ground_stations_client_id(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:

@@ -225,6 +225,7 @@ def test_every_option_has_help_with_its_default(capsys: pytest.CaptureFixture[st
         assert "(default:" in text, argv
 
 
+@pytest.mark.slow
 def test_simulator_run_published_through_the_same_path(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:
@@ -257,6 +258,7 @@ def test_simulator_run_published_through_the_same_path(
     assert ground.store.profile("r2") is not None
 
 
+@pytest.mark.slow
 def test_ground_command_cli_reaches_the_robot(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:

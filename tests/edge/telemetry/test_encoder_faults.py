@@ -197,6 +197,7 @@ def load_mission_cached() -> Any:
     return _MISSION[0]
 
 
+@pytest.mark.slow
 @settings(max_examples=8, deadline=None)
 @given(
     st.lists(

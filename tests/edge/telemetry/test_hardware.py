@@ -116,6 +116,7 @@ def test_runtime_on_the_sim_backend_matches_the_real_time_budget(tmp_path: Path)
     assert rt.stats.steps == 200
 
 
+@pytest.mark.slow
 def test_optimal_strategy_telemetry_is_accepted_by_the_schema(tmp_path: Path) -> None:
     """Every binding the look-ahead allocator reports (servo_split, bound_infeasible:<reason>,
     ...) is in the schema's vocabulary, and the driving-torque split travels with the record:
