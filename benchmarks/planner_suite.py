@@ -41,18 +41,20 @@ from typing import Any
 
 import numpy as np
 
+from linewalk.core.mission import generated_mission
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from control_suite import limit_checks, load
 
+from linewalk.control.assemble import build_estimator
 from linewalk.control.closed_loop import frozen_heap  # as the robot runtime runs a mission
 from linewalk.control.optimal import build_optimal_controller
+from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
 from linewalk.core.line import generate as gen
 from linewalk.core.mission import Mission
 from linewalk.core.params import presets
 from linewalk.running.planning.check import check_mission
-from linewalk.running.planning.offline import build_offline_controller, offline_optimum
-from linewalk.running.sim.build import build_estimator
 from linewalk.running.sim.simulator import simulate
 
 OFFLINE_GRID_M = 20.0
@@ -92,7 +94,7 @@ def generated(seed: int, max_slope_deg: float) -> tuple[Mission, float]:
     # on the ledger's catenary, as the control suite's missions: the planner's yardstick is kept
     # apart from the line model (issue 15's loaded wire is compared in benchmarks/loaded_missions.py)
     name = f"generated seed {seed}"
-    return gen.generated_mission(spans, robot, ambient, "paper", name, "unloaded"), ambient
+    return generated_mission(spans, robot, ambient, "paper", name, "unloaded"), ambient
 
 
 def _compute(controller: Any) -> dict[str, float | None]:

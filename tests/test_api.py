@@ -317,8 +317,8 @@ def test_plan_with_nothing_to_plan_says_so(tmp_path):
 
 def test_a_sweeps_result_reads_its_dataset(tmp_path):
     pytest.importorskip("pyarrow")
-    from linewalk.edge.io.sweep_store import SweepStore
     from linewalk.running.sweep.cluster import SweepRun
+    from linewalk.running.sweep.store import SweepStore
 
     store = SweepStore(tmp_path)
     for i, strategy in enumerate(("paper", "baseline")):

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from linewalk.edge.cli.backends import BACKENDS, DEPRECATED_BACKENDS, backend_name
-from linewalk.edge.cli.robot import _broker_port, robot_parser
+from linewalk.edge.cli.main import build_parser
+from linewalk.edge.cli.robot import broker_port_of
 from linewalk.edge.telemetry.bundle import (
     BROKER_FILE,
     DEFAULT_BROKER_PORT,
@@ -23,7 +24,9 @@ MISSION = Path(__file__).resolve().parents[2] / "examples" / "reference-114-119.
 
 
 def _parse(tmp_path: Path, *extra: str) -> argparse.Namespace:
-    return robot_parser().parse_args(["--mission", str(MISSION), "--bundle", str(tmp_path), *extra])
+    return build_parser().parse_args(
+        ["robot", "--mission", str(MISSION), "--bundle", str(tmp_path), *extra]
+    )
 
 
 def test_the_backends_names_share_no_prefix_and_the_old_names_still_work(tmp_path, capsys):
@@ -50,23 +53,23 @@ def test_an_unknown_backend_is_refused_with_the_closest_name(tmp_path, capsys):
 def test_the_broker_port_comes_from_the_bundle_unless_given(tmp_path):
     bundle = tmp_path
     args = _parse(bundle, "--backend", "simulated-hardware")
-    assert _broker_port(args) == DEFAULT_BROKER_PORT  # a bundle made before broker.toml
+    assert broker_port_of(args) == DEFAULT_BROKER_PORT  # a bundle made before broker.toml
     (bundle / BROKER_FILE).write_text(render_broker_file(8884), encoding="utf-8")
     assert read_broker_port(bundle) == 8884
-    assert _broker_port(args) == 8884
+    assert broker_port_of(args) == 8884
     given = _parse(bundle, "--backend", "simulated-hardware", "--broker-port", "9000")
-    assert _broker_port(given) == 9000
+    assert broker_port_of(given) == 9000
 
 
 @pytest.mark.parametrize("text", ["port = 0\n", "port = '8883'\n", "port = true\n", "port = [\n"])
 def test_a_bundles_broken_broker_file_is_named(tmp_path, text):
-    from linewalk.edge.cli.runtime_common import BadInput
+    from linewalk.edge.cli.common import BadInput
 
     (tmp_path / BROKER_FILE).write_text(text, encoding="utf-8")
     with pytest.raises(ValueError, match=BROKER_FILE):
         read_broker_port(tmp_path)
     with pytest.raises(BadInput, match=f"--bundle: .*{BROKER_FILE}"):
-        _broker_port(_parse(tmp_path, "--backend", "simulated-hardware"))
+        broker_port_of(_parse(tmp_path, "--backend", "simulated-hardware"))
 
 
 @pytest.mark.skipif(shutil.which("mosquitto_passwd") is None, reason="needs mosquitto_passwd")

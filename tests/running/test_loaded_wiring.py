@@ -25,18 +25,19 @@ import numpy as np
 import pytest
 from conftest import make_mission
 
+from linewalk.control.assemble import build_controller, controller_setup
 from linewalk.control.safety.envelope import segment_edges_m
 from linewalk.core.interface import Command, Mode
 from linewalk.core.line import LineSection, load_ledger
 from linewalk.core.line.loaded.section import LoadedSection
-from linewalk.core.mission import load_mission, mission_from_dict
+from linewalk.core.mission import generated_mission, load_mission, mission_from_dict
 from linewalk.core.models.robot import normal_loads_n
 from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError
+from linewalk.running.planning.verify import AUDIT_TOLERANCE_PERCENT
 from linewalk.running.plant.simulated import SimulatedPlant
 from linewalk.running.sim.result import EnergyAudit
-from linewalk.running.sim.simulator import build_controller, simulate
-from linewalk.running.sim.verify import AUDIT_TOLERANCE_PERCENT
+from linewalk.running.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "examples" / "reference-114-119.toml"
@@ -112,7 +113,8 @@ def test_every_consumer_asks_the_missions_line(loaded_reference, monkeypatch) ->
     ledger = line.unloaded
     dt = mission.drivetrain()
     # the supervisor, its preview and its envelope (the check before departure builds the same)
-    supervised = build_controller("paper", mission, dt, 38.0)
+    setup = controller_setup(mission, 38.0)
+    supervised = build_controller("paper", setup)
     assert supervised.supervisor.line is line
     assert supervised.inner.preview_line is line
     env = supervised.supervisor.envelope
@@ -126,12 +128,12 @@ def test_every_consumer_asks_the_missions_line(loaded_reference, monkeypatch) ->
         0.5
     )
     # the allocator's route
-    optimal = build_controller("optimal", mission, dt, 38.0)
+    optimal = build_controller("optimal", setup)
     route = optimal.inner.allocator.route
     route_mids = route.start_m + 0.5 * route.length_m
     assert np.allclose(route.slope_angle_rad, line.profile(route_mids).slope_angle_rad, atol=0)
     # the offline planner's route
-    from linewalk.running.planning import offline
+    from linewalk.control.optimal import offline
 
     seen = []
     real = offline.build_route
@@ -219,7 +221,7 @@ def test_energy_audit_closes_on_a_loaded_generated_line(tmp_path: Path) -> None:
     rng = np.random.default_rng(7)
     spans = gen.random_spans(rng, 3, 15.0)
     robot = gen.robot_variant(presets.load("robot", "default"), mass_kg=58.0)
-    mission = gen.generated_mission(spans, robot, 30.0, "baseline")
+    mission = generated_mission(spans, robot, 30.0, "baseline")
     assert isinstance(mission.line, LoadedSection)
     result = simulate(mission)
     for name, flows in (("run", result.audit.total), *result.audit.per_span):
@@ -308,10 +310,10 @@ def test_the_check_sees_the_steepest_climb_where_the_front_wheel_reaches_a_tower
     run's drive shortfall there was in no listed stretch of the check (check_agreement)."""
     from linewalk.core.line import generate as gen
     from linewalk.running.planning.check import check_mission
-    from linewalk.running.sim.verify import violations
+    from linewalk.running.planning.verify import violations
 
     spans, robot, ambient = gen.random_case(114)
-    mission = gen.generated_mission(spans[:2], robot, ambient, "paper")
+    mission = generated_mission(spans[:2], robot, ambient, "paper")
     line = mission.line
     tower = line.tower_arc_positions_m[1]
     half = 0.5 * robot.wheelbase_m

@@ -12,8 +12,9 @@ from conftest import make_mission
 
 from linewalk.control.controller import MissionController
 from linewalk.control.estimation.estimators import PaperMappingEstimator
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode
+from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.running.sim.result import EnergyAudit, SimulationResult
 from linewalk.running.sim.simulator import simulate
 
@@ -425,8 +426,8 @@ def test_mission_names_its_estimator(tmp_path: Path):
 def test_each_strategy_runs_with_its_own_estimator_under_auto(reference_mission):
     import dataclasses
 
+    from linewalk.control.assemble import estimator_name
     from linewalk.control.estimation.observer import WindingObserver
-    from linewalk.core.mission import estimator_name
 
     assert estimator_name("paper", "auto") == "paper-mapping"
     assert estimator_name("baseline", "auto") == "paper-mapping"

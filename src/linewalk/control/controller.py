@@ -8,21 +8,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Protocol
 
-from linewalk.control.braking import BrakingModel
-from linewalk.control.safety.stop_and_cool import SafetyLimits, SafetyState, SafetySupervisor
+from linewalk.control.braking import (
+    BRAKE_ENTER_MARGIN_N,
+    BRAKE_EXIT_MARGIN_N,
+    BrakingModel,
+    previewed,
+)
+from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
 from linewalk.core.line.section import LineSection
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION, SafetyLimits
 from linewalk.core.vocabulary import Binding
 
-#: Braking demand [N], beyond the motors' own friction, above which the controller enters
-#: unpowered braking and below which it returns to servo drive (hysteresis against chattering
-#: at the bottom of a span, where friction alone would stall the robot).
-BRAKE_ENTER_MARGIN_N = 2.0
-BRAKE_EXIT_MARGIN_N = 0.5
 #: a start from standstill on a descent runs in servo mode up to this fraction of the
 #: reference speed, then unpowered braking takes over
 SERVO_START_FRACTION = 0.95
@@ -31,26 +31,6 @@ SERVO_START_FRACTION = 0.95
 DISTURBANCE_GAIN = 0.3
 #: a step whose end slope differs more than this from the one braked for is not used [rad]
 DISTURBANCE_SLOPE_STEP_RAD = math.radians(0.5)
-
-
-def brake_threshold_n(model: BrakingModel) -> float:
-    """The braking force [N] above which a plan treats a segment as unpowered braking: the
-    middle of the controller's enter/exit hysteresis."""
-    return model.friction_force_n() + 0.5 * (BRAKE_ENTER_MARGIN_N + BRAKE_EXIT_MARGIN_N)
-
-
-def previewed(m: Measurement, line: LineSection, period_s: float) -> Measurement:
-    """``m`` with the slope the coming control period will see, if steeper downhill: the
-    slope half a period ahead at the current speed, the mean of the coming step where it
-    changes (at a tower the wire's slope jumps). On a climb ``m`` as it is: the servo drive
-    holds the speed across the tower."""
-    if m.slope_angle_rad >= 0.0:
-        return m
-    ahead = min(m.position_m + 0.5 * max(m.speed_m_per_s, 0.0) * period_s, line.total_arc_length_m)
-    slope_ahead = line.geometry_at(max(ahead, 0.0))[2]
-    if slope_ahead < m.slope_angle_rad - 1e-3:
-        return replace(m, slope_angle_rad=slope_ahead)
-    return m
 
 
 class BrakingPolicy(Protocol):
@@ -69,10 +49,13 @@ class BrakingPolicy(Protocol):
     def reset(self) -> None: ...
 
 
-class SupervisedController(Protocol):
-    """What the simulator needs of a controller: the step interface plus its supervisor."""
+class StrategyController(Protocol):
+    """A strategy's own controller, which the supervisor is put above
+    (:class:`linewalk.control.safety.supervised.Supervised`): the step interface, its control
+    period and its stop-and-cool rule."""
 
-    period_s: float
+    @property
+    def period_s(self) -> float: ...
 
     @property
     def name(self) -> str: ...
@@ -97,26 +80,33 @@ class MissionController:
         policy: BrakingPolicy | None,
         limits: SafetyLimits,
         control_period_s: float,
+        *,
+        preview_line: LineSection | None = None,
+        servo_share: Callable[[Measurement, float], tuple[float, str]] | None = None,
+        descent_speed: Callable[[Measurement, float], float] | None = None,
+        early_resume: Callable[[Measurement, WindingEstimate], str] | None = None,
     ):
+        """``preview_line``: the ledger for a slope preview (brake for the slope at the end of
+        the coming step when it is steeper: at a tower the wire's slope changes abruptly);
+        ``servo_share``: a split of the driving torque in servo mode, (measurement, speed
+        setpoint) → (front share of the wheel force, binding), None keeping the amplifiers'
+        own; ``descent_speed``: a choice of the descent speed, (measurement, the robot's descent
+        speed) → the reference on a descent [m/s], None keeping the robot's; ``early_resume``:
+        the stop-and-cool rule's early release (:class:`SafetySupervisor`)."""
         self.name = name
         self.model = BrakingModel(drivetrain, ambient_c)
         self.policy = policy
         self.period_s = control_period_s
-        self.safety = SafetySupervisor(limits, drivetrain.robot.clamp.max_engage_speed_m_per_s)
+        self.safety = SafetySupervisor(
+            limits, drivetrain.robot.clamp.max_engage_speed_m_per_s, early_resume=early_resume
+        )
         self._braking = False
         self._starting = False  # bringing the robot up to speed in servo mode (see step)
         self._disturbance = 0.0  # braking force the model misses, estimated [N] (see step)
         self._last_brake: tuple[float, float, float, float] | None = None  # v, slope, I_1, u
-        #: optional split of the driving torque in servo mode: (measurement, speed setpoint) →
-        #: (front share of the wheel force, binding); None keeps the amplifiers' default split
-        self.servo_share: Callable[[Measurement, float], tuple[float, str]] | None = None
-        #: optional choice of the descent speed: (measurement, the robot's descent speed) →
-        #: the speed reference on a descent [m/s]; None keeps the robot's descent speed
-        self.descent_speed: Callable[[Measurement, float], float] | None = None
-        #: optional ledger for a slope preview: brake for the slope at the end of the coming
-        #: step when it is steeper (at a tower the wire's slope changes abruptly; a strategy
-        #: that knows the ledger sets it)
-        self.preview_line: LineSection | None = None
+        self.servo_share = servo_share
+        self.descent_speed = descent_speed
+        self.preview_line = preview_line
 
     def previewed(self, m: Measurement) -> Measurement:
         """``m`` with the slope the coming step will see (:func:`previewed`)."""
@@ -173,13 +163,8 @@ class MissionController:
         m = self.previewed(m)
         braked_last = self._last_brake
         self._last_brake = None  # set again below if this step brakes
-        if state is SafetyState.STOPPING:
-            self._braking = False
-            if m.clamped or abs(m.speed_m_per_s) <= 0.8 * self.safety.clamp_speed_m_per_s:
-                return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
-            return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=Binding.THERMAL_STOP)
-        if state is SafetyState.HOLDING:
-            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        if state is SafetyState.STOPPING or state is SafetyState.HOLDING:
+            return self._thermal_stop(m, state)
         slope = m.slope_angle_rad
         reference = self.model.reference_speed_m_per_s(slope)
         if self.descent_speed is not None and slope < 0.0:
@@ -187,28 +172,9 @@ class MissionController:
         if self.policy is None:
             return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
         demand = self.model.braking_demand_n(slope, m.speed_m_per_s, reference)
-        need = -self.model.required_force_n(slope, reference)
-        friction = self.model.friction_force_n()
-        slow = m.clamped or m.speed_m_per_s < SERVO_START_FRACTION * reference
-        if self._braking and need < friction + BRAKE_EXIT_MARGIN_N:
-            self._braking = False
-        elif not self._braking and need > friction + BRAKE_ENTER_MARGIN_N:
-            self._braking = True
-            self._starting = slow
-            self.policy.reset()
-        if self._braking and slow:
-            # below the reference speed (a start from standstill, the end of a stop, a climb's
-            # top) the servo amplifiers bring the robot up to it: unpowered braking has little
-            # back-EMF to act with there, and on a steep slope the robot would gain far more
-            # than the reference within a control period
-            self._starting = (
-                self._starting or m.clamped or m.speed_m_per_s <= self.safety.clamp_speed_m_per_s
-            )
-            if self._starting:
-                return Command(
-                    Mode.SERVO, speed_setpoint_m_per_s=reference, binding=Binding.SERVO_START
-                )
-        self._starting = False
+        start = self._servo_start(m, reference, self.policy)
+        if start is not None:
+            return start
         if not self._braking:
             if self.servo_share is None:
                 return Command(Mode.SERVO, speed_setpoint_m_per_s=reference)
@@ -236,3 +202,43 @@ class MissionController:
             alloc.rear_duty,
         )
         return alloc.command(binding)
+
+    def _thermal_stop(self, m: Measurement, state: SafetyState) -> Command:
+        """Stop-and-cool: slow to the clamp's speed with the servo amplifiers, then hold."""
+        if state is SafetyState.HOLDING:
+            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        self._braking = False
+        if (
+            m.clamped
+            or abs(m.speed_m_per_s) <= CLAMP_SPEED_FRACTION * self.safety.clamp_speed_m_per_s
+        ):
+            return Command(Mode.HOLD, binding=Binding.THERMAL_STOP)
+        return Command(Mode.SERVO, speed_setpoint_m_per_s=0.0, binding=Binding.THERMAL_STOP)
+
+    def _servo_start(
+        self, m: Measurement, reference: float, policy: BrakingPolicy
+    ) -> Command | None:
+        """Enter or leave braking by the slope's need (with a margin each way); while braking
+        below the reference speed (a start from standstill, the end of a stop, a climb's top)
+        the servo amplifiers bring the robot up to it: unpowered braking has little back-EMF to
+        act with there, and on a steep slope the robot would gain far more than the reference
+        within a control period. The servo start's command, or None."""
+        need = -self.model.required_force_n(m.slope_angle_rad, reference)
+        friction = self.model.friction_force_n()
+        slow = m.clamped or m.speed_m_per_s < SERVO_START_FRACTION * reference
+        if self._braking and need < friction + BRAKE_EXIT_MARGIN_N:
+            self._braking = False
+        elif not self._braking and need > friction + BRAKE_ENTER_MARGIN_N:
+            self._braking = True
+            self._starting = slow
+            policy.reset()
+        if self._braking and slow:
+            self._starting = (
+                self._starting or m.clamped or m.speed_m_per_s <= self.safety.clamp_speed_m_per_s
+            )
+            if self._starting:
+                return Command(
+                    Mode.SERVO, speed_setpoint_m_per_s=reference, binding=Binding.SERVO_START
+                )
+        self._starting = False
+        return None

@@ -20,13 +20,21 @@ from linewalk.control.optimal.nlp import plan_nlp, receding_planner
 from linewalk.control.optimal.route import Route, route_speed_at
 from linewalk.control.optimal.search import Plan
 from linewalk.control.plan_schedule import Clock, PlanScheduler
-from linewalk.control.safety.stop_and_cool import SafetyLimits, SafetyState, SafetySupervisor
-from linewalk.control.safety.supervisor import MAX_PENDING_EVENTS, SupervisorEvent, SupervisorParams
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.safety.stop_and_cool import SafetyState, SafetySupervisor
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.drivetrain import Drivetrain
-from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
+from linewalk.core.interface import (
+    MAX_PENDING_EVENTS,
+    Command,
+    ControlEvent,
+    Measurement,
+    Mode,
+    WindingEstimate,
+)
 from linewalk.core.line.section import LineSection
 from linewalk.core.params.allocator import AllocatorParams
+from linewalk.core.params.paper import PaperStrategyParams
+from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.vocabulary import Binding, EventKind
 
 #: the observer's adapted R_th2,mod replaces the plans' once it differs by more than this
@@ -179,20 +187,24 @@ class OptimalController:
             latency_s=control_period_s if params.plan_latency_s is None else params.plan_latency_s,
             max_age_s=params.plan_max_age_s,
         )
-        self._events: deque[SupervisorEvent] = deque(maxlen=MAX_PENDING_EVENTS)
+        self._events: deque[ControlEvent] = deque(maxlen=MAX_PENDING_EVENTS)
         self._policy = _AllocatorPolicy(self, paper or PaperStrategyParams())
+        faster = params.max_descent_speed_m_per_s is not None
         self.inner = MissionController(
-            name, drivetrain, ambient_c, self._policy, limits, control_period_s
+            name,
+            drivetrain,
+            ambient_c,
+            self._policy,
+            limits,
+            control_period_s,
+            preview_line=line,
+            descent_speed=self._descent_speed if faster else None,
+            early_resume=self.may_resume if params.early_resume else None,
         )
         self.allocator = OptimalAllocator(
             drivetrain, line, ambient_c, params, self.inner.model, limits, supervisor, forecast
         )
-        self.inner.preview_line = line
-        if params.max_descent_speed_m_per_s is not None:
-            self.inner.descent_speed = self._descent_speed
         self._line_end_m = line.total_arc_length_m
-        if params.early_resume:
-            self.inner.safety.early_resume = self.may_resume
         self._resume_checked_s = -math.inf
         self.last_plan: Plan | None = None
         self.compute_times_s: list[float] = []
@@ -217,9 +229,9 @@ class OptimalController:
         return self.scheduler.solve_times_s
 
     def note_event(self, kind: EventKind, m: Measurement, detail: str) -> None:
-        self._events.append(SupervisorEvent(kind, m.time_s, m.position_m, detail))
+        self._events.append(ControlEvent(kind, m.time_s, m.position_m, detail))
 
-    def pop_events(self) -> list[SupervisorEvent]:
+    def pop_events(self) -> list[ControlEvent]:
         """This strategy's own events since the last call (the simulator books them)."""
         out = list(self._events)
         self._events.clear()
@@ -275,10 +287,6 @@ class OptimalController:
     def period_s(self) -> float:
         return self.inner.period_s
 
-    @period_s.setter
-    def period_s(self, value: float) -> None:
-        self.inner.period_s = value
-
     @property
     def safety(self) -> SafetySupervisor:
         return self.inner.safety
@@ -333,11 +341,12 @@ def build_optimal_controller(
     params: AllocatorParams | None = None,
     name: str = "optimal",
     forecast: PlanForecast | None = None,
+    period_s: float | None = None,
 ) -> OptimalController:
     """The ``optimal`` strategy's controller for a :class:`linewalk.core.mission.Mission` (its
     ``[optimal]`` settings unless ``params`` are given; ``bound_k`` overrides the bound);
     ``forecast``: the weather its plans propagate over their horizon (else the measured
-    ambient of now holds over it)."""
+    ambient of now holds over it); ``period_s``: the control period (the mission's step)."""
     params = params or mission.config.optimal
     if bound_k is not None:
         params = params.model_copy(update={"temperature_difference_bound_k": bound_k})
@@ -349,7 +358,7 @@ def build_optimal_controller(
         ambient_c,
         params,
         cfg.safety,
-        cfg.simulation.step_s,
+        cfg.simulation.step_s if period_s is None else period_s,
         cfg.supervisor,
         cfg.paper,
         forecast,

@@ -6,7 +6,8 @@
                   mission controller unless stopped)
                   outbox.append(telemetry record); alarms on their rising edge
 
-The controller object is the one the simulator uses (``build_controller``); it runs unchanged.
+The controller object is the one the simulator uses (:mod:`linewalk.control.assemble`); it
+runs unchanged.
 Operator commands arrive on the MQTT thread, are verified there (signature, expiry, counter) and
 queued; the control loop applies them at the start of its next period, so the controller is only
 ever touched by the loop's own thread. An accepted ``stop`` is written to the outbox database (with
@@ -28,11 +29,19 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from linewalk.control.assemble import (
+    build_controller,
+    build_estimator,
+    controller_setup,
+    estimator_name,
+)
 from linewalk.control.closed_loop import ClosedLoop, frozen_heap
 from linewalk.control.safety.supervised import Supervised
-from linewalk.control.strategies import PaperPolicy, PaperStrategyParams
+from linewalk.control.strategies import PaperPolicy
 from linewalk.core.interface import Command, Measurement, Mode, WindingEstimate
-from linewalk.core.mission import Mission, estimator_name
+from linewalk.core.mission import Mission
+from linewalk.core.params.paper import PaperStrategyParams
+from linewalk.core.params.safety import CLAMP_SPEED_FRACTION
 from linewalk.core.vocabulary import Binding, EventKind
 from linewalk.edge.runtime.hardware import Hardware
 from linewalk.edge.runtime.loop_records import RuntimeRecords, alarm_item
@@ -41,20 +50,12 @@ from linewalk.edge.runtime.plausibility import MeasurementCheck
 from linewalk.edge.telemetry.commands import CommandRejected, CommandVerifier
 from linewalk.edge.telemetry.outbox import Outbox
 from linewalk.edge.telemetry.schema import COMMANDS
-from linewalk.running.sim.simulator import (
-    build_controller,
-    build_estimator,
-    controller_ambient,
-    plan_forecast,
-)
 
 log = logging.getLogger("linewalk.edge.runtime")
 
 COMMAND_COUNTER_KEY = "last_command_counter"
 #: 1 while an operator stop is in force (kept in the outbox database across restarts)
 OPERATOR_STOP_KEY = "operator_stop"
-#: below this fraction of the clamp's engage speed the gate engages the clamp (as the controller)
-CLAMP_SPEED_FRACTION = 0.8
 
 
 class OperatorGate:
@@ -116,15 +117,11 @@ class RobotRuntime(RuntimeRecords):
         self.telemetry_period_s = telemetry_period_s or self.step_s
         self.max_time_s = cfg.simulation.max_time_s if max_time_s is None else max_time_s
         self.on_record = on_record
-        drivetrain = mission.drivetrain()
         air = mission.motor_air()  # the forecast, where the mission has [weather]
-        model = controller_ambient(mission, drivetrain, cfg.ambient_temperature_c, air)
-        self.controller = build_controller(
-            strategy or cfg.strategy, mission, *model, plan_forecast(air, model[0])
-        )
-        self.controller.period_s = self.step_s
+        setup = controller_setup(mission, air=air, source="robot")
+        self.controller = build_controller(strategy or cfg.strategy, setup)
         self.estimator = build_estimator(
-            estimator_name(strategy or cfg.strategy, cfg.estimator), drivetrain, air
+            estimator_name(strategy or cfg.strategy, cfg.estimator), mission.drivetrain(), air
         )
         self.gate = OperatorGate(self.controller)
         #: every measurement of the hardware passes this before anything uses it

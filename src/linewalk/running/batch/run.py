@@ -11,34 +11,13 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from linewalk.core.params.base import ParameterError
-from linewalk.running.batch.scenario import BatchResult, Scenario, scenario_mission
-from linewalk.running.batch.summary import span_rows, summary_of
-from linewalk.running.sim.simulator import simulate
+from linewalk.running.batch.reference import run_reference
+from linewalk.running.batch.scenario import BatchResult, Scenario
 
-__all__ = ["ENGINES", "run_batch", "run_reference"]
+__all__ = ["ENGINES", "run_batch"]
 
 #: "auto": the kernel where it covers the scenario, else the reference simulator
 ENGINES = ("auto", "kernel", "reference")
-
-
-def run_reference(
-    index: int, scenario: Scenario, traces: bool = False, reason: str = ""
-) -> BatchResult:
-    """One scenario on :func:`linewalk.running.sim.simulator.simulate`."""
-    mission = scenario_mission(scenario)
-    h = scenario.time_step_s
-    result = simulate(
-        mission, scenario.strategy_name, ambient_c=scenario.ambient_temperature_c, step_s=h
-    )
-    return BatchResult(
-        index,
-        scenario.name,
-        "reference",
-        summary_of(result, h),
-        span_rows(result),
-        reference_reason=reason,
-        signals=dict(result.signals) if traces else None,
-    )
 
 
 def _failed(index: int, scenario: Scenario, error: BaseException) -> BatchResult:
@@ -88,7 +67,6 @@ def run_batch(
     if workers < 1:
         raise ParameterError(f"workers = {workers}; expected at least 1")
     jobs = [(i, s, engine, traces) for i, s in enumerate(scenarios)]
-    results: list[BatchResult] = []
     if engine != "reference" and workers == 1 and not _kernel_missing():
         from linewalk.running.batch.engine import run_kernel
 
@@ -100,6 +78,16 @@ def run_batch(
             if on_result is not None:
                 on_result(r)
         return results
+    return _run_each(jobs, workers, on_result)
+
+
+def _run_each(
+    jobs: list[tuple[int, Scenario, str, bool]],
+    workers: int,
+    on_result: Callable[[BatchResult], None] | None,
+) -> list[BatchResult]:
+    """Each job on its own, in ``workers`` processes (1: in this one), in order."""
+    results: list[BatchResult] = []
     if workers == 1:
         mapped: Any = map(_one, jobs)
     else:

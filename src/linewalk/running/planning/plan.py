@@ -1,6 +1,6 @@
 """The plan before departure: what the supervisor will do on the line (the check, without a
 twin run), then the offline optimum, the most energy the robot can recover with every limit
-and the ΔT bound held (:func:`linewalk.running.planning.offline.offline_optimum`).
+and the ΔT bound held (:func:`linewalk.control.optimal.offline.offline_optimum`).
 
 ``linewalk plan`` prints and writes it; ``linewalk.plan`` is :func:`plan_mission`.
 """
@@ -11,11 +11,11 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from linewalk.control.optimal.offline_result import OfflineResult
 from linewalk.core.mission import Mission
 from linewalk.core.params.allocator import AllocatorParams
 from linewalk.core.params.base import ParameterError, validate_field
 from linewalk.running.planning.check import CheckResult, check_mission
-from linewalk.running.planning.offline_result import OfflineResult
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -94,7 +94,7 @@ def plan_mission(
     position grid of ``grid_m`` [m]: the check of what the supervisor will do on this line
     (the same as ``linewalk check``'s envelope, no twin run), then the offline optimum unless
     the robot cannot leave the first tower."""
-    from linewalk.running.planning.offline import offline_optimum
+    from linewalk.control.optimal.offline import offline_optimum
 
     cfg = mission.config
     bound = cfg.optimal.temperature_difference_bound_k

@@ -11,8 +11,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from linewalk.core.mission import STRATEGIES, Mission, run_ambient_c
+from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError, unknown_name
+from linewalk.core.params.mission import STRATEGIES, run_ambient_c
 from linewalk.running.sim.result import SimulationResult
 from linewalk.running.sim.simulator import simulate
 
@@ -66,7 +67,7 @@ class Comparison(Mapping[str, SimulationResult]):
 def strategy_names(strategies: Sequence[str] | None) -> list[str]:
     """``strategies`` checked (known, each once, at least one, its library installed:
     :data:`STRATEGY_NEEDS`), before any run spends time on them; None: every strategy of
-    :data:`linewalk.core.mission.STRATEGIES`."""
+    :data:`linewalk.core.params.mission.STRATEGIES`."""
     if strategies is None:
         return list(STRATEGIES)
     if isinstance(strategies, str):  # one name, not its letters

@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 from linewalk.core.params.base import ParameterError, unknown_name
 from linewalk.core.params.sweep import SweepConfig, load_sweep
-from linewalk.running.sweep.runner import CHUNK_ENGINES, ScenarioRows, error_rows, run_scenario
+from linewalk.running.sweep.rows import ScenarioRows, error_rows
+from linewalk.running.sweep.runner import CHUNK_ENGINES, run_scenario
 from linewalk.running.sweep.scenarios import ScenarioSpec, expand
 
 if TYPE_CHECKING:
@@ -51,8 +52,8 @@ class SweepRun:
     def to_dataframe(self, table: str = "scenarios") -> pd.DataFrame:
         """A table of the sweep's dataset (every scenario in it, not only those run now): one
         of ``scenarios`` (one row each, the newest), ``spans``, ``events`` or ``traces``
-        (linewalk.edge.io.sweep_store). Needs pandas and pyarrow (the ``sweep`` extra)."""
-        from linewalk.edge.io.sweep_store import TABLES, SweepStore
+        (linewalk.running.sweep.store). Needs pandas and pyarrow (the ``sweep`` extra)."""
+        from linewalk.running.sweep.store import TABLES, SweepStore
 
         if table not in TABLES:
             raise ParameterError(unknown_name("table", table, TABLES))
@@ -116,7 +117,7 @@ def run_sweep(
 
     ``numba_threads``: the kernel's threads in each batch task (1: one per worker process, the
     cores shared out by Dask; None: numba's default, every core of the worker)."""
-    from linewalk.edge.io.sweep_store import SweepStore
+    from linewalk.running.sweep.store import SweepStore
 
     start = time.perf_counter()
     path = Path(sweep_file)

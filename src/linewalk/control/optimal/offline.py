@@ -52,6 +52,7 @@ from linewalk.control.optimal import (
     build_route,
     route_speed_at,
 )
+from linewalk.control.optimal.offline_result import OfflineResult
 from linewalk.control.optimal.window_nlp import (
     BOUND_PENALTY_J_PER_K,
     SERVO_COPPER_WEIGHT,
@@ -60,8 +61,8 @@ from linewalk.control.optimal.window_nlp import (
 )
 from linewalk.control.optimal.window_table import WindowLimits, charge_power_w, segment_table
 from linewalk.core.interface import Measurement, WindingEstimate
+from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
-from linewalk.running.planning.offline_result import OfflineResult
 
 if TYPE_CHECKING:
     from linewalk.core.drivetrain import Drivetrain
@@ -101,22 +102,13 @@ def offline_optimum(
     optimum is the benchmark of the online plans, which see the same forecast); the windings
     and housings start at the forecast's air temperature unless the mission gives them."""
     cfg = mission.config
-    from linewalk.core.mission import run_ambient_c  # (mission imports the planners' settings)
-
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
-    if drivetrain is None:
-        from linewalk.running.sim.build import controller_ambient, plan_forecast
-
-        air = mission.motor_air(ambient_c)
-        dt, ambient = controller_ambient(mission, mission.drivetrain(), ambient, air)
-        if forecast is None and use_forecast:
-            forecast = plan_forecast(air, dt)
-    else:
-        dt = drivetrain
-    if not use_forecast:
-        forecast = None
-    robot = dt.robot
+    dt = drivetrain
+    if dt is None:
+        dt, ambient, design = mission.controller_model(ambient, mission.motor_air(ambient_c))
+        forecast = design if forecast is None else forecast
+    forecast = forecast if use_forecast else None
     model = BrakingModel(dt, ambient)
     route: Route = build_route(
         mission.line,
@@ -124,44 +116,26 @@ def offline_optimum(
         grid_m,
         1e9,
         ambient + NOMINAL_WINDING_RISE_K,
-        params.adhesion(robot),
+        params.adhesion(dt.robot),
         params.max_descent_speed_m_per_s,
         params.speed_headroom,
         cfg.supervisor,
     )
     route = route.until(route.halt_m)  # the robot halts there: nothing beyond to plan
-    n = len(route.start_m)
-    front, rear = dt.front, dt.rear
     t0 = ambient if cfg.initial_temperature_c is None else cfg.initial_temperature_c
     segment_ambient = None
     if forecast is not None:
         segment_ambient = np.array(forecast.along(route.duration_s.tolist(), 0.0))
         if cfg.initial_temperature_c is None:
             t0 = forecast.air_temperature_c(0.0)
-    # the allocator's limits, margins included: the optimum is the benchmark of the online
-    # plans, on the same model and the same limits
-    limits = WindowLimits(
-        bound_k=bound_k,
-        winding_limit_c=min(
-            front.max_winding_temperature_c,
-            rear.max_winding_temperature_c,
-            cfg.safety.winding_stop_c,
-        )
-        - params.winding_margin_k,
-        housing_limit_c=min(cfg.safety.flange_stop_c, robot.encoder_max_temperature_c)
-        - params.housing_margin_k,
-        charge_power_w=charge_power_w(dt),
-        ambient_c=ambient,
-        segment_ambient_c=segment_ambient,
-    )
+    limits = _allocator_limits(mission, dt, params, bound_k, ambient, segment_ambient)
     table = segment_table(
-        route, dt, ambient, params.adhesion(robot), model.rated_front_a, params.servo_split
+        route, dt, ambient, params.adhesion(dt.robot), model.rated_front_a, params.servo_split
     )
-    nlp = WindowNLP(dt, model.rated_front_a, model.rated_rear_a, n, max_iterations)
+    nlp = WindowNLP(dt, model.rated_front_a, model.rated_rear_a, len(route.start_m), max_iterations)
     start = time.perf_counter()
     sol = nlp.solve(table, 0, [t0] * 4, limits)
     elapsed = time.perf_counter() - start
-    status = "Solve_Succeeded" if sol.success else sol.status
     return OfflineResult(
         energy_to_battery_wh=joules_to_wh(sol.energy_j),
         bound_k=bound_k,
@@ -177,10 +151,37 @@ def offline_optimum(
         bound_slack_k=sol.bound_slack_k,
         shortfall_n=sol.shortfall_n,
         thermal_limit_slack_k=sol.thermal_limit_slack_k,
-        solver_status=status,
+        solver_status="Solve_Succeeded" if sol.success else sol.status,
         solve_time_s=elapsed,
         grid_m=grid_m,
         route=route,
+    )
+
+
+def _allocator_limits(
+    mission: Mission,
+    dt: Drivetrain,
+    params: AllocatorParams,
+    bound_k: float,
+    ambient: float,
+    segment_ambient: np.ndarray | None,
+) -> WindowLimits:
+    """The allocator's limits, margins included: the optimum is the benchmark of the online
+    plans, on the same model and the same limits."""
+    cfg, front, rear = mission.config, dt.front, dt.rear
+    return WindowLimits(
+        bound_k=bound_k,
+        winding_limit_c=min(
+            front.max_winding_temperature_c,
+            rear.max_winding_temperature_c,
+            cfg.safety.winding_stop_c,
+        )
+        - params.winding_margin_k,
+        housing_limit_c=min(cfg.safety.flange_stop_c, dt.robot.encoder_max_temperature_c)
+        - params.housing_margin_k,
+        charge_power_w=charge_power_w(dt),
+        ambient_c=ambient,
+        segment_ambient_c=segment_ambient,
     )
 
 
@@ -208,6 +209,46 @@ class OfflineSchedulePolicy:
         return self.result.front_current_at(m.position_m), "offline_schedule"
 
 
+class OfflineController(MissionController):
+    """The ``offline-optimum`` strategy's controller: the mission controller replaying an
+    offline optimum's front-current schedule, its servo split and (when its settings let it
+    choose one) its descent speed; its ``route``'s descent speeds are the references the
+    supervisor's envelope is built for."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        drivetrain: Drivetrain,
+        ambient_c: float,
+        result: OfflineResult,
+        params: AllocatorParams,
+        period_s: float,
+    ) -> None:
+        self.offline_result = result
+        self.route = result.route
+        self._top_speed_m_per_s = params.max_descent_speed_m_per_s
+        super().__init__(
+            "offline-optimum",
+            drivetrain,
+            ambient_c,
+            OfflineSchedulePolicy(result),
+            mission.config.safety,
+            period_s,
+            preview_line=mission.line,  # the schedule knows the ledger, like `optimal`
+            servo_share=self._servo_share,
+            descent_speed=None if self._top_speed_m_per_s is None else self._descent_speed,
+        )
+
+    def _servo_share(self, m: Measurement, speed_m_per_s: float) -> tuple[float, str]:
+        return self.offline_result.servo_front_share_at(m.position_m), "offline_schedule"
+
+    def _descent_speed(self, m: Measurement, reference: float) -> float:
+        top = self._top_speed_m_per_s
+        assert top is not None
+        lead_s = self.model.speed_time_constant_s
+        return route_speed_at(self.route, m, lead_s, reference, top, self.period_s)
+
+
 def build_offline_controller(
     mission: Mission,
     drivetrain: Drivetrain,
@@ -217,10 +258,11 @@ def build_offline_controller(
     result: OfflineResult | None = None,
     params: AllocatorParams | None = None,
     forecast: PlanForecast | None = None,
-) -> MissionController:
-    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay its
-    front-current schedule, its servo split and (when ``params`` let it choose one) its
-    descent speed; ``forecast``: the weather over the mission (:func:`offline_optimum`)."""
+    period_s: float | None = None,
+) -> OfflineController:
+    """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay
+    (:class:`OfflineController`); ``forecast``: the weather over the mission
+    (:func:`offline_optimum`); ``period_s``: the control period (the mission's step)."""
     params = params or mission.config.optimal
     result = result or offline_optimum(
         mission,
@@ -231,26 +273,5 @@ def build_offline_controller(
         drivetrain=drivetrain if mission.weather else None,
         forecast=forecast,
     )  # with [weather], the controller's design point
-    cfg = mission.config
-    controller = MissionController(
-        "offline-optimum",
-        drivetrain,
-        ambient_c,
-        OfflineSchedulePolicy(result),
-        cfg.safety,
-        cfg.simulation.step_s,
-    )
-    controller.offline_result = result  # type: ignore[attr-defined]
-    controller.route = result.route  # type: ignore[attr-defined]  # its descent speeds
-    controller.preview_line = mission.line  # the schedule knows the ledger, like `optimal`
-    controller.servo_share = lambda m, _speed: (
-        result.servo_front_share_at(m.position_m),
-        "offline_schedule",
-    )
-    top = params.max_descent_speed_m_per_s
-    if top is not None:
-        lead_s = controller.model.speed_time_constant_s
-        controller.descent_speed = lambda m, ref: route_speed_at(
-            result.route, m, lead_s, ref, top, controller.period_s
-        )
-    return controller
+    step = mission.config.simulation.step_s if period_s is None else period_s
+    return OfflineController(mission, drivetrain, ambient_c, result, params, step)
