@@ -33,6 +33,7 @@ def _run(mission: Mission, **settings: object):  # type: ignore[no-untyped-def]
     return simulate(mission, "optimal", ambient_c=25.0, controller=c), c
 
 
+@pytest.mark.slow
 def test_plans_are_solved_beside_the_step_and_used_a_period_later(descent: Mission) -> None:
     result, c = _run(descent)
     assert c.scheduler.clock is Clock.SIMULATED and c.scheduler.latency_s == 0.5
@@ -79,6 +80,7 @@ def test_a_stale_plan_is_not_used(descent: Mission) -> None:
     assert result.events_of("mission_complete")
 
 
+@pytest.mark.slow
 def test_the_threaded_clock_paced_as_on_the_robot_gives_the_simulated_clocks_run(
     descent: Mission,
 ) -> None:

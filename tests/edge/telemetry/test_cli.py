@@ -27,6 +27,7 @@ def _run(*args: str, stdin: bytes = b"") -> subprocess.CompletedProcess[bytes]:
     return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 
+@pytest.mark.slow
 @needs_broker
 def test_init_users_and_bad_input(tmp_path: Path) -> None:
     station = tmp_path / "station"
@@ -175,7 +176,10 @@ def _options(parser: argparse.ArgumentParser, path: str = "") -> list[Option]:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
                 out += _options(sub, f"{path} {name}".strip())
-        elif action.option_strings and not isinstance(action, argparse._HelpAction):
+        elif action.option_strings and not isinstance(
+            action,
+            (argparse._HelpAction, argparse._VersionAction),  # no value, no default
+        ):
             out.append((f"{path} {action.option_strings[-1]}".strip(), parser, action))
     return out
 
@@ -217,6 +221,7 @@ def test_every_option_has_help_with_its_default(capsys: pytest.CaptureFixture[st
         assert "(default:" in text, argv
 
 
+@pytest.mark.slow
 def test_simulator_run_published_through_the_same_path(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:
@@ -249,6 +254,7 @@ def test_simulator_run_published_through_the_same_path(
     assert ground.store.profile("r2") is not None
 
 
+@pytest.mark.slow
 def test_ground_command_cli_reaches_the_robot(
     broker: Broker, ground: GroundStation, tmp_path: Path
 ) -> None:

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 from linewalk.core.line.ledger import LedgerError
 from linewalk.core.params.base import ParameterError
+from linewalk.core.version import VERSION
 from linewalk.core.weather.series import WeatherError
 from linewalk.edge.cli.calibrate import add_calibrate_parser
 from linewalk.edge.cli.common import (
@@ -56,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=DefaultsHelpFormatter,
         description="Digital twin of a power-line inspection robot braking down catenary spans.",
     )
+    parser.add_argument("--version", action="version", version=f"linewalk {VERSION}")
     # not dest="command": `linewalk ground command` has an argument of that name
     sub = parser.add_subparsers(dest="command_name", required=True, metavar="COMMAND")
     add_mission_parsers(sub)

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from linewalk.edge.cli.backends import backend_name, backends_help
 from linewalk.edge.cli.common import (
     EXIT_OK,
     BadInput,
@@ -24,6 +25,7 @@ from linewalk.edge.cli.common import (
     read_secret,
     start_logging,
 )
+from linewalk.edge.telemetry.bundle import BROKER_FILE, DEFAULT_BROKER_PORT, read_broker_port
 
 #: how long a robot stopped by SIGTERM/SIGINT waits for its outbox to be acknowledged [s]
 SIGNAL_FLUSH_S = 2.0
@@ -50,13 +52,7 @@ def add_robot_parser(sub: Any) -> None:
 
 def _run_flags(p: argparse.ArgumentParser) -> None:
     """What runs: the backend, the mission, the strategy, how fast and how long."""
-    p.add_argument(
-        "--backend",
-        choices=("sim", "linux", "simulator"),
-        required=True,
-        help="sim: runtime on the simulated plant; linux: sysfs board; simulator: "
-        "publish the mission simulator's own run",
-    )
+    p.add_argument("--backend", type=backend_name, required=True, help=backends_help())
     p.add_argument("--mission", type=Path, required=True, help="mission TOML file")
     p.add_argument("--strategy", default=None, help="strategy (default: the mission's)")
     p.add_argument(
@@ -103,7 +99,12 @@ def _broker_flags(p: argparse.ArgumentParser) -> None:
         default="127.0.0.1",
         help="broker host name or address; must be named in its certificate",
     )
-    p.add_argument("--broker-port", type=port, default=8883, help="broker TLS port")
+    p.add_argument(
+        "--broker-port",
+        type=port,
+        default=None,
+        help=f"broker TLS port (default: the bundle's {BROKER_FILE}, else {DEFAULT_BROKER_PORT})",
+    )
 
 
 def _outbox_flags(p: argparse.ArgumentParser) -> None:
@@ -168,15 +169,26 @@ def _robot_setup(args: argparse.Namespace) -> tuple[Any, str, Any, bytes]:
     ca = bundle / "ca.crt"
     if not ca.is_file():
         raise BadInput(f"--bundle: {ca} is missing (the CA certificate that verifies the broker)")
-    address = BrokerAddress(args.broker_host, args.broker_port, robot_id, password, str(ca))
+    address = BrokerAddress(args.broker_host, broker_port_of(args), robot_id, password, str(ca))
     return mission, robot_id, address, key
+
+
+def broker_port_of(args: argparse.Namespace) -> int:
+    """--broker-port, else the port the bundle was made for, else the default."""
+    if args.broker_port is not None:
+        return int(args.broker_port)
+    try:
+        port_in_bundle = read_broker_port(args.bundle)
+    except ValueError as error:
+        raise BadInput(f"--bundle: {error}") from None
+    return DEFAULT_BROKER_PORT if port_in_bundle is None else port_in_bundle
 
 
 def _robot_main(args: argparse.Namespace) -> int:
     start_logging(args.log_level)
     os.umask(0o077)
     mission, robot_id, address, command_key = _robot_setup(args)
-    hardware = None if args.backend == "simulator" else _hardware(args, mission)
+    hardware = None if args.backend == "mission-simulator" else _hardware(args, mission)
     try:
         return _robot_run(args, mission, robot_id, address, command_key, hardware)
     finally:
@@ -240,7 +252,7 @@ def _robot_run(
         args.outbox,
         len(outbox),
     )
-    if hardware is None:  # the simulator backend
+    if hardware is None:  # the mission-simulator backend
         _publish_simulation(args, mission, robot_id, outbox, link)
     else:
         _run_runtime(args, mission, robot_id, command_key, hardware, outbox, link, stop)
@@ -258,7 +270,7 @@ def _robot_run(
 def _publish_simulation(
     args: argparse.Namespace, mission: Any, robot_id: str, outbox: Any, link: Any
 ) -> None:
-    """The simulator backend: the mission simulator's own run, published as it goes."""
+    """The mission-simulator backend: the mission simulator's own run, published as it goes."""
     from linewalk.edge.telemetry.simbridge import SimulationPublisher
     from linewalk.running.sim.simulator import simulate
 
@@ -330,7 +342,7 @@ def _run_runtime(
 
 
 def _hardware(args: argparse.Namespace, mission: Any) -> Any:
-    if args.backend == "sim":
+    if args.backend == "simulated-hardware":
         from linewalk.edge.runtime.hardware import SimHardware
 
         return SimHardware(mission)

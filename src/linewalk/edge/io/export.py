@@ -6,7 +6,9 @@ the core. Column and key names are the signal names, which already spell their u
 
 Files written by :func:`write_run`:
 
-- ``trace.csv``, ``trace.parquet``: one row per recorded step, one column per signal;
+- ``trace.csv``, ``trace.parquet``: one row per recorded step, one column per signal (the
+  Parquet file where pyarrow is installed: the ``report`` extra has it, the lean ``demo`` extra
+  does not);
 - ``summary.json``: ``{"summary", "events", "audit", "metadata"}``;
 - ``events.json``: the events alone; ``audit.json``: the energy audit alone [Wh].
 
@@ -15,6 +17,7 @@ JSON never contains NaN or infinity: non-finite numbers are written as ``null``.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -35,13 +38,14 @@ from linewalk.core.models.derating import (
 )
 from linewalk.core.params.records import MotorParams
 from linewalk.edge.io.heating_curve import heating_curve
+from linewalk.running.sim.record import CODE_NAMES
 from linewalk.running.sim.result import SimulationResult
 
 if TYPE_CHECKING:
     from linewalk.core.models.housing import HousingSurface
 
-#: Signals that hold integer codes; written as integers rather than floats.
-INTEGER_SIGNALS = ("span_index", "mode_code", "safety_code")
+#: Signals that hold integers: the span and the codes (CODE_NAMES), written as integers.
+INTEGER_SIGNALS = ("span_index", *CODE_NAMES)
 #: Signals that hold text.
 TEXT_SIGNALS = ("binding",)
 #: Metadata entries with more elements than this are left out of the JSON (bulky arrays).
@@ -128,20 +132,9 @@ def write_audit_json(result: SimulationResult, path: str | Path) -> Path:
 
 
 def to_dataframe(result: SimulationResult) -> pd.DataFrame:
-    """The signals as a DataFrame, one row per recorded step, columns in recording order.
-
-    Integer codes (:data:`INTEGER_SIGNALS`) become integers, ``binding`` a string column; the
-    signal units and light metadata go into ``DataFrame.attrs``.
-    """
-    columns: dict[str, Any] = {}
-    for name, values in result.signals.items():
-        if name in TEXT_SIGNALS:
-            columns[name] = pd.Series(["" if v is None else str(v) for v in values], dtype="string")
-        elif name in INTEGER_SIGNALS and np.all(np.isfinite(values)):
-            columns[name] = np.asarray(values).astype(np.int64)
-        else:
-            columns[name] = np.asarray(values, dtype=float)
-    frame = pd.DataFrame(columns)
+    """The signals as the trace files hold them: :meth:`SimulationResult.to_dataframe` with the
+    integer codes as integers, the light metadata in ``DataFrame.attrs`` beside the units."""
+    frame = result.to_dataframe(code_names=False)
     frame.attrs["signal_units"] = jsonable(result.metadata.get("signal_units", {}))
     frame.attrs["metadata"] = light_metadata(result)
     return frame
@@ -176,20 +169,26 @@ def read_trace(path: str | Path) -> pd.DataFrame:
     return frame
 
 
+def parquet_available() -> bool:
+    """Whether pyarrow, the Parquet engine, is installed (the ``report`` extra)."""
+    return importlib.util.find_spec("pyarrow") is not None
+
+
 def write_run(result: SimulationResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write trace (CSV and Parquet), summary, events and audit into ``out_dir``.
+    """Write trace (CSV, and Parquet where pyarrow is installed), summary, events and audit
+    into ``out_dir``.
 
     Returns the written paths by file name (``"trace.csv"`` → path, ...).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return {
-        "trace.csv": write_trace_csv(result, out / "trace.csv"),
-        "trace.parquet": write_trace_parquet(result, out / "trace.parquet"),
-        "summary.json": write_summary_json(result, out / "summary.json"),
-        "events.json": write_events_json(result, out / "events.json"),
-        "audit.json": write_audit_json(result, out / "audit.json"),
-    }
+    written = {"trace.csv": write_trace_csv(result, out / "trace.csv")}
+    if parquet_available():
+        written["trace.parquet"] = write_trace_parquet(result, out / "trace.parquet")
+    written["summary.json"] = write_summary_json(result, out / "summary.json")
+    written["events.json"] = write_events_json(result, out / "events.json")
+    written["audit.json"] = write_audit_json(result, out / "audit.json")
+    return written
 
 
 # ---------------------------------------------------------------- motor curves
