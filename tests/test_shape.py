@@ -1,6 +1,6 @@
 """The shape the code keeps (issue 21): cohesion instead of a line cap — no function over 80
-lines (bar the listed debt, which may only shrink), and no module importing another module's
-private name (a name used elsewhere is public and documented)."""
+lines, and no module importing another module's private name (a name used elsewhere is public
+and documented). The complexity cap (10) is ruff's C901, in `make lint`."""
 
 from __future__ import annotations
 
@@ -12,9 +12,6 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "linewalk"
 MODULES = sorted(SRC.rglob("*.py"))
 MAX_FUNCTION_LINES = 80
-#: functions still over the limit, by "module path:qualified name" (issue 21's debt: each is
-#: split when its code is next changed; a listed function that is split must leave the list)
-LONG_FUNCTIONS: frozenset[str] = frozenset()
 
 
 def _module_name(path: Path, src: Path = SRC) -> str:
@@ -47,14 +44,7 @@ def long_functions(path: Path, limit: int = MAX_FUNCTION_LINES) -> dict[str, int
 
 def test_no_function_over_80_lines() -> None:
     found = {k: v for p in MODULES for k, v in long_functions(p).items()}
-    new = {k: v for k, v in found.items() if k not in LONG_FUNCTIONS}
-    assert new == {}, "split these functions (one concept each)"
-
-
-def test_the_debt_list_only_shrinks() -> None:
-    """A listed function that is now short (or gone) leaves the list."""
-    found = {k for p in MODULES for k in long_functions(p)}
-    assert sorted(LONG_FUNCTIONS - found) == []
+    assert found == {}, "split these functions (one concept each)"
 
 
 def test_the_length_check_sees_one(tmp_path: Path) -> None:

@@ -11,10 +11,10 @@ from linewalk.core.drivetrain import MotorUnit
 from linewalk.core.models import thermal
 from linewalk.core.params.estimation import ObserverTuning
 
-_Snapshot = tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]
+Snapshot = tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]
 
 
-def _scaled(unit: MotorUnit, factor: float) -> MotorUnit:
+def scaled_unit(unit: MotorUnit, factor: float) -> MotorUnit:
     """``unit`` with every thermal resistance and capacity multiplied by ``factor``."""
     net = unit.thermal
     scaled = dataclasses.replace(
@@ -57,10 +57,10 @@ class MotorFilter:
             [c2, c2, c2 + tuning.initial_sensor_std_k**2],
         ]
 
-    def snapshot(self) -> _Snapshot:
+    def snapshot(self) -> Snapshot:
         return tuple(self.x), tuple(tuple(row) for row in self.p)
 
-    def restore(self, snap: _Snapshot) -> None:
+    def restore(self, snap: Snapshot) -> None:
         self.x = list(snap[0])
         self.p = [list(row) for row in snap[1]]
 

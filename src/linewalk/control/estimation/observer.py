@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING
 
 from linewalk.control.estimation.faults import MOTORS, FlangeFaultMonitor
 from linewalk.control.estimation.housing_adaptation import AdaptationTuning, HousingAdaptation
-from linewalk.control.estimation.motor_filter import MotorFilter, _scaled, _Snapshot
+from linewalk.control.estimation.motor_filter import MotorFilter, Snapshot, scaled_unit
 from linewalk.control.estimation.observer_fallback import rollback
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Command, ControlEvent, Measurement, Mode, WindingEstimate
@@ -68,7 +68,7 @@ __all__ = ["MotorFilter", "ObserverTuning", "WindingObserver", "transition"]
 _Inputs = tuple[
     float, float, float, float, float
 ]  # step [s], RMS current [A], no-load loss [W], (sol-air) ambient [°C], R_th2's wind factor
-_HistoryEntry = tuple[float, _Snapshot, _Inputs | None]
+_HistoryEntry = tuple[float, Snapshot, _Inputs | None]
 
 
 #: the adapted R_th2,mod replaces the filter's once it differs by more than this
@@ -189,7 +189,7 @@ class WindingObserver:
                 tw = ts = tf = value if ok else ambient
             self.filters[motor] = MotorFilter(self._units[motor], lag, self.tuning, tw, ts, tf)
             self.open_loop[motor] = tuple(
-                MotorFilter(_scaled(self._units[motor], k), lag, self.tuning, tw, ts, tf)
+                MotorFilter(scaled_unit(self._units[motor], k), lag, self.tuning, tw, ts, tf)
                 for k in self._envelope_scales
             )
         self._position = m.position_m

@@ -36,9 +36,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from linewalk.control.optimal.window_table import (
-    _IDENTITY_STEP,
-    _N_ROWS,
-    _ROWS,
+    IDENTITY_STEP,
+    N_ROWS,
+    ROWS,
     SegmentTable,
     WindowLimits,
     WindowSolution,
@@ -111,7 +111,7 @@ class WindowNLP:
         slack, heat = sym("slack", n + 1), sym("heat", n + 1)
         self._blocks = _variable_blocks(n)
         vec = ca.vertcat(ca.vec(x), i2, u, short, share, slack, heat)
-        par = sym("p", _N_ROWS, n)
+        par = sym("p", N_ROWS, n)
         ambient = sym("ambient", n)  # per segment
         energy: Any = 0
         penalty: Any = 0
@@ -185,9 +185,9 @@ class WindowNLP:
         fps = gearhead.braking_force_per_shaft_torque_per_m(
             g.ratio, g.back_driving_efficiency, robot.wheel_radius_m
         )
-        b, emf, demand, p0f, p0r, dur, a0, a1, c0, c1, w_split = (par[i] for i in range(len(_ROWS)))
-        cf_k = tuple(par[len(_ROWS) + i] for i in range(6))
-        cr_k = tuple(par[len(_ROWS) + 6 + i] for i in range(6))
+        b, emf, demand, p0f, p0r, dur, a0, a1, c0, c1, w_split = (par[i] for i in range(len(ROWS)))
+        cf_k = tuple(par[len(ROWS) + i] for i in range(6))
+        cr_k = tuple(par[len(ROWS) + 6 + i] for i in range(6))
         tw1, ts1, tw2, ts2 = node[0], node[1], node[2], node[3]
         r1 = motor.winding_resistance_ohm(
             tw1,
@@ -240,7 +240,7 @@ class WindowNLP:
             self._coefficients[key] = (
                 thermal.held_loss_coefficients(motor.thermal, duration_s)
                 if duration_s > 0.0
-                else _IDENTITY_STEP
+                else IDENTITY_STEP
             )
         return self._coefficients[key]
 
@@ -356,13 +356,13 @@ class WindowNLP:
         n = self.n
         end = min(start + n, table.size)
         used = end - start
-        rows = np.zeros((_N_ROWS, n))
-        rows[: len(_ROWS), :used] = table.data[:, start:end]
-        durations = rows[_ROWS.index("duration_s")]
+        rows = np.zeros((N_ROWS, n))
+        rows[: len(ROWS), :used] = table.data[:, start:end]
+        durations = rows[ROWS.index("duration_s")]
         durations[0] *= first_fraction
         for k in range(n):
-            rows[len(_ROWS) : len(_ROWS) + 6, k] = self._step_coefficients("front", durations[k])
-            rows[len(_ROWS) + 6 :, k] = self._step_coefficients("rear", durations[k])
+            rows[len(ROWS) : len(ROWS) + 6, k] = self._step_coefficients("front", durations[k])
+            rows[len(ROWS) + 6 :, k] = self._step_coefficients("rear", durations[k])
         p = np.concatenate((rows.ravel(order="F"), limits.ambients_c(start, end, n)))
         lbx, ubx = self._variable_bounds(table, start, end, state)
         braking = rows[0] > 0.5

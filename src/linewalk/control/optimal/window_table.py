@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from linewalk.core.drivetrain import Drivetrain
 
 #: rows of the per-segment parameter table (:class:`SegmentTable`)
-_ROWS = (
+ROWS = (
     "braking",  # 1 on braking segments, 0 on servo and padding segments
     "emf_v",  # back-EMF on braking segments (0 elsewhere) [V]
     "demand_n",  # braking force demand [N]
@@ -31,8 +31,8 @@ _ROWS = (
     "servo_rear_a1",
     "split_weight",  # 1 where the servo split is a decision (its copper-loss tie-break)
 )
-_N_ROWS = len(_ROWS) + 12  # and the six held-loss coefficients of each motor
-_IDENTITY_STEP = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+N_ROWS = len(ROWS) + 12  # and the six held-loss coefficients of each motor
+IDENTITY_STEP = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -81,12 +81,12 @@ def segment_table(
     r1n = front.resistance_ohm(ambient_c + 20.0)
     r2n = rear.resistance_ohm(ambient_c + 20.0)
     n = len(route.start_m)
-    data = np.zeros((len(_ROWS), n))
+    data = np.zeros((len(ROWS), n))
     share_lo, share_hi, share_0 = np.zeros(n), np.zeros(n), np.zeros(n)
     max_duty, rear_cap = np.zeros(n), np.full(n, math.inf)
     front_cap = np.full(n, math.inf)
     guess_i2, guess_u = np.zeros(n), np.zeros(n)
-    rows = {name: data[i] for i, name in enumerate(_ROWS)}
+    rows = {name: data[i] for i, name in enumerate(ROWS)}
     rows["no_load_loss_front_w"][:] = route.no_load_loss_front_w
     rows["no_load_loss_rear_w"][:] = route.no_load_loss_rear_w
     rows["duration_s"][:] = route.duration_s
@@ -198,4 +198,4 @@ def charge_power_w(drivetrain: Drivetrain) -> float:
 
 def table_split(rows: np.ndarray) -> np.ndarray:
     """Where the servo split is a decision in these parameter rows."""
-    return np.asarray(rows[_ROWS.index("split_weight")] > 0.5)
+    return np.asarray(rows[ROWS.index("split_weight")] > 0.5)

@@ -60,7 +60,7 @@ from linewalk.control.safety.supervisor_records import (
     BLIND_STOP_FACTOR,
     SHORT_BINDINGS,
     Halt,
-    _Watch,
+    Watch,
     braking_short,
     escalation_detail,
     halt_binding,
@@ -115,7 +115,7 @@ class Supervisor:
         self.halting = False
         self._speed_prev = 0.0
         self._braking_steps = 0  # consecutive steps measured in unpowered braking
-        self._watch = _Watch()
+        self._watch = Watch()
         #: False once the speed sensor has failed (the measured speed is its last good value)
         self.speed_trusted = True
         self._blind_until_s = -math.inf  # the blind servo stop brakes until then

@@ -58,7 +58,7 @@ BLIND_STOP_FACTOR = 2.0
 
 
 @dataclass(slots=True)
-class _Watch:
+class Watch:
     furthest_m: float = -math.inf
     running_s: float = 0.0  # running time since the furthest position last advanced
     last_stop_m: float = math.nan  # where the previous thermal stop began

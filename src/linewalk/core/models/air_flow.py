@@ -16,23 +16,23 @@ def _check(name: str, value: float, ok: bool, expected: str) -> None:
         raise ValueError(f"{name} = {shown}: expected {expected}")
 
 
-def _finite(name: str, value: float) -> None:
+def finite(name: str, value: float) -> None:
     _check(name, value, math.isfinite(value), "a finite number")
 
 
-def _non_negative(name: str, value: float) -> None:
+def non_negative(name: str, value: float) -> None:
     _check(name, value, math.isfinite(value) and value >= 0.0, "a finite number ≥ 0")
 
 
-def _positive(name: str, value: float) -> None:
+def positive(name: str, value: float) -> None:
     _check(name, value, math.isfinite(value) and value > 0.0, "a finite number > 0")
 
 
-def _fraction(name: str, value: float) -> None:
+def fraction(name: str, value: float) -> None:
     _check(name, value, math.isfinite(value) and 0.0 < value <= 1.0, "a number in (0, 1]")
 
 
-def _temperature(name: str, value: float) -> None:
+def temperature(name: str, value: float) -> None:
     _check(
         name,
         value,
@@ -72,11 +72,11 @@ def air_flow(
     to the robot's own speed, a tail wind subtracts from it; the wind's component along the
     motor axis enters through δ (TB 601's direction correction). The body's shelter is ignored.
     """
-    _non_negative("wind_speed_m_per_s", wind_speed_m_per_s)
-    _finite("wind_direction_deg", wind_direction_deg)
-    _finite("line_azimuth_deg", line_azimuth_deg)
-    _finite("robot_speed_m_per_s", robot_speed_m_per_s)
-    _finite("slope_angle_rad", slope_angle_rad)
+    non_negative("wind_speed_m_per_s", wind_speed_m_per_s)
+    finite("wind_direction_deg", wind_direction_deg)
+    finite("line_azimuth_deg", line_azimuth_deg)
+    finite("robot_speed_m_per_s", robot_speed_m_per_s)
+    finite("slope_angle_rad", slope_angle_rad)
     phi = math.radians(wind_direction_deg - line_azimuth_deg)
     # wind velocity (toward wind_direction + 180°) minus the robot's, in (along the line
     # horizontally, up); the axial component is the wind's across the line

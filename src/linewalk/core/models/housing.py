@@ -39,9 +39,9 @@ from dataclasses import dataclass
 
 from linewalk.core.models.air_flow import (  # re-exported: they lived here
     AirFlow,
-    _non_negative,
-    _positive,
     air_flow,
+    non_negative,
+    positive,
 )
 from linewalk.core.models.housing_cigre import (
     AIR_SPECIFIC_HEAT_J_PER_KG_K,
@@ -114,7 +114,7 @@ def bare_still_air_loss_w(
     altitude_m: float = 0.0,
 ) -> float:
     """Natural convection + radiation of the bare lateral surface π·D·L in still air [W]."""
-    _positive("length_m", length_m)
+    positive("length_m", length_m)
     housing_c = ambient_c + housing_rise_k
     convection = convection_w_per_m(
         diameter_m, housing_c, ambient_c, 0.0, 0.5 * math.pi, altitude_m
@@ -135,8 +135,8 @@ def still_air_area_factor(
 
     The calibration is made at sea level, as the datasheet's laboratory; at altitude the thinner
     air then cools less through the same k."""
-    _positive("housing_ambient_resistance_k_per_w", housing_ambient_resistance_k_per_w)
-    _positive("housing_rise_k", housing_rise_k)
+    positive("housing_ambient_resistance_k_per_w", housing_ambient_resistance_k_per_w)
+    positive("housing_rise_k", housing_rise_k)
     bare = bare_still_air_loss_w(diameter_m, length_m, emissivity, housing_rise_k, ambient_c)
     return housing_rise_k / (housing_ambient_resistance_k_per_w * bare)
 
@@ -320,7 +320,7 @@ def steady_housing_rise_k(
 ) -> float:
     """Steady T_s − T_a [K] when ``heat_w`` enters the housing (sun, or heat from the winding)
     and leaves by convection and radiation: the root of loss(ΔT) = heat_w (nonlinear)."""
-    _non_negative("heat_w", heat_w)
+    non_negative("heat_w", heat_w)
     if heat_w == 0.0:
         return 0.0
     from scipy.optimize import brentq

@@ -17,7 +17,7 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
         "pip install 'linewalk[weather]'"
     ) from error
 
-from linewalk.core.models.air_flow import _finite, _fraction, _non_negative, _positive, _temperature
+from linewalk.core.models.air_flow import finite, fraction, non_negative, positive, temperature
 
 AIR_SPECIFIC_HEAT_J_PER_KG_K = 1005.0
 """c_f in Pr = c_f·μ_f/λ_f, the value linerate's CIGRE TB 601 model uses."""
@@ -90,11 +90,11 @@ def convection_w_per_m(
     """Forced and natural convection of a smooth horizontal cylinder [W/m] (TB 601 eq. 17-23).
 
     Below Re = 35 Table 4 has no row and the forced term is 0 (natural convection governs)."""
-    _positive("diameter_m", diameter_m)
-    _temperature("housing_temperature_c", housing_temperature_c)
-    _temperature("ambient_c", ambient_c)
-    _non_negative("air_speed_m_per_s", air_speed_m_per_s)
-    _finite("altitude_m", altitude_m)
+    positive("diameter_m", diameter_m)
+    temperature("housing_temperature_c", housing_temperature_c)
+    temperature("ambient_c", ambient_c)
+    non_negative("air_speed_m_per_s", air_speed_m_per_s)
+    finite("altitude_m", altitude_m)
     air = air_properties(housing_temperature_c, ambient_c, altitude_m)
     reynolds = float(
         _dimensionless.compute_reynolds_number(
@@ -132,10 +132,10 @@ def radiation_w_per_m(
     """Long-wave exchange with surroundings at the ambient temperature [W/m] (TB 601 eq. 27).
 
     TB 601 takes sky and ground at T_a; a clear sky is colder, so this errs on the warm side."""
-    _positive("diameter_m", diameter_m)
-    _fraction("emissivity", emissivity)
-    _temperature("housing_temperature_c", housing_temperature_c)
-    _temperature("ambient_c", ambient_c)
+    positive("diameter_m", diameter_m)
+    fraction("emissivity", emissivity)
+    temperature("housing_temperature_c", housing_temperature_c)
+    temperature("ambient_c", ambient_c)
     return float(
         _radiation.compute_radiative_cooling(
             housing_temperature_c, ambient_c, diameter_m, emissivity
@@ -152,7 +152,7 @@ def solar_gain_w_per_m(
     unit of projected area (direct, diffuse and ground-reflected, eq. 9); for a cylinder
     across the sun's rays under a clear sky it is about the direct normal plus the diffuse
     irradiance (:func:`linewalk.core.weather.clear_sky_irradiance_on_housing_w_per_m2`)."""
-    _positive("diameter_m", diameter_m)
-    _fraction("solar_absorptivity", solar_absorptivity)
-    _non_negative("irradiance_w_per_m2", irradiance_w_per_m2)
+    positive("diameter_m", diameter_m)
+    fraction("solar_absorptivity", solar_absorptivity)
+    non_negative("irradiance_w_per_m2", irradiance_w_per_m2)
     return float(_solar.compute_solar_heating(solar_absorptivity, irradiance_w_per_m2, diameter_m))

@@ -33,7 +33,7 @@ WEATHER_COLUMNS: dict[str, tuple[str, str, str]] = {
         "sunshine on the housing (CIGRE TB 601's I_T), 0 to 1500 W/m²",
     ),
 }
-_VALUE_COLUMNS = (
+VALUE_COLUMNS = (
     "ambient_temperature_c",
     "wind_speed_m_per_s",
     "wind_direction_deg",

@@ -18,7 +18,7 @@ from linewalk.core.params.weather import (
     MISSION_AMBIENT_RANGE_C,
     parse_iso_time,
 )
-from linewalk.core.weather.series import _VALUE_COLUMNS, WEATHER_COLUMNS, WeatherError
+from linewalk.core.weather.series import VALUE_COLUMNS, WEATHER_COLUMNS, WeatherError
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def _header_problem(names: list[str], need_irradiance: bool) -> str | None:
         return "give the time as exactly one of 'time_s' [s] or 'time_iso' [ISO 8601]" + (
             ", not both" if times else ", none found"
         )
-    required = [c for c in _VALUE_COLUMNS if c != "irradiance_w_per_m2" or need_irradiance]
+    required = [c for c in VALUE_COLUMNS if c != "irradiance_w_per_m2" or need_irradiance]
     missing = [c for c in required if c not in names]
     if missing:
         extra = (
@@ -210,7 +210,7 @@ def parse_weather_csv(
             f"least 2 (give constant weather in the [weather] table instead)"
         )
     time_column = "time_s" if "time_s" in names else "time_iso"
-    value_columns = [c for c in _VALUE_COLUMNS if c in names]
+    value_columns = [c for c in VALUE_COLUMNS if c in names]
     times: list[float] = []
     instants: list[datetime] = []
     values: dict[str, list[float]] = {c: [] for c in value_columns}

@@ -179,7 +179,7 @@ def _keys(secrets_dir: Path) -> dict[str, bytes]:
     return {p.stem: read_hex_key(p, "secrets_dir") for p in sorted(secrets_dir.glob("*.key"))}
 
 
-def _address(loaded: Any, user: str) -> Any:
+def client_address(loaded: Any, user: str) -> Any:
     from linewalk.edge.telemetry.link import BrokerAddress
 
     b = loaded.config.broker
@@ -230,7 +230,7 @@ def _ground_command(args: argparse.Namespace) -> int:
     keys = _keys(loaded.path(cfg.secrets_dir))
     store = GroundStore(loaded.path(cfg.database))
     station = GroundStation(
-        store, _address(loaded, GROUND_CLI_USER), keys, subscribe=False, limits=cfg.commands
+        store, client_address(loaded, GROUND_CLI_USER), keys, subscribe=False, limits=cfg.commands
     )
     station.start()
     try:
@@ -269,7 +269,7 @@ def _ground_serve(args: argparse.Namespace) -> int:
             raise BadInput(f"http.{name} = {str(path)!r}: no such file")
     from linewalk.edge.telemetry.schema import GROUND_USER
 
-    return serve(loaded, keys, _address(loaded, GROUND_USER))
+    return serve(loaded, keys, client_address(loaded, GROUND_USER))
 
 
 def _ground_main(args: argparse.Namespace) -> int:

@@ -21,7 +21,7 @@ from linewalk.edge.ground.auth import (
     Session,
 )
 from linewalk.edge.ground.station import CommandRefused, Sender
-from linewalk.edge.ground.web_dashboard import Dashboard, Handler, _address
+from linewalk.edge.ground.web_dashboard import Dashboard, Handler, client_address
 from linewalk.edge.ground.web_live import (
     HISTORY_DEFAULT_POINTS,
     HISTORY_MAX_POINTS,
@@ -47,7 +47,7 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
     share of streams (429 beyond)."""
     robot = dash.robot(request)
     token = request.cookies.get(COOKIE)
-    address = _address(request)
+    address = client_address(request)
     refused = dash.shares.open_stream(session.user, address, session.role)
     if refused:
         # the connection closed too: a refused client holds no idle keep-alive connection
@@ -84,7 +84,7 @@ async def stream_api(dash: Dashboard, request: Request, session: Session) -> Res
     )
 
 
-def _points(request: Request) -> int:
+def history_points(request: Request) -> int:
     try:
         points = int(request.query_params.get("points", HISTORY_DEFAULT_POINTS))
     except ValueError:
@@ -105,13 +105,15 @@ async def history_api(dash: Dashboard, request: Request, session: Session) -> Re
             headers={"Connection": "close"},
         )
     try:
-        data = await dash.heavy.run(history_columns, dash.station, robot, boot, _points(request))
+        data = await dash.heavy.run(
+            history_columns, dash.station, robot, boot, history_points(request)
+        )
     finally:
         dash.shares.end_query(session.user)
     return SafeJSONResponse(data, headers={"Cache-Control": "no-store"})
 
 
-def _export(kind: str) -> Handler:
+def export_handler(kind: str) -> Handler:
     async def export(dash: Dashboard, request: Request, session: Session) -> Response:
         store = dash.station.store
         robot = dash.robot(request)
@@ -150,7 +152,7 @@ async def command_api(dash: Dashboard, request: Request, session: Session) -> Re
         return SafeJSONResponse({"message": "not sent: expected a JSON object"}, 400)
     robot, name = str(req.get("robot_id", ""))[:64], str(req.get("command", ""))[:64]
     value = req.get("temperature_difference_limit_k")
-    sender = Sender(session.user, session.role.value, "dashboard", _address(request))
+    sender = Sender(session.user, session.role.value, "dashboard", client_address(request))
     if name in COMMANDS and name != "stop" and req.get("confirmed") is not True:
         return SafeJSONResponse({"message": f"not sent: {name} must be confirmed"}, 400)
     try:

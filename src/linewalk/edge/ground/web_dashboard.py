@@ -92,42 +92,42 @@ class Dashboard:
         return wanted if wanted in robots else (robots[0] if robots else "")
 
 
-class _Denied(Exception):
+class Denied(Exception):
     def __init__(self, response: Response) -> None:
         super().__init__("denied")
         self.response = response
 
 
-def _session(dash: Dashboard, request: Request, needed: Role, page: bool) -> Session:
+def request_session(dash: Dashboard, request: Request, needed: Role, page: bool) -> Session:
     session = dash.sessions.get(request.cookies.get(COOKIE))
     if session is None:
-        raise _Denied(
+        raise Denied(
             RedirectResponse("/login", 303)
             if page
             else SafeJSONResponse({"message": "log in first"}, 401)
         )
     if not session.role.allows(needed):
         message = f"the {needed.value} role is needed (you are {session.role.value})"
-        raise _Denied(
+        raise Denied(
             PlainTextResponse(message, 403) if page else SafeJSONResponse({"message": message}, 403)
         )
     return session
 
 
-def _address(request: Request) -> str:
+def client_address(request: Request) -> str:
     return request.client.host if request.client else "?"
 
 
 Handler = Callable[[Dashboard, Request, Session], Awaitable[Response]]
 
 
-def _route(
+def route(
     dash: Dashboard, needed: Role, page: bool, handler: Handler
 ) -> Callable[[Request], Awaitable[Response]]:
     async def endpoint(request: Request) -> Response:
         try:
-            session = _session(dash, request, needed, page)
-        except _Denied as denied:
+            session = request_session(dash, request, needed, page)
+        except Denied as denied:
             return denied.response
         return await handler(dash, request, session)
 

@@ -108,7 +108,7 @@ def guarded_protocol(http: HttpSettings) -> type[GuardedH11]:
     )
 
 
-class _Refuse(Exception):
+class Refuse(Exception):
     def __init__(self, status: int, message: str) -> None:
         super().__init__(message)
         self.status = status
@@ -136,7 +136,7 @@ class Guard:
 
         try:
             body = await self._body(scope, receive)
-        except _Refuse as refused:
+        except Refuse as refused:
             log.warning(
                 "dashboard: request from %s refused (%d): %s",
                 (scope.get("client") or ("?",))[0],
@@ -165,9 +165,9 @@ class Guard:
     def _check_length(self, length: bytes) -> None:
         """A Content-Length that is a number within the body limit."""
         if not length.isdigit():
-            raise _Refuse(400, f"Content-Length = {length[:40]!r}: expected a non-negative integer")
+            raise Refuse(400, f"Content-Length = {length[:40]!r}: expected a non-negative integer")
         if int(length) > self.max_body_bytes:
-            raise _Refuse(
+            raise Refuse(
                 413, f"Content-Length = {int(length)} bytes: at most {self.max_body_bytes}"
             )
 
@@ -178,7 +178,7 @@ class Guard:
         if length is None and not chunked:
             return None if scope["method"] in ("GET", "HEAD") else b""
         if length is not None and chunked:  # which one frames the body? (request smuggling)
-            raise _Refuse(400, "both Transfer-Encoding: chunked and Content-Length: expected one")
+            raise Refuse(400, "both Transfer-Encoding: chunked and Content-Length: expected one")
         if length is not None:
             self._check_length(length)
         body = bytearray()
@@ -187,13 +187,13 @@ class Guard:
                 while True:
                     message = await receive()
                     if message["type"] == "http.disconnect":
-                        raise _Refuse(400, "the client went away before its body was complete")
+                        raise Refuse(400, "the client went away before its body was complete")
                     body += message.get("body", b"")
                     if len(body) > self.max_body_bytes:
-                        raise _Refuse(413, f"request body over {self.max_body_bytes} bytes")
+                        raise Refuse(413, f"request body over {self.max_body_bytes} bytes")
                     if not message.get("more_body", False):
                         return bytes(body)
         except TimeoutError:
-            raise _Refuse(
+            raise Refuse(
                 408, f"request body not complete within {self.body_timeout_s:g} s"
             ) from None

@@ -23,7 +23,7 @@ from linewalk.edge.ground.auth import (
     Session,
     verify_password,
 )
-from linewalk.edge.ground.web_dashboard import Dashboard, _address
+from linewalk.edge.ground.web_dashboard import Dashboard, client_address
 
 #: boots listed on a history page (the newest first; older ones a page further): a robot that
 #: rebooted (or claimed to) thousands of times must not make the page grow without bound
@@ -44,7 +44,7 @@ async def login(request: Request) -> Response:
     form = parse_qs((await request.body()).decode("utf-8", "replace"), max_num_fields=10)
     user = form.get("user", [""])[0][:64]
     password = form.get("password", [""])[0]
-    address = _address(request)
+    address = client_address(request)
     store = dash.station.store
     wait_s, attempt = dash.throttle.begin(user, address)
     if attempt is None:
@@ -93,7 +93,7 @@ async def logout(request: Request) -> Response:
             log.warning(
                 "dashboard: logout of %s from %s without its CSRF token refused",
                 session.user,
-                _address(request),
+                client_address(request),
             )
             return PlainTextResponse(
                 "logout refused: the form's CSRF token is missing or wrong; the session is "

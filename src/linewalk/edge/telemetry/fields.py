@@ -57,17 +57,17 @@ class FieldSpec:
         ]
 
 
-def _f(
+def float_field(
     description: str, lo: float | None = None, hi: float | None = None, nullable: bool = False
 ) -> FieldSpec:
     return FieldSpec(float, description, lo, hi, nullable)
 
 
-def _i(description: str, lo: int | None = 0, hi: int | None = None) -> FieldSpec:
+def int_field(description: str, lo: int | None = 0, hi: int | None = None) -> FieldSpec:
     return FieldSpec(int, description, lo, hi)
 
 
-def _s(description: str, choices: tuple[str, ...] | None = None) -> FieldSpec:
+def text_field(description: str, choices: tuple[str, ...] | None = None) -> FieldSpec:
     return FieldSpec(str, description, choices=choices)
 
 

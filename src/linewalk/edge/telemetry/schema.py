@@ -28,24 +28,24 @@ from linewalk.core.vocabulary import EventKind as EventKind  # re-exported
 from linewalk.edge.telemetry.fields import (  # re-exported: the field machinery of this schema
     FieldSpec,
     SchemaError,
-    _f,
-    _i,
-    _s,
     check_fields,
     decode_json,
     dumps,
+    float_field,
+    int_field,
+    text_field,
 )
+from linewalk.edge.telemetry.schema_records import ALARMS as ALARMS
 
 # the records' vocabularies and fields (schema_records.py), re-exported
 from linewalk.edge.telemetry.schema_records import (
-    _WALL_HI,
-    _WALL_LO,
     COMMANDS,
     COMMON_RECORD_FIELDS,
     FIELDS,
     RECORD_KINDS,
+    WALL_MAX_UNIX_S,
+    WALL_MIN_UNIX_S,
 )
-from linewalk.edge.telemetry.schema_records import ALARMS as ALARMS
 from linewalk.edge.telemetry.schema_records import MODES as MODES
 from linewalk.edge.telemetry.schema_records import SAFETY_STATES as SAFETY_STATES
 from linewalk.edge.telemetry.schema_records import AlarmKind as AlarmKind
@@ -99,35 +99,41 @@ PROFILE_ELEVATION_RANGE_M = (
 
 #: the envelope of a records message
 ENVELOPE_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s(f"robot's id, `{ROBOT_ID_PATTERN.pattern}`"),
-    "boot_id": _s("random id of the robot process's boot, 32 hex digits"),
+    "schema_version": int_field("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": text_field(f"robot's id, `{ROBOT_ID_PATTERN.pattern}`"),
+    "boot_id": text_field("random id of the robot process's boot, 32 hex digits"),
 }
 
 #: the wire's bounds of a ΔT_max [K]: every robot's range of them lies within
 TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K = (0.0, 100.0)
 
 COMMAND_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s("robot the command is for"),
-    "command": _s("what to do", COMMANDS),
-    "counter": _i("strictly increasing per robot (replay protection)", 0, 2**62),
-    "issued_unix_s": _f("ground station's wall clock at signing", _WALL_LO, _WALL_HI),
-    "expires_unix_s": _f("not valid after this wall-clock time", _WALL_LO, _WALL_HI),
-    "temperature_difference_limit_k": _f(
+    "schema_version": int_field("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": text_field("robot the command is for"),
+    "command": text_field("what to do", COMMANDS),
+    "counter": int_field("strictly increasing per robot (replay protection)", 0, 2**62),
+    "issued_unix_s": float_field(
+        "ground station's wall clock at signing", WALL_MIN_UNIX_S, WALL_MAX_UNIX_S
+    ),
+    "expires_unix_s": float_field(
+        "not valid after this wall-clock time", WALL_MIN_UNIX_S, WALL_MAX_UNIX_S
+    ),
+    "temperature_difference_limit_k": float_field(
         "new ΔT_max (set_temperature_difference_limit only)",
         *TEMPERATURE_DIFFERENCE_LIMIT_WIRE_K,
         nullable=True,
     ),
-    "hmac_sha256": _s("HMAC-SHA256 over the canonical encoding, 64 hex digits"),
+    "hmac_sha256": text_field("HMAC-SHA256 over the canonical encoding, 64 hex digits"),
 }
 
 ACK_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s("robot whose records were stored"),
-    "boot_id": _s("boot the sequences belong to"),
+    "schema_version": int_field("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": text_field("robot whose records were stored"),
+    "boot_id": text_field("boot the sequences belong to"),
     "stored_sequence_ranges": FieldSpec(list, "[[first, last], ...] committed (or already held)"),
-    "highest_contiguous_sequence": _i("all of 0..this are stored (-1: not yet 0)", -1, 2**62),
+    "highest_contiguous_sequence": int_field(
+        "all of 0..this are stored (-1: not yet 0)", -1, 2**62
+    ),
 }
 
 #: the robot's settings as operator commands left them, in its status (optional within
@@ -160,9 +166,9 @@ SETTINGS_FIELDS: dict[str, FieldSpec] = {
 }
 
 STATUS_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s("robot"),
-    "boot_id": _s("boot"),
+    "schema_version": int_field("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": text_field("robot"),
+    "boot_id": text_field("boot"),
     "online": FieldSpec(bool, "false in the will the broker sends when the robot drops off"),
     # optional within version 1 (robots from before it do not send it)
     "telemetry_period_s": FieldSpec(
@@ -177,9 +183,9 @@ STATUS_FIELDS: dict[str, FieldSpec] = {
 }
 
 PROFILE_FIELDS: dict[str, FieldSpec] = {
-    "schema_version": _i("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
-    "robot_id": _s("robot"),
-    "mission": _s("mission name"),
+    "schema_version": int_field("payload schema version", SCHEMA_VERSION, SCHEMA_VERSION),
+    "robot_id": text_field("robot"),
+    "mission": text_field("mission name"),
     "horizontal_chainage_m": FieldSpec(list, "profile abscissae"),
     "elevation_m": FieldSpec(list, "profile elevations, same length"),
     "tower_horizontal_chainage_m": FieldSpec(list, "tower positions"),

@@ -186,7 +186,7 @@ def _summary(
     }
 
 
-def _finite(value: float) -> float:
+def finite(value: float) -> float:
     return float(value) if math.isfinite(value) else math.nan
 
 
@@ -195,7 +195,7 @@ def _spans(s: np.ndarray, audit: EnergyAudit, events: list[dict[str, Any]]) -> l
     spans = []
     for k, row in enumerate(audit.to_dict()["per_span"]):
         peaks = {
-            f"peak_{name}": _finite(s[k, col])
+            f"peak_{name}": finite(s[k, col])
             for name, col in (
                 ("winding_temperature_front_c", L.S_PEAK_TWF),
                 ("winding_temperature_rear_c", L.S_PEAK_TWR),
@@ -209,7 +209,7 @@ def _spans(s: np.ndarray, audit: EnergyAudit, events: list[dict[str, Any]]) -> l
                 "span_index": k,
                 **row,
                 **peaks,
-                "max_abs_winding_temperature_difference_k": _finite(s[k, L.S_MAX_DIFF]),
+                "max_abs_winding_temperature_difference_k": finite(s[k, L.S_MAX_DIFF]),
                 "time_in_span_s": float(s[k, L.S_TIME]),
                 "thermal_stop_count": sum(1 for e in stops if e["span"] == row["span"]),
             }

@@ -7,7 +7,7 @@ import math
 from typing import NamedTuple
 
 # Tabulated quantities (columns of a table node), all as changes the robot makes.
-_FIELDS = (
+FIELDS = (
     "delta_elevation_m",  # reference point
     "delta_horizontal_m",
     "delta_slope_rad",  # effective slope − ledger slope at the reference point
@@ -23,8 +23,8 @@ _FIELDS = (
     "wire_gravity_energy_j",
     "wire_strain_energy_j",
 )
-_COLUMN = {name: k for k, name in enumerate(_FIELDS)}
-_FAST = ("delta_elevation_m", "delta_horizontal_m", "delta_slope_rad")
+COLUMN = {name: k for k, name in enumerate(FIELDS)}
+FAST = ("delta_elevation_m", "delta_horizontal_m", "delta_slope_rad")
 
 TABLE_TOLERANCES: dict[str, float] = {
     "m": 1e-4,  # elevations and horizontal positions [m]
@@ -34,10 +34,10 @@ TABLE_TOLERANCES: dict[str, float] = {
 }
 """Largest interpolation error the build accepts at any interval midpoint, by unit."""
 
-_MAX_REFINEMENTS = 6
+MAX_REFINEMENTS = 6
 
 
-def _unit(name: str) -> str:
+def unit(name: str) -> str:
     return name.rsplit("_", 1)[1]
 
 

@@ -60,38 +60,38 @@ from numpy.typing import ArrayLike, NDArray
 
 from linewalk.core.line.loaded import elastic, lookup
 from linewalk.core.line.loaded.contact import (
-    _COLUMN,
-    _FAST,
-    _FIELDS,
-    _MAX_REFINEMENTS,
+    COLUMN,
+    FAST,
+    FIELDS,
+    MAX_REFINEMENTS,
     TABLE_TOLERANCES,
     RobotOnWire,
     WheelContact,
-    _unit,
+    unit,
 )
 from linewalk.core.line.loaded.elastic import PointLoad
-from linewalk.core.line.loaded.solve import _LoadedLineSolve
-from linewalk.core.line.loaded.span_wire import _Piece, _SpanWire, span_wires
+from linewalk.core.line.loaded.solve import LoadedLineSolve
+from linewalk.core.line.loaded.span_wire import Piece, SpanWire, span_wires
 from linewalk.core.line.section import Profile
 
 # the names this module held before it was split, importable from here as before
 __all__ = [
+    "COLUMN",
+    "FAST",
+    "FIELDS",
+    "MAX_REFINEMENTS",
     "TABLE_TOLERANCES",
-    "_COLUMN",
-    "_FAST",
-    "_FIELDS",
-    "_MAX_REFINEMENTS",
     "LoadedLine",
+    "Piece",
     "RobotOnWire",
+    "SpanWire",
     "WheelContact",
-    "_Piece",
-    "_SpanWire",
-    "_unit",
     "span_wires",
+    "unit",
 ]
 
 
-class LoadedLine(_LoadedLineSolve):
+class LoadedLine(LoadedLineSolve):
     """The line section with the robot's weight bending each span (see the module docstring).
 
     `robot_mass_kg` [kg] ≥ 0, `wheelbase_m` [m] ≥ 0 (0 puts both loads at the reference point:
@@ -123,7 +123,7 @@ class LoadedLine(_LoadedLineSolve):
         x = min(max(x, 0.0), w.span.horizontal_length_m)
         piece = self._piece_of(i, position_m)
         v = piece.values(position_m)
-        col = _COLUMN
+        col = COLUMN
         wheels = {}
         for name, span_j, arc, load in (
             ("front", piece.front_span, position_m + self._half, self._front_load_n),

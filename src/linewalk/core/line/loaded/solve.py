@@ -11,22 +11,22 @@ import numpy as np
 
 from linewalk.core.line.loaded import elastic, lookup
 from linewalk.core.line.loaded.contact import (
-    _FIELDS,
-    _MAX_REFINEMENTS,
+    FIELDS,
+    MAX_REFINEMENTS,
     TABLE_TOLERANCES,
     RobotOnWire,
     WheelContact,
-    _unit,
+    unit,
 )
 from linewalk.core.line.loaded.elastic import PointLoad, SpanSolution
-from linewalk.core.line.loaded.span_wire import _Piece, _SpanWire, span_wires
+from linewalk.core.line.loaded.span_wire import Piece, SpanWire, span_wires
 from linewalk.core.line.section import LineSection
 from linewalk.core.params.records import WireParams
 from linewalk.core.units import GRAVITY_M_PER_S2
 
 
 def lookup_table(
-    line: LineSection, wires: tuple[_SpanWire, ...], pieces: list[list[_Piece]]
+    line: LineSection, wires: tuple[SpanWire, ...], pieces: list[list[Piece]]
 ) -> list[float]:
     """The flat table of :mod:`linewalk.core.line.loaded.lookup` for the spans' wires and pieces."""
     spans: list[float] = []
@@ -76,7 +76,7 @@ def lookup_table(
     return [*header, *spans, *rows, *knots, *geometry, *wheels]
 
 
-class _LoadedLineSolve:
+class LoadedLineSolve:
     """The part of :class:`LoadedLine` that builds the tables and solves directly."""
 
     def __init__(
@@ -118,15 +118,15 @@ class _LoadedLineSolve:
         self._unloaded_energy = [
             elastic.wire_energy_j(w.elastic, (), w.unloaded) for w in self._wires
         ]
-        errors = dict.fromkeys(_FIELDS, 0.0)
-        self._pieces: list[list[_Piece]] = []
+        errors = dict.fromkeys(FIELDS, 0.0)
+        self._pieces: list[list[Piece]] = []
         for i, span in enumerate(line.spans):
             start, end = span.start_arc_m, span.start_arc_m + span.arc_length_m
             last = len(line.spans) - 1
             pieces = [
-                _Piece(start, start + self._half, i - 1 if i > 0 else None, i),
-                _Piece(start + self._half, end - self._half, i, i),
-                _Piece(end - self._half, end, i, i + 1 if i < last else None),
+                Piece(start, start + self._half, i - 1 if i > 0 else None, i),
+                Piece(start + self._half, end - self._half, i, i),
+                Piece(end - self._half, end, i, i + 1 if i < last else None),
             ]
             pieces = [p for p in pieces if p.end_m > p.start_m]
             for piece in pieces:
@@ -159,7 +159,7 @@ class _LoadedLineSolve:
     def _span_of(self, position_m: float) -> int:
         return bisect_right(self._starts, position_m) - 1
 
-    def _piece_of(self, i: int, position_m: float) -> _Piece:
+    def _piece_of(self, i: int, position_m: float) -> Piece:
         pieces = self._pieces[i]
         for piece in reversed(pieces):
             if position_m >= piece.start_m:
@@ -176,7 +176,7 @@ class _LoadedLineSolve:
     def _evaluate(
         self,
         i: int,
-        piece: _Piece,
+        piece: Piece,
         position_m: float,
         guesses: dict[int, SpanSolution] | None = None,
     ) -> RobotOnWire:
@@ -361,10 +361,10 @@ class _LoadedLineSolve:
         x = min(max(x, 0.0), w.span.horizontal_length_m)
         return y, w.span.start_horizontal_m + x, th
 
-    def _tabulate(self, i: int, piece: _Piece, spacing_m: float, errors: dict[str, float]) -> None:
+    def _tabulate(self, i: int, piece: Piece, spacing_m: float, errors: dict[str, float]) -> None:
         length = piece.end_m - piece.start_m
         count = max(3, math.ceil(length / spacing_m))
-        for _ in range(_MAX_REFINEMENTS + 1):
+        for _ in range(MAX_REFINEMENTS + 1):
             knots = np.linspace(piece.start_m, piece.end_m, count + 1)
             mids = 0.5 * (knots[:-1] + knots[1:])
             guesses: dict[int, SpanSolution] = {}
@@ -377,12 +377,12 @@ class _LoadedLineSolve:
             )
             approx = np.array([piece.values(float(s)) for s in mids])
             worst = np.max(np.abs(approx - exact), axis=0)
-            ok = all(worst[k] <= TABLE_TOLERANCES[_unit(n)] for k, n in enumerate(_FIELDS))
+            ok = all(worst[k] <= TABLE_TOLERANCES[unit(n)] for k, n in enumerate(FIELDS))
             if ok:
                 break
             count *= 2
         else:
-            bad = [n for k, n in enumerate(_FIELDS) if worst[k] > TABLE_TOLERANCES[_unit(n)]]
+            bad = [n for k, n in enumerate(FIELDS) if worst[k] > TABLE_TOLERANCES[unit(n)]]
             raise ValueError(f"span {i}: the table does not reach its tolerances for {bad}")
-        for k, name in enumerate(_FIELDS):
+        for k, name in enumerate(FIELDS):
             errors[name] = max(errors[name], float(worst[k]))

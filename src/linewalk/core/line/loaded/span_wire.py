@@ -13,8 +13,8 @@ from scipy.interpolate import CubicSpline
 from linewalk.core.line import catenary
 from linewalk.core.line.loaded import elastic
 from linewalk.core.line.loaded.contact import (
-    _COLUMN,
-    _FAST,
+    COLUMN,
+    FAST,
 )
 from linewalk.core.line.loaded.elastic import ElasticSpan, SpanSolution
 from linewalk.core.line.section import LineSection, Span
@@ -22,7 +22,7 @@ from linewalk.core.params.records import WireParams
 
 
 @dataclass(frozen=True)
-class _SpanWire:
+class SpanWire:
     """One span of the ledger with its elastic wire and unloaded solution."""
 
     span: Span
@@ -57,7 +57,7 @@ class _SpanWire:
         )
 
 
-def span_wires(line: LineSection, wire: WireParams) -> tuple[_SpanWire, ...]:
+def span_wires(line: LineSection, wire: WireParams) -> tuple[SpanWire, ...]:
     """Each span's elastic wire: L0 = ∫ds/(1 + T0/EA) over the ledger's catenary at
     H0 = c·w, weight per unstretched metre W0 = w·S/L0 (the ledger's wire weight w·S)."""
     out = []
@@ -77,11 +77,11 @@ def span_wires(line: LineSection, wire: WireParams) -> tuple[_SpanWire, ...]:
             ea,
         )
         unloaded = elastic.solve_span(model, (), SpanSolution(h0, h0 * start_slope))
-        out.append(_SpanWire(span, h0, ea, model, unloaded))
+        out.append(SpanWire(span, h0, ea, model, unloaded))
     return tuple(out)
 
 
-class _Piece:
+class Piece:
     """A stretch of robot positions with a fixed assignment of wheels to spans."""
 
     def __init__(
@@ -107,11 +107,11 @@ class _Piece:
         self.coefficients = np.asarray(spline.c)
         self.count = len(knots) - 1
         self.inverse_step = self.count / (self.end_m - self.start_m)
-        cols = [_COLUMN[name] for name in _FAST]
+        cols = [COLUMN[name] for name in FAST]
         fast = self.coefficients[:, :, cols]  # (4, n, 3)
         self.fast = np.transpose(fast, (1, 2, 0)).ravel().tolist()  # interval, field, power
         c = self.coefficients
-        col = _COLUMN
+        col = COLUMN
         wheels = np.stack(
             [
                 0.5
