@@ -50,6 +50,7 @@ plugins:
 nav:
   - Home: index.md
   - User guide:
+      - Architecture: architecture.md
       - Glossary and units: glossary.md
       - Models: models.md
       - Parameters: parameters.md
