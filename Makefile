@@ -46,7 +46,7 @@ demo: $(DEMO_STAMP)
 
 ## the whole test suite
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 ## the fast part: every test not marked slow (pyproject.toml's markers)
 test-fast: $(STAMP)

@@ -36,7 +36,8 @@ def test_make_test_fast_leaves_out_the_slow_tests_and_make_test_runs_all():
     _, fast = recipe("test-fast")
     _, everything = recipe("test")
     assert '-m "not slow"' in fast
-    assert everything.strip() == "$(PY) -m pytest -q"  # no marker expression: every test
+    # no marker expression: every test (on two workers, pytest-xdist)
+    assert everything.strip() == "$(PY) -m pytest -q -n 2"
     pytest_options = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
         "pytest"
     ]["ini_options"]

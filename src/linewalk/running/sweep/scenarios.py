@@ -39,6 +39,7 @@ from linewalk.core.params.records import (
     HousingParams,
     MotorParams,
     RobotParams,
+    SensorAccuracyParams,
     WireParams,
 )
 from linewalk.core.params.sweep import PARAMETERS, Range, SweepConfig
@@ -47,6 +48,11 @@ from linewalk.core.weather.series import Weather
 #: the spec's fields that are left out of its id while None (so that a field added later
 #: keeps the ids of the specs that do not use it)
 OPTIONAL_FIELDS = ("wire", "weather", "housing")
+#: robot fields added after sweeps were first stored, left out of a scenario's id at their
+#: default (a robot that states its own keeps them in)
+ADDED_ROBOT_DEFAULTS: dict[str, Any] = {
+    "sensor_accuracy": SensorAccuracyParams().model_dump(mode="json"),
+}
 
 
 class WeatherSeries(Record):
@@ -127,6 +133,11 @@ class ScenarioSpec(Record):
         for name in OPTIONAL_FIELDS:
             if data[name] is None:
                 del data[name]
+        robot = data["robot"]
+        for name, default in ADDED_ROBOT_DEFAULTS.items():
+            if robot.get(name) == default:  # the field and its mention among the estimates
+                del robot[name]
+                robot["estimates"] = [e for e in robot.get("estimates", []) if e != name]
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
