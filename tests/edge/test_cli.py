@@ -610,3 +610,19 @@ def test_check_calls_a_twin_run_past_the_encoder_limit_not_feasible(tmp_path):
     assert "reaches the robot's encoder limit (encoder_max_temperature_c = 30 °C)" in stretch.reason
     assert stretch.reason.startswith(("front flange", "rear flange"))
     assert result.exit_code == EXIT_NOT_FEASIBLE and not result.feasible
+
+
+def test_simulate_with_plant_robot_names_both_robots(tmp_path: Path) -> None:
+    """``--plant-robot FILE``: the twin's plant is that robot, the controller the mission's."""
+    robot = presets.load("robot", "default").model_dump(exclude_none=True)
+    robot["name"] = "the robot as it is"
+    robot["estimates"] = list(robot["estimates"])
+    path = tmp_path / "real-robot.toml"
+    path.write_text(presets.dump_toml(robot), encoding="utf-8")
+    out = tmp_path / "run"
+    argv = ["simulate", str(MISSION), "--out", str(out), "--plant-robot", str(path), "--no-plots"]
+    assert main([*argv, *FAST]) == 0
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))["summary"]
+    assert summary["plant_robot"].startswith("the robot as it is")
+    assert summary["robot"] == "default two-wheel ground-wire robot"
+    assert main(["check", str(MISSION), "--plant-robot", str(tmp_path / "none.toml")]) != 0

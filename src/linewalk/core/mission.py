@@ -21,6 +21,7 @@ from linewalk.core.params.mission import (
     ESTIMATORS,
     LINE_MODELS,
     MissionConfig,
+    PlantSettings,
     strategy_names,
 )
 from linewalk.core.params.records import (
@@ -39,6 +40,26 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
+class PlantRobot:
+    """The robot the twin's plant is when it is not the robot the controller believes
+    (``[plant]`` in the mission file, ``--plant-robot``): its record, its two motors and its
+    gearhead."""
+
+    robot: RobotParams
+    front_motor: MotorParams
+    rear_motor: MotorParams
+    gearhead: GearheadParams
+
+    def drivetrain(self) -> Drivetrain:
+        return Drivetrain.build(self.robot, self.front_motor, self.rear_motor, self.gearhead)
+
+    def describe(self) -> str:
+        """The robot's name, and its motors' where they are not the ones it names."""
+        motors = (self.front_motor.name, self.rear_motor.name)
+        return f"{self.robot.name} (motors {motors[0]} / {motors[1]})"
+
+
+@dataclass(frozen=True)
 class Mission:
     """A loaded, validated mission: the config plus everything it names."""
 
@@ -53,6 +74,44 @@ class Mission:
     source: str
     weather: Weather | None = None
     housing: HousingParams | None = None
+    plant: PlantRobot | None = None
+    """the plant's robot apart from the controller's (None: the plant is ``robot``)"""
+
+    def plant_drivetrain(self) -> Drivetrain:
+        """The drivetrain the twin's plant is built from: the ``[plant]`` robot's, else the
+        mission's own (:meth:`drivetrain`)."""
+        return self.drivetrain() if self.plant is None else self.plant.drivetrain()
+
+    def robot_names(self) -> tuple[str, str]:
+        """(the controller's robot, the plant's robot) as a run's metadata names them."""
+        own = self.robot.name
+        return own, own if self.plant is None else self.plant.describe()
+
+    def with_plant_robot(
+        self,
+        robot: str | None,
+        front_motor: str | None = None,
+        rear_motor: str | None = None,
+        base_dir: Path | None = None,
+    ) -> Mission:
+        """This mission with the plant's robot (and motors) given (a preset name or a TOML
+        path relative to ``base_dir``), as ``--plant-robot`` gives it; the controller's robot
+        stays the mission's."""
+        settings = build(
+            PlantSettings,
+            {
+                k: v
+                for k, v in (
+                    ("robot", robot),
+                    ("front_motor", front_motor),
+                    ("rear_motor", rear_motor),
+                )
+                if v is not None
+            },
+            f"{self.source} [plant]",
+        )
+        plant = load_plant_robot(settings, self, base_dir or Path("."), self.source)
+        return dataclasses.replace(self, plant=plant)
 
     def motor_air(self, ambient_c: float | None = None) -> MotorAir | None:
         """The weather on the motors (None without a ``[weather]`` table); ``ambient_c``
@@ -119,6 +178,34 @@ def load_mission_weather(
     return data, weather
 
 
+def load_plant_robot(
+    settings: PlantSettings, mission: Mission, base_dir: Path, source: str
+) -> PlantRobot:
+    """The ``[plant]`` robot: its record (``settings.robot``, a preset or a TOML path relative
+    to ``base_dir``; default the mission's robot) with its motors and gearhead as its file names
+    them (relative to that file), the motors replaced by ``settings.front_motor`` and
+    ``rear_motor`` where given (relative to ``base_dir``)."""
+    try:
+        if settings.robot is None:
+            robot, front = mission.robot, mission.front_motor
+            rear, gear = mission.rear_motor, mission.gearhead
+        else:
+            robot = presets.load("robot", settings.robot, base_dir)
+            robot_dir = (
+                (base_dir / settings.robot).parent if settings.robot.endswith(".toml") else base_dir
+            )
+            front = presets.load("motor", robot.front_motor, robot_dir)
+            rear = presets.load("motor", robot.rear_motor, robot_dir)
+            gear = presets.load("gearhead", robot.gearhead, robot_dir)
+        if settings.front_motor is not None:
+            front = presets.load("motor", settings.front_motor, base_dir)
+        if settings.rear_motor is not None:
+            rear = presets.load("motor", settings.rear_motor, base_dir)
+    except ParameterError as error:
+        raise ParameterError(f"{source} [plant]: {error}") from error
+    return PlantRobot(robot, front, rear, gear)
+
+
 def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<mission>") -> Mission:
     data, weather = load_mission_weather(data, base_dir, source)
     config = build(MissionConfig, data, source)
@@ -149,7 +236,11 @@ def mission_from_dict(data: dict[str, Any], base_dir: Path, source: str = "<miss
     housing = None if weather is None else presets.load("housing", robot.housing, robot_dir)
     check_robot_in_mission(config, robot, source)
     line = ridden_line(load_ledger(ledger_path), config, robot, base_dir, source)
-    return Mission(config, line, robot, front, rear, gear, source, weather, housing)
+    mission = Mission(config, line, robot, front, rear, gear, source, weather, housing)
+    if config.plant is None:
+        return mission
+    plant = load_plant_robot(config.plant, mission, base_dir, source)
+    return dataclasses.replace(mission, plant=plant)
 
 
 #: how far below the robot's ``encoder_max_temperature_c`` a mission's ``[safety]

@@ -4,10 +4,10 @@ record, the names its fields may take and the checks of a run's overrides. Loadi
 
 from __future__ import annotations
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from linewalk.core.params.allocator import AllocatorParams
-from linewalk.core.params.base import Record, validate_field
+from linewalk.core.params.base import Record, check, validate_field
 from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.params.weather import WeatherParams
@@ -62,6 +62,28 @@ class SimulationSettings(Record):
     hold: with a winding thermometer, the excitation that shows the winding's own node)"""
 
 
+class PlantSettings(Record):
+    """``[plant]``: the robot the twin's plant is, apart from the robot the controller believes
+    (the mission's ``robot``). ``robot`` is a preset name or a TOML path relative to the mission
+    file (default: the mission's robot); ``front_motor`` and ``rear_motor`` replace the motors
+    that robot names (a preset name or a TOML path relative to the mission file)."""
+
+    robot: str | None = Field(default=None, min_length=1)
+    front_motor: str | None = Field(default=None, min_length=1)
+    rear_motor: str | None = Field(default=None, min_length=1)
+
+    @model_validator(mode="after")
+    def _names_something(self) -> PlantSettings:
+        check(
+            not (self.robot is None and self.front_motor is None and self.rear_motor is None),
+            "robot",
+            self.robot,
+            "a robot preset or TOML path, or front_motor or rear_motor ([plant] names nothing; "
+            "leave the table out for a plant that is the mission's robot)",
+        )
+        return self
+
+
 class MissionConfig(Record):
     name: str
     ledger: str = Field(min_length=1, description="tower ledger CSV, relative to the mission file")
@@ -82,6 +104,8 @@ class MissionConfig(Record):
     weather: WeatherParams | None = None
     """air, wind and sun on the motors over time (:mod:`linewalk.core.weather`); without it one
     constant ambient in still air"""
+    plant: PlantSettings | None = None
+    """the plant's robot apart from the controller's (the twin only; None: the mission's robot)"""
     robot_speed_cooling: bool = True
     """with ``[weather]``: the robot's own speed along the wire cools the housings like a head
     wind (false: the wind alone; calm air is then the datasheet's still air)"""

@@ -26,10 +26,29 @@ from linewalk.running.sim.result import SimulationResult
 # ---------------------------------------------------------------- commands
 
 
+def _load(args: argparse.Namespace) -> Mission:
+    """The mission file, with ``--plant-robot`` as its plant's robot if given (a path relative
+    to the working directory, or a preset name; the controller keeps the mission's robot)."""
+    mission = load_mission(args.mission)
+    if getattr(args, "plant_robot", None) is None:
+        return mission
+    return mission.with_plant_robot(args.plant_robot, base_dir=Path.cwd())
+
+
+def _plant_robot_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--plant-robot",
+        metavar="FILE",
+        default=None,
+        help="the robot the twin's plant is (a robot TOML or preset), apart from the robot "
+        "the controller believes (the mission's); overrides the mission's [plant] robot",
+    )
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from linewalk.running.sim.simulator import simulate
 
-    mission = load_mission(args.mission)
+    mission = _load(args)
     result = simulate(
         mission,
         args.strategy,
@@ -71,7 +90,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     what cannot be done; exit 0 feasible, 3 only with powered braking or stops, 4 not."""
     from linewalk.running.planning.check import check_mission
 
-    mission = load_mission(args.mission)
+    mission = _load(args)
     check = check_mission(
         mission, ambient_c=args.ambient_c, strategy=args.strategy, late_s=args.late_s
     )
@@ -122,7 +141,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from linewalk.running.sim.simulator import simulate
 
     names = _strategy_list(args.strategies)
-    mission = load_mission(args.mission)
+    mission = _load(args)
     ambient = run_ambient_c(mission.config, args.ambient_c, "--ambient-c")
     for name in names:  # fail on a misspelt name before spending time on the others
         strategy_entry(name)
@@ -242,6 +261,7 @@ def _mission_run_flags(p: argparse.ArgumentParser) -> None:
         + ", ".join(ESTIMATORS)
         + " (default: the mission's)",
     )
+    _plant_robot_flag(p)
     p.add_argument("--no-plots", action="store_true", help="write data files only")
     p.add_argument(
         "--no-progress",
@@ -302,6 +322,7 @@ def _add_check_parser(sub: Any) -> None:
         help="write check.json and check.png here (default: print only)",
     )
     p.add_argument("--no-plots", action="store_true", help="write check.json only")
+    _plant_robot_flag(p)
     ambient_flag(p)
     p.add_argument(
         "--strategy",

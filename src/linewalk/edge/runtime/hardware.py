@@ -65,7 +65,7 @@ class SimHardware:
         cfg = mission.config
         ambient = run_ambient_c(cfg, ambient_c, "SimHardware(ambient_c=...)")
         self.plant = SimulatedPlant(
-            mission.drivetrain(),
+            mission.plant_drivetrain(),  # the [plant] robot, if the mission names one
             mission.line,
             ambient,
             0.0,

@@ -264,9 +264,9 @@ def simulate(
     start_c = run_ambient_c(cfg, ambient_c, "simulate(ambient_c=...)")
     air = mission.motor_air(ambient_c) if air is None else air
     setup = controller_setup(mission, start_c, step_s, air, "simulate")
-    drivetrain = mission.drivetrain()
+    drivetrain = mission.drivetrain()  # the robot the controller believes
     plant = SimulatedPlant(
-        drivetrain,
+        mission.plant_drivetrain(),  # the robot the plant is ([plant]; else the same)
         mission.line,
         start_c,
         0.0,
@@ -313,6 +313,7 @@ def _metadata(
 ) -> dict[str, object]:
     """What the result records about its run (the ``metadata`` of :class:`SimulationResult`)."""
     air, robot, line = plant.air, plant.dt.robot, mission.line
+    own, plant_robot = mission.robot_names()
     return {
         "mission": mission.config.name,
         "strategy": strategy,
@@ -324,7 +325,8 @@ def _metadata(
         ),
         "step_s": setup.period_s,
         "estimator": type(estimator).__name__,
-        "robot": robot.name,
+        "robot": own,
+        "plant_robot": plant_robot,
         "source": mission.source,
         "signal_units": SIGNAL_UNITS,
         "span_names": span_names,
