@@ -43,6 +43,9 @@ class EventKind(enum.StrEnum):
     #: the look-ahead strategy's plan failed or is too old: the paper's rule brakes meanwhile
     # the observer's adapted housing-to-ambient resistance left its plausible band
     HOUSING_RESISTANCE_OUT_OF_RANGE = "housing_resistance_out_of_range"
+    #: the observer's flange innovations are biased: a motor is not its model (the estimate
+    #: goes on; not a sensor fault, which the fault monitor flags)
+    MODEL_MISMATCH = "model_mismatch"
     PLANNER_FALLBACK = "planner_fallback"
     #: the robot runtime's own
     OPERATOR_STOP = "operator_stop"

@@ -30,6 +30,11 @@ capacity together does not bracket the nominal response (the time constants scal
 of what the rises scale by), and on a generated line at 0 °C the nominal plant's flange left the
 two outer runs' range by more than the floor after an hour, a false drift.
 
+Model mismatch (:mod:`linewalk.control.estimation.mismatch`): every flange sample the filter
+uses feeds a batch-means t-test on its normalised innovation; a motor whose innovations keep a
+bias raises ``model_mismatch`` (once per motor, through :meth:`WindingObserver.pop_events`). It
+only warns: the filter goes on as before.
+
 Faults (:mod:`linewalk.control.estimation.faults`): a faulted sensor is no longer used. The filter of that
 motor and its envelope runs are rolled back to their state before the fault was suspected
 and then run on the model alone. The reported winding (housing) temperature is the highest of
@@ -50,6 +55,7 @@ from typing import TYPE_CHECKING
 
 from linewalk.control.estimation.faults import MOTORS, FlangeFaultMonitor
 from linewalk.control.estimation.housing_adaptation import AdaptationTuning, HousingAdaptation
+from linewalk.control.estimation.mismatch import InnovationMismatchTest
 from linewalk.control.estimation.motor_filter import MotorFilter, _scaled, _Snapshot
 from linewalk.control.estimation.observer_fallback import rollback
 from linewalk.core.drivetrain import Drivetrain
@@ -57,7 +63,7 @@ from linewalk.core.interface import Command, ControlEvent, Measurement, Mode, Wi
 from linewalk.core.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.core.models.thermal import transition
 from linewalk.core.models.thermometer import reading_std_k
-from linewalk.core.params.estimation import FaultSettings, ObserverTuning
+from linewalk.core.params.estimation import FaultSettings, MismatchSettings, ObserverTuning
 
 if TYPE_CHECKING:
     from linewalk.core.weather.air import MotorAir
@@ -111,8 +117,11 @@ class WindingObserver:
         initial_c: dict[str, tuple[float, float]] | None = None,
         air: MotorAir | None = None,
         adaptation: AdaptationTuning | None = None,
+        mismatch: MismatchSettings | None = None,
     ) -> None:
         self.dt = drivetrain
+        # the test of the flange innovations against the model (model_mismatch events)
+        self.mismatch = InnovationMismatchTest(mismatch)
         self.air = air  # the forecast's wind and sun on the housings (None: measured ambient)
         # the housing-to-ambient resistance tracked online (None: not tracked)
         self.adaptation = HousingAdaptation(drivetrain, adaptation) if adaptation else None
@@ -243,8 +252,10 @@ class WindingObserver:
                     run.retune_housing(adapted * k)
 
     def pop_events(self) -> list[ControlEvent]:
-        """The adaptation's events since the last call (the simulator books them)."""
-        return self.adaptation.pop_events() if self.adaptation is not None else []
+        """The adaptation's and the mismatch test's events since the last call (the simulator
+        books them)."""
+        adapted = self.adaptation.pop_events() if self.adaptation is not None else []
+        return adapted + self.mismatch.pop_events()
 
     def _correct(self, t_s: float, m: Measurement, h: float) -> None:
         """Screen the flange samples that are new and fold the usable ones in."""
@@ -273,6 +284,7 @@ class WindingObserver:
             change = pred - previous if math.isfinite(previous) else 0.0
             band = tuple(run.x[2] for run in self.open_loop[motor]) if self._anchored else None
             if monitor.check_consistency(motor, t_s, value, pred, s, change, band):
+                self.mismatch.observe(motor, t_s, m.position_m, value - pred, s)
                 filt.update(value, r)
             else:
                 self.rejected_samples[motor] += 1

@@ -1,5 +1,6 @@
 """The estimators' settings: the observer's tuning (:mod:`linewalk.control.estimation.observer`)
-and the flange-sensor fault monitor's thresholds (:mod:`linewalk.control.estimation.faults`)."""
+the flange-sensor fault monitor's thresholds (:mod:`linewalk.control.estimation.faults`) and the
+model-mismatch test's (:mod:`linewalk.control.estimation.mismatch`)."""
 
 from __future__ import annotations
 
@@ -44,6 +45,42 @@ class ObserverTuning:
         ):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"ObserverTuning.{name} = {getattr(self, name)!r}: expected > 0")
+
+
+@dataclass(frozen=True, slots=True)
+class MismatchSettings:
+    """The observer's model-mismatch test (:mod:`linewalk.control.estimation.mismatch`): a
+    batch-means t-test on each motor's normalised flange innovations.
+
+    The innovations are grouped into batches of ``batch_s``; over the last ``batches`` batch
+    means, t = mean / (σ̂/√n) with σ̂² the von Neumann estimate ½·mean((m_{j+1} − m_j)²), which
+    a slow bias does not inflate. ``model_mismatch`` is raised when |t| ≥ ``t_threshold`` and
+    the mean is at least ``min_bias`` (in innovation σ) off zero. At 5.0 with 19 degrees of
+    freedom a test's two-sided false-alarm probability is 7.9e-5 (Student's t); one test per
+    batch gives at most 4.7e-3 false alarms per motor-hour (a union bound; the overlapping
+    windows are strongly correlated, and the filter's innovations are negatively correlated,
+    which makes σ̂ overestimate the batch means' spread: on the datasheet robot |t| stays
+    below 1 on the reference mission)."""
+
+    batch_s: float = 60.0
+    batches: int = 20
+    t_threshold: float = 5.0
+    min_bias: float = 0.025
+    min_batch_samples: int = 10
+
+    def __post_init__(self) -> None:
+        for name, unit in (("batch_s", " s"), ("t_threshold", ""), ("min_bias", " σ")):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 < value < float("inf")):
+                raise ValueError(
+                    f"MismatchSettings.{name} = {value!r}{unit}: expected a positive finite value"
+                )
+        for name, least in (("batches", 3), ("min_batch_samples", 1)):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= least):
+                raise ValueError(
+                    f"MismatchSettings.{name} = {value!r}: expected an integer of at least {least}"
+                )
 
 
 @dataclass(frozen=True, slots=True)
