@@ -622,7 +622,7 @@ def test_simulate_with_plant_robot_names_both_robots(tmp_path: Path) -> None:
     out = tmp_path / "run"
     argv = ["simulate", str(MISSION), "--out", str(out), "--plant-robot", str(path), "--no-plots"]
     assert main([*argv, *FAST]) == 0
-    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))["summary"]
-    assert summary["plant_robot"].startswith("the robot as it is")
-    assert summary["robot"] == "default two-wheel ground-wire robot"
+    metadata = json.loads((out / "summary.json").read_text(encoding="utf-8"))["metadata"]
+    assert metadata["plant_robot"].startswith("the robot as it is")
+    assert metadata["robot"] == "default two-wheel ground-wire robot"
     assert main(["check", str(MISSION), "--plant-robot", str(tmp_path / "none.toml")]) != 0

@@ -58,9 +58,7 @@ def test_the_plant_runs_its_robot_and_the_controller_the_mission_s(tmp_path: Pat
     assert err["mismatched"] > err["believed"] + 1.0, err
     assert mismatched.metadata["robot"] == mission.robot.name
     assert "R_th2×1.2" in str(mismatched.metadata["plant_robot"])
-    summary = mismatched.summary()
-    assert summary["robot"] == mission.robot.name and "R_th1×1.2" in summary["plant_robot"]
-    assert datasheet.summary()["plant_robot"] == mission.robot.name
+    assert datasheet.metadata["plant_robot"] == datasheet.metadata["robot"] == mission.robot.name
 
 
 def test_the_batch_kernel_hands_a_plant_robot_to_the_reference_simulator(tmp_path: Path) -> None:

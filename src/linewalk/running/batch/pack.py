@@ -44,7 +44,7 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
     est = estimator_name(strategy, mission.config.estimator)
     if est != "paper-mapping":
         return f"estimator {est!r} (the kernel runs the paper's mapping)"
-    if mission.plant is not None:
+    if getattr(mission, "plant", None) is not None:
         return "a [plant] robot apart from the controller's (the kernel runs one robot)"
     if mission.config.weather is not None:
         return "a [weather] table (the kernel runs one constant ambient in still air)"

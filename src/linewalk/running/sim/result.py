@@ -155,8 +155,6 @@ class SimulationResult:
             "strategy": self.metadata.get("strategy", ""),
             "ambient_temperature_c": self.metadata.get("ambient_temperature_c"),
             "step_s": self.metadata.get("step_s"),
-            "robot": self.metadata.get("robot", ""),
-            "plant_robot": self.metadata.get("plant_robot", self.metadata.get("robot", "")),
             "completed": bool(self.events_of("mission_complete")),
             "peak_winding_temperature_front_c": float(np.max(s["winding_temperature_front_c"])),
             "peak_winding_temperature_rear_c": float(np.max(s["winding_temperature_rear_c"])),

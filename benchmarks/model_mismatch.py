@@ -1,0 +1,203 @@
+"""Model mismatch benchmark (issue 22 item 1): the controller plans on the datasheet, the plant
+is a robot drawn around it.
+
+    PYTHONPATH=src python benchmarks/model_mismatch.py [--draws 50] [--seed 22] [--workers 2]
+        [--quick] [--out model_mismatch.json]
+
+Each draw scales every motor's parameters independently, front and rear apart
+(:func:`linewalk.core.params.mismatch.scaled_motor`), uniformly within
+
+- ±20 % on the housing path: R_th2 and C_s (τ_m moves with both);
+- ±10 % on the winding path: R_th1 and C_w (τ_w moves with both), and I_0 and R_25.
+
+Each drawn robot is the ``[plant]`` robot of the reference mission (examples/) and of a line
+generated for the draw (:mod:`linewalk.core.line.generate`, its own seed), at 25 and 40 °C,
+under the look-ahead allocator at a 2 K bound (``optimal``) and the paper's 8 K rule
+(``paper``); the controllers, the observer and the supervisor keep the datasheet. Printed per
+strategy: the worst and the 95th-percentile true |ΔT| (the plant's windings) and winding-
+estimate error (|T̂_w − T_w|, either motor, over the whole run and after its first 20 min),
+and how many runs raised ``model_mismatch``. The last line is
+
+    worst |dT| at a 2 K bound over N mismatched robots: X K (paper at 8 K: Y K)
+
+``--quick``: 2 draws on 2-span generated lines at 40 °C only (a CI-sized run, not the figure).
+A benchmark, not a test: no target is asserted, the figures are printed and written as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from linewalk.core.line.generate import random_spans
+from linewalk.core.mission import Mission, PlantRobot, generated_mission, load_mission
+from linewalk.core.params.mismatch import MOTOR_FACTORS, scaled_motor
+from linewalk.running.sim.simulator import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "examples" / "reference-114-119.toml"
+#: the half-width of each parameter's uniform draw (relative)
+SPREAD = {"R_th1": 0.10, "R_th2": 0.20, "C_w": 0.10, "C_s": 0.20, "I_0": 0.10, "R_25": 0.10}
+AMBIENTS_C = (25.0, 40.0)
+STRATEGIES = ("optimal", "paper")  # at the missions' 2 K bound and 8 K rule
+SETTLE_S = 20 * 60.0  # the estimate's error is also reported after this
+
+
+def draw_factors(rng: np.random.Generator) -> dict[str, dict[str, float]]:
+    """One robot: per motor, a factor per parameter of :data:`SPREAD`."""
+    return {
+        motor: {key: float(rng.uniform(1.0 - SPREAD[key], 1.0 + SPREAD[key])) for key in SPREAD}
+        for motor in ("front", "rear")
+    }
+
+
+def _mission(line: str, line_seed: int, n_spans: int | None) -> Mission:
+    if line == "reference":
+        return load_mission(REFERENCE)
+    from linewalk.core.params import presets
+
+    rng = np.random.default_rng(line_seed)
+    spans = random_spans(rng, n_spans or int(rng.integers(3, 7)), max_tower_slope_deg=12.0)
+    robot = presets.load("robot", "default")
+    return generated_mission(spans, robot, 25.0, "paper", f"generated #{line_seed}")
+
+
+def with_plant(mission: Mission, factors: dict[str, dict[str, float]], name: str) -> Mission:
+    """``mission`` whose plant's motors are the datasheet's scaled by ``factors``."""
+    front = scaled_motor(mission.front_motor, factors["front"], f"{name} front")
+    rear = scaled_motor(mission.rear_motor, factors["rear"], f"{name} rear")
+    plant = PlantRobot(mission.robot, front, rear, mission.gearhead)
+    return dataclasses.replace(mission, plant=plant)
+
+
+def run_one(job: dict[str, Any]) -> dict[str, Any]:
+    """One drawn robot on one line at one ambient under one strategy."""
+    t0 = time.perf_counter()
+    mission = _mission(job["line"], job["line_seed"], job["n_spans"])
+    mission = with_plant(mission, job["factors"], f"draw {job['draw']}")
+    result = simulate(mission, job["strategy"], ambient_c=job["ambient_c"])
+    s = result.signals
+    dt = np.abs(s["winding_temperature_front_c"] - s["winding_temperature_rear_c"])
+    err = np.maximum(
+        np.abs(s["estimated_winding_temperature_front_c"] - s["winding_temperature_front_c"]),
+        np.abs(s["estimated_winding_temperature_rear_c"] - s["winding_temperature_rear_c"]),
+    )
+    late = s["time_s"] >= SETTLE_S
+    kinds = [str(e.kind) for e in result.events]
+    return {
+        **{k: v for k, v in job.items() if k != "factors"},
+        "factors": job["factors"],
+        "completed": "mission_complete" in kinds,
+        "max_abs_dt_k": float(dt.max()),
+        "max_estimate_error_k": float(err.max()),
+        "max_estimate_error_after_20min_k": float(err[late].max()) if late.any() else 0.0,
+        "model_mismatch_events": kinds.count("model_mismatch"),
+        "mission_time_s": float(s["time_s"][-1]),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
+    rng = np.random.default_rng(args.seed)
+    out: list[dict[str, Any]] = []
+    lines = ("generated",) if args.quick else ("reference", "generated")
+    ambients = (40.0,) if args.quick else AMBIENTS_C
+    for draw in range(args.draws):
+        factors = draw_factors(rng)
+        line_seed = args.seed * 1000 + draw
+        for line in lines:
+            for ambient in ambients:
+                for strategy in STRATEGIES:
+                    out.append(
+                        {
+                            "draw": draw,
+                            "line": line,
+                            "line_seed": line_seed,
+                            "n_spans": 2 if args.quick else None,
+                            "ambient_c": ambient,
+                            "strategy": strategy,
+                            "factors": factors,
+                        }
+                    )
+    return out
+
+
+def _stats(values: list[float]) -> tuple[float, float]:
+    return float(np.max(values)), float(np.percentile(values, 95))
+
+
+def report(rows: list[dict[str, Any]], draws: int) -> None:
+    print(
+        f"{'strategy':10s} {'runs':>4s} | {'worst |dT|':>10s} {'p95 |dT|':>9s} | "
+        f"{'worst est':>9s} {'p95 est':>8s} {'worst >20m':>10s} | {'mismatch':>8s} {'done':>5s}"
+    )
+    worst: dict[str, float] = {}
+    for strategy in STRATEGIES:
+        mine = [r for r in rows if r["strategy"] == strategy]
+        dt_max, dt_p95 = _stats([r["max_abs_dt_k"] for r in mine])
+        err_max, err_p95 = _stats([r["max_estimate_error_k"] for r in mine])
+        late_max = max(r["max_estimate_error_after_20min_k"] for r in mine)
+        flagged = sum(1 for r in mine if r["model_mismatch_events"])
+        done = sum(1 for r in mine if r["completed"])
+        worst[strategy] = dt_max
+        label = "optimal@2K" if strategy == "optimal" else "paper@8K"
+        print(
+            f"{label:10s} {len(mine):4d} | {dt_max:8.2f} K {dt_p95:7.2f} K | {err_max:7.2f} K "
+            f"{err_p95:6.2f} K {late_max:8.2f} K | {flagged:8d} {done:5d}"
+        )
+    paired = {(r["draw"], r["line"], r["ambient_c"]): r for r in rows if r["strategy"] == "paper"}
+    above = [
+        r
+        for r in rows
+        if r["strategy"] == "optimal"
+        and r["max_abs_dt_k"] > paired[(r["draw"], r["line"], r["ambient_c"])]["max_abs_dt_k"]
+    ]
+    print(
+        f"runs where optimal@2K's |dT| exceeds the paper's on the same robot and line: {len(above)}"
+    )
+    print(
+        f"worst |dT| at a 2 K bound over {draws} mismatched robots: {worst['optimal']:.1f} K "
+        f"(paper at 8 K: {worst['paper']:.1f} K)"
+    )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--draws", type=int, default=50, help="robots drawn (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=22)
+    p.add_argument("--workers", type=int, default=2, help="processes (default: %(default)s)")
+    p.add_argument("--quick", action="store_true", help="a CI-sized run (2 draws, short lines)")
+    p.add_argument("--out", default=None, help="write every run's figures here (JSON)")
+    args = p.parse_args()
+    if args.quick:
+        args.draws = min(args.draws, 2)
+    todo = jobs(args)
+    t0 = time.perf_counter()
+    print(
+        f"{args.draws} robots drawn around the datasheet (seed {args.seed}; "
+        + ", ".join(f"{k} ±{SPREAD[k]:.0%}" for k in MOTOR_FACTORS)
+        + f"), {len(todo)} runs on {args.workers} workers"
+    )
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(args.workers) as pool:
+        for row in pool.map(run_one, todo):
+            rows.append(row)
+            if len(rows) % 16 == 0:
+                print(
+                    f"  {len(rows)}/{len(todo)} runs, {time.perf_counter() - t0:.0f} s", flush=True
+                )
+    print(f"wall {time.perf_counter() - t0:.0f} s")
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    report(rows, args.draws)
+
+
+if __name__ == "__main__":
+    main()
