@@ -20,7 +20,9 @@ and how many runs raised ``model_mismatch``. The last line is
 
     worst |dT| at a 2 K bound over N mismatched robots: X K (paper at 8 K: Y K)
 
-``--quick``: 2 draws on 2-span generated lines at 40 °C only (a CI-sized run, not the figure).
+``--spread X``: every half-width X instead (``--spread 0.02``: robots inside ±2 %, on which
+``model_mismatch`` should stay quiet). ``--quick``: 2 draws on 2-span generated lines at 40 °C
+only (a CI-sized run, not the figure).
 A benchmark, not a test: no target is asserted, the figures are printed and written as JSON.
 """
 
@@ -50,10 +52,13 @@ STRATEGIES = ("optimal", "paper")  # at the missions' 2 K bound and 8 K rule
 SETTLE_S = 20 * 60.0  # the estimate's error is also reported after this
 
 
-def draw_factors(rng: np.random.Generator) -> dict[str, dict[str, float]]:
-    """One robot: per motor, a factor per parameter of :data:`SPREAD`."""
+def draw_factors(
+    rng: np.random.Generator, spread: dict[str, float] | None = None
+) -> dict[str, dict[str, float]]:
+    """One robot: per motor, a factor per parameter of ``spread`` (default :data:`SPREAD`)."""
+    spread = spread or SPREAD
     return {
-        motor: {key: float(rng.uniform(1.0 - SPREAD[key], 1.0 + SPREAD[key])) for key in SPREAD}
+        motor: {key: float(rng.uniform(1.0 - spread[key], 1.0 + spread[key])) for key in spread}
         for motor in ("front", "rear")
     }
 
@@ -109,8 +114,9 @@ def jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     lines = ("generated",) if args.quick else ("reference", "generated")
     ambients = (40.0,) if args.quick else AMBIENTS_C
+    spread = SPREAD if args.spread is None else dict.fromkeys(SPREAD, args.spread)
     for draw in range(args.draws):
-        factors = draw_factors(rng)
+        factors = draw_factors(rng, spread)
         line_seed = args.seed * 1000 + draw
         for line in lines:
             for ambient in ambients:
@@ -174,15 +180,23 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=22)
     p.add_argument("--workers", type=int, default=2, help="processes (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="a CI-sized run (2 draws, short lines)")
+    p.add_argument(
+        "--spread",
+        type=float,
+        default=None,
+        help="every parameter's half-width instead (e.g. 0.02: robots inside ±2 %%, where "
+        "model_mismatch should stay quiet)",
+    )
     p.add_argument("--out", default=None, help="write every run's figures here (JSON)")
     args = p.parse_args()
     if args.quick:
         args.draws = min(args.draws, 2)
     todo = jobs(args)
     t0 = time.perf_counter()
+    spread = SPREAD if args.spread is None else dict.fromkeys(SPREAD, args.spread)
     print(
         f"{args.draws} robots drawn around the datasheet (seed {args.seed}; "
-        + ", ".join(f"{k} ±{SPREAD[k]:.0%}" for k in MOTOR_FACTORS)
+        + ", ".join(f"{k} ±{spread[k]:.0%}" for k in MOTOR_FACTORS)
         + f"), {len(todo)} runs on {args.workers} workers"
     )
     rows: list[dict[str, Any]] = []
