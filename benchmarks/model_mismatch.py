@@ -120,7 +120,7 @@ def jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
         line_seed = args.seed * 1000 + draw
         for line in lines:
             for ambient in ambients:
-                for strategy in STRATEGIES:
+                for strategy in args.strategies.split(","):
                     out.append(
                         {
                             "draw": draw,
@@ -147,6 +147,8 @@ def report(rows: list[dict[str, Any]], draws: int) -> None:
     worst: dict[str, float] = {}
     for strategy in STRATEGIES:
         mine = [r for r in rows if r["strategy"] == strategy]
+        if not mine:
+            continue
         dt_max, dt_p95 = _stats([r["max_abs_dt_k"] for r in mine])
         err_max, err_p95 = _stats([r["max_estimate_error_k"] for r in mine])
         late_max = max(r["max_estimate_error_after_20min_k"] for r in mine)
@@ -158,6 +160,8 @@ def report(rows: list[dict[str, Any]], draws: int) -> None:
             f"{label:10s} {len(mine):4d} | {dt_max:8.2f} K {dt_p95:7.2f} K | {err_max:7.2f} K "
             f"{err_p95:6.2f} K {late_max:8.2f} K | {flagged:8d} {done:5d}"
         )
+    if "paper" not in worst or "optimal" not in worst:
+        return
     paired = {(r["draw"], r["line"], r["ambient_c"]): r for r in rows if r["strategy"] == "paper"}
     above = [
         r
@@ -186,6 +190,11 @@ def main() -> None:
         default=None,
         help="every parameter's half-width instead (e.g. 0.02: robots inside ±2 %%, where "
         "model_mismatch should stay quiet)",
+    )
+    p.add_argument(
+        "--strategies",
+        default=",".join(STRATEGIES),
+        help="comma-separated, of optimal,paper (default: %(default)s)",
     )
     p.add_argument("--out", default=None, help="write every run's figures here (JSON)")
     args = p.parse_args()

@@ -57,15 +57,16 @@ class MismatchSettings:
     a slow bias does not inflate. ``model_mismatch`` is raised when |t| ≥ ``t_threshold`` and
     the mean is at least ``min_bias`` (in innovation σ) off zero. At 5.0 with 19 degrees of
     freedom a test's two-sided false-alarm probability is 7.9e-5 (Student's t); one test per
-    batch gives at most 4.7e-3 false alarms per motor-hour (a union bound; the overlapping
-    windows are strongly correlated, and the filter's innovations are negatively correlated,
-    which makes σ̂ overestimate the batch means' spread: on the datasheet robot |t| stays
-    below 1 on the reference mission)."""
+    batch (30 an hour) gives at most 2.4e-3 false alarms per motor-hour (a union bound; the
+    overlapping windows are strongly correlated, and the filter's innovations are negatively
+    correlated, which makes σ̂ overestimate the batch means' spread: on the datasheet robot
+    |t| stays below 1 on the reference mission, on ±2 % robots below 2, and the bias below
+    0.005 σ, half ``min_bias``)."""
 
-    batch_s: float = 60.0
+    batch_s: float = 120.0
     batches: int = 20
     t_threshold: float = 5.0
-    min_bias: float = 0.025
+    min_bias: float = 0.01
     min_batch_samples: int = 10
 
     def __post_init__(self) -> None:
