@@ -34,8 +34,9 @@ def test_white_innovations_raise_nothing_and_a_bias_raises_once() -> None:
     assert [e.kind for e in events] == [EventKind.MODEL_MISMATCH]  # once, latched
     assert events[0].data["motor"] == "rear" and "rear motor" in events[0].detail
     assert "warmer" in events[0].detail
-    # not before the window (20 batches of 60 s) is full
-    assert events[0].time_s >= 20 * 60.0
+    # not before the window (20 batches of 120 s) is full
+    settings = MismatchSettings()
+    assert events[0].time_s >= settings.batches * settings.batch_s
 
 
 def test_batch_means_t_and_settings() -> None:
