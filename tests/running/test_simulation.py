@@ -445,3 +445,20 @@ def test_each_strategy_runs_with_its_own_estimator_under_auto(reference_mission)
         simulate(mission, "optimal", estimator="paper-mapping").metadata["estimator"]
         == "PaperMappingEstimator"
     )
+
+
+def test_a_run_says_what_it_assumed(reference_runs, tmp_path: Path):
+    """The metadata (and so summary.json) names the wire, the weather, the housing model and
+    the robot a run used (issue 24 item 4): the reference mission rides its ledger's catenary
+    in a constant ambient with the datasheet's housing resistance; a generated mission on the
+    default wire model rides the loaded wire."""
+    assumed = reference_runs["paper"].metadata["assumed"]
+    assert set(assumed) == {"wire_model", "weather", "housing_model", "robot_file", "plant_robot"}
+    assert "unloaded" in assumed["wire_model"]
+    assert assumed["weather"].startswith("constant ambient 38 °C, still air")
+    assert "datasheet's R_th2" in assumed["housing_model"]
+    assert assumed["robot_file"].startswith("default (")
+    mission = make_mission(tmp_path, [("1", 300.0, 300.0), ("2", None, 290.0)])
+    loaded = simulate(mission, "servo").metadata["assumed"]
+    assert mission.config.line_model == "loaded" and "loaded" in loaded["wire_model"]
+    assert loaded["weather"].startswith("constant ambient 25 °C")

@@ -9,7 +9,8 @@ Files written by :func:`write_run`:
 - ``trace.csv``, ``trace.parquet``: one row per recorded step, one column per signal (the
   Parquet file where pyarrow is installed: the ``report`` extra has it, the lean ``demo`` extra
   does not);
-- ``summary.json``: ``{"summary", "events", "audit", "metadata"}``;
+- ``summary.json``: ``{"summary", "events", "audit", "metadata"}`` (the metadata's ``assumed``:
+  the wire, weather, housing model and robots the run used);
 - ``events.json``: the events alone; ``audit.json``: the energy audit alone [Wh].
 
 JSON never contains NaN or infinity: non-finite numbers are written as ``null``.

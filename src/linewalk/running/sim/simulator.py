@@ -333,4 +333,33 @@ def _metadata(
         "tower_positions_m": list(line.tower_arc_positions_m),
         "max_speed_m_per_s": robot.max_speed_m_per_s,
         "speed_tolerance": speed_tolerance,
+        "assumed": assumptions(mission, air),
+    }
+
+
+def assumptions(mission: Mission, air: MotorAir | None) -> dict[str, str]:
+    """What a run assumed, in words (issue 24): the wire it rode, the weather on the motors, the
+    housing-to-air model, the robot file the controller was given and the plant's robot."""
+    cfg, robot = mission.config, mission.robot
+    if air is None:
+        weather = f"constant ambient {cfg.ambient_temperature_c:g} °C, still air, no sun"
+        housing = (
+            "the datasheet's R_th2 (the motor on its test plate) × "
+            f"{robot.housing_ambient_thermal_resistance_factor:g} (the robot file's "
+            "housing_ambient_thermal_resistance_factor)"
+        )
+    else:
+        weather = air.weather.source
+        housing = f"the housing model in wind and sun ({robot.housing!r} housing, CIGRE TB 601)"
+    wire = {
+        "loaded": "the wire bending under the robot (loaded)",
+        "unloaded": "the ledger's catenary (unloaded)",
+    }.get(cfg.line_model, cfg.line_model)
+    own, plant_robot = mission.robot_names()
+    return {
+        "wire_model": wire,
+        "weather": weather,
+        "housing_model": housing,
+        "robot_file": f"{cfg.robot} ({own})",
+        "plant_robot": plant_robot,
     }
