@@ -43,6 +43,7 @@ WIRE_ALARMS_V1 = (
     "powered_braking",
     "above_rating",
     "departure_check",
+    "model_mismatch",  # issue 22: appended (the robot is not its model)
 )
 WIRE_BINDINGS_V1 = (
     "",

@@ -83,6 +83,7 @@ ALARM_KINDS: tuple[EventKind, ...] = (
     EventKind.POWERED_BRAKING,
     EventKind.ABOVE_RATING,
     EventKind.DEPARTURE_CHECK,
+    EventKind.MODEL_MISMATCH,
 )
 
 

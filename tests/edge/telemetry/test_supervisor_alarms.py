@@ -59,3 +59,43 @@ def test_runtime_reports_the_check_and_the_halt(tmp_path: Path):
     assert last["speed_m_per_s"] == 0.0 and last["mode"] == "hold"
     assert abs(last["position_m"] - halt["position_m"]) < 0.1
     assert "overspeed" not in kinds and "battery_empty" not in kinds
+
+
+@pytest.mark.slow
+def test_a_model_mismatch_reaches_the_ground_as_an_alarm(tmp_path: Path):
+    """On a robot whose motors are 20 % off their datasheet in opposite directions the observer's
+    model_mismatch (issue 22) is an alarm of the robot's telemetry, naming the motor; on the
+    datasheet robot none is sent."""
+    import dataclasses
+
+    from linewalk.core.mission import PlantRobot, load_mission
+    from linewalk.core.params.mismatch import scaled_motor
+
+    root = Path(__file__).resolve().parents[3]
+    mission = load_mission(root / "examples" / "reference-114-119.toml")
+    mission = dataclasses.replace(
+        mission, config=mission.config.model_copy(update={"estimator": "observer"})
+    )
+    mismatched = dataclasses.replace(
+        mission,
+        plant=PlantRobot(
+            mission.robot,
+            scaled_motor(mission.front_motor, dict.fromkeys(("R_th1", "R_th2", "C_w", "C_s"), 1.2)),
+            scaled_motor(mission.rear_motor, dict.fromkeys(("R_th1", "R_th2", "C_w", "C_s"), 0.8)),
+            mission.gearhead,
+        ),
+    )
+    found = {}
+    for name, m in (("datasheet", mission), ("mismatched", mismatched)):
+        box = Outbox(str(tmp_path / f"{name}.db"), fsync="normal")
+        RobotRuntime(m, SimHardware(m), box, "r1", strategy="paper", speedup=0).run()
+        records = [json.loads(p.body) for p in box.pending(0, 1_000_000)]
+        for record in records:
+            validate_record(record)
+        found[name] = [
+            r["reason"] for r in records if r["kind"] == "alarm" and r["alarm"] == "model_mismatch"
+        ]
+    assert found["datasheet"] == []
+    assert len(found["mismatched"]) == 2
+    assert any("front" in r for r in found["mismatched"])
+    assert any("rear" in r for r in found["mismatched"])

@@ -161,13 +161,32 @@ class RuntimeRecords:
         robot = self.mission.robot
         if self._edge("overspeed", m.speed_m_per_s > robot.max_speed_m_per_s):
             alarm(EventKind.OVERSPEED, f"{m.speed_m_per_s:.2f} m/s > {robot.max_speed_m_per_s} m/s")
+        out += self._pending_alarms(pos)
+        return out
+
+    def _pending_alarms(self, pos: float) -> list[tuple[str, dict[str, Any], float]]:
+        """What the supervisor, the board (at ``pos``), the estimator and the strategy reported
+        since the last step: alarms where the telemetry carries them, logged otherwise."""
+        out = []
+
+        def alarm(kind: EventKind, reason: str, position_m: float) -> None:
+            out.append(alarm_item(kind, reason, position_m, self.t_s))
+
         for ev in self.controller.supervisor.pop_events():  # escalations and halts
-            out.append(alarm_item(ev.kind, ev.detail, ev.position_m, self.t_s))
+            alarm(ev.kind, ev.detail, ev.position_m)
         board = getattr(getattr(self, "hardware", None), "faults", None)
         for text in board.pop_new() if isinstance(board, FaultLog) else ():
             # the board's own faults (a flange sensor's CRC, a winding probe's reading): the
             # controller handles the missing values; the ground is told once per source
-            alarm(EventKind.HARDWARE_FAULT, text)
+            alarm(EventKind.HARDWARE_FAULT, text, pos)
+        estimated = getattr(getattr(self, "estimator", None), "pop_events", None)
+        for ev in estimated() if estimated is not None else ():
+            # the estimator's own: a model mismatch is an alarm (the robot is not its model),
+            # the rest (the housing adaptation's range) is logged
+            if ev.kind in ALARM_KINDS:
+                alarm(ev.kind, ev.detail, ev.position_m)
+            else:
+                log.warning("%s at %.1f m: %s", ev.kind, ev.position_m, ev.detail)
         own = getattr(self.controller.inner, "pop_events", None)
         for ev in own() if own is not None else ():
             # a strategy's own events (planner_fallback) are not alarms of the v1 schema: logged
