@@ -30,39 +30,24 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     limit and the ΔT bound held (perfect knowledge, a CasADi/IPOPT trajectory optimisation)."""
     import csv
 
-    from linewalk.control.optimal.offline import offline_optimum
+    from linewalk.running.planning.plan import plan_mission
 
     mission = load_mission(args.mission)
-    bound = (
-        mission.config.optimal.temperature_difference_bound_k
-        if args.bound_k is None
-        else args.bound_k
-    )
-    from linewalk.running.planning.check import check_mission
-
-    # what the supervisor will do on this line, from the same check as `linewalk check`
-    check = check_mission(
-        mission, ambient_c=args.ambient_c, strategy="offline-optimum", simulate_run=False
-    )
-    halts = [st for st in check.of_kind("cannot_proceed") if st.reached]
-    if halts and halts[0].data.get("halt_m", 0.0) <= 0.0:
-        for line in check.lines():
+    # what the supervisor will do on this line (the same check as `linewalk check`), then the
+    # optimum (linewalk.plan)
+    plan = plan_mission(mission, ambient_c=args.ambient_c, bound_k=args.bound_k, grid_m=args.grid_m)
+    result = plan.optimum
+    if result is None:
+        for line in plan.check.lines():
             print(f"  check: {line}")
-        print(
-            "linewalk plan: nothing to plan: the robot cannot leave the first tower",
-            file=sys.stderr,
-        )
+        print(f"linewalk plan: {plan.status}", file=sys.stderr)
         return EXIT_PLAN_INFEASIBLE
-    result = offline_optimum(mission, args.ambient_c, bound, args.grid_m)
-    summary = result.summary()
-    status = result.status(mission.line)
-    summary["status"] = status
-    summary["feasible"] = not result.infeasibilities(mission.line)
+    summary = plan.summary()
     width = max(len(k) for k in summary)
     for key, value in summary.items():
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"  {key:<{width}}  {shown}")
-    for line in check.lines():
+    for line in plan.check.lines():
         print(f"  check: {line}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -74,18 +59,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         for i in range(length):
             writer.writerow([f"{v[i]:.6g}" if i < len(v) else "" for v in columns.values()])
     (out / "plan.json").write_text(
-        json.dumps(
-            {
-                **summary,
-                "infeasible": result.infeasibilities(mission.line),
-                "bound_not_held": result.bound_exceptions(mission.line),
-                "check": check.to_dict(),
-            },
-            indent=2,
-            ensure_ascii=False,
-        )
-        + "\n",
-        encoding="utf-8",
+        json.dumps(plan.to_dict(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
     )
     if not args.no_plots:
         from linewalk.edge.io.plots.plan import plot_plan
@@ -94,8 +68,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         setting = RunSetting.of(mission)
         plot_plan(result, mission.line, out / "plan.png", setting, mission.config.name)
     print(f"written to {out}")
-    if not summary["feasible"]:
-        print(f"linewalk plan: the plan is not feasible: {status}", file=sys.stderr)
+    if not plan.feasible:
+        print(f"linewalk plan: the plan is not feasible: {plan.status}", file=sys.stderr)
         return EXIT_PLAN_INFEASIBLE
     return EXIT_OK
 
