@@ -136,7 +136,6 @@ def _strategy_list(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from linewalk.control.assemble import strategy_entry
     from linewalk.edge.io.report import format_comparison_table, write_compare_report
     from linewalk.running.sim.compare import strategy_names
     from linewalk.running.sim.simulator import simulate
@@ -144,9 +143,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     names = _strategy_list(args.strategies)
     mission = _load(args)
     ambient = run_ambient_c(mission.config, args.ambient_c, "--ambient-c")
-    for name in names:  # fail on a misspelt name before spending time on the others
-        strategy_entry(name)
-    strategy_names(names)  # and on a strategy whose library is not installed (the demo's)
+    # fail on a misspelt name, or a strategy whose library is not installed (the demo's), before
+    # spending time on the others
+    strategy_names(names)
     out = Path(args.out)
     results: dict[str, SimulationResult] = {}
     for name in names:
