@@ -124,7 +124,7 @@ def build_route(
     braking, speed, demand, sf, sr, split = loads
     halt = math.inf
     if supervisor is not None:
-        halt = _supervised(line, model, supervisor, adhesion_coefficient, edges, loads)
+        halt = _supervised(line, model, supervisor, adhesion_coefficient, edges, slopes, loads)
     length = np.diff(edges)
     omega = dt.motor_speed_per_speed_rad_per_m * speed
     return Route(
@@ -218,15 +218,16 @@ def _supervised(
     supervisor: SupervisorParams,
     adhesion_coefficient: float,
     edges: np.ndarray,
+    slopes: np.ndarray,
     loads: _Loads,
 ) -> float:
-    """Apply the supervisor's speed envelope for the route's speeds (in place on ``loads``):
+    """Apply the supervisor's speed envelope for the route's speeds (in place on ``loads``; the
+    segments between ``edges``, ``slopes`` at their middles):
     where it brakes with the servo amplifiers the route is a servo segment; the position where
     the robot halts [m] (inf: nowhere)."""
     braking, speed, demand, sf, sr, split = loads
     n = len(speed)
     mids = 0.5 * (edges[:-1] + edges[1:])
-    slopes = line.profile(mids).slope_angle_rad
     env = supervisor_envelope(
         line,
         model,
