@@ -185,12 +185,47 @@ class ServoAmplifierParams(Record):
 
 
 class BrakeChopperParams(Record):
-    """Rear channel: R_Z switched in series with the motor by a plain PWM switch (no freewheel)."""
+    """Rear channel: R_Z switched in series with the motor by a plain PWM switch (no freewheel).
+
+    The ``resistor_*`` fields are R_Z's lumped thermal node (:mod:`linewalk.core.models.brake_resistor`).
+    Their defaults, which a robot file without them gets, are a 50 W aluminium-housed wirewound
+    resistor (TE HSA50 / Arcol HS50 style) mounted in free air: 20 W free-air rating derating to
+    zero at 200 °C gives R_th = (200 − 25)/20 = 8.75 K/W; docs/models.md lists the figures."""
 
     resistance_ohm: Positive
     pwm_frequency_hz: Positive
     resistor_power_rating_w: Positive
     max_duty: Fraction = 0.98
+    resistor_thermal_resistance_k_per_w: Positive = 8.75
+    """the resistor to the air as mounted (free air: (200 − 25 °C)/20 W)"""
+    resistor_heat_capacity_j_per_k: Positive = 40.0
+    """ESTIMATE: ~45 g of aluminium housing, ceramic former and wire (~0.9 J/(g·K))"""
+    resistor_temperature_coefficient_per_k: Annotated[
+        float, Field(ge=-1.0e-3, le=1.0e-3, allow_inf_nan=False)
+    ] = 1.0e-4
+    """α of R_Z(T) = R_25·(1 + α·(T − 25 °C)); Arcol HS: 100 ppm/K standard below 1 kΩ"""
+    resistor_max_temperature_c: Finite = 200.0
+    """the hottest the resistor may run: where its dissipation derates to zero (datasheet)"""
+    resistance_follows_temperature: bool = False
+    """True: the plant's chopper uses R_Z(T) (its figures change); False: R_Z = R_25"""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> BrakeChopperParams:
+        check(
+            RESISTOR_LIMIT_RANGE_C[0]
+            < self.resistor_max_temperature_c
+            <= RESISTOR_LIMIT_RANGE_C[1],
+            "resistor_max_temperature_c",
+            self.resistor_max_temperature_c,
+            f"above {RESISTOR_LIMIT_RANGE_C[0]:g} °C (the resistance's reference temperature) and"
+            f" at most {RESISTOR_LIMIT_RANGE_C[1]:g} °C (aluminium-housed wirewound resistors"
+            " derate to zero at 200-250 °C)",
+        )
+        return self
+
+
+#: the band a brake resistor's temperature limit must lie in [°C]
+RESISTOR_LIMIT_RANGE_C = (25.0, 350.0)
 
 
 class FlangeSensorParams(Record):
