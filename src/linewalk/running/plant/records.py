@@ -71,6 +71,8 @@ class PlantState:
     winding_reading_rear_c: float = math.nan
     winding_reading_time_s: float = -math.inf
     next_winding_reading_s: float = -math.inf
+    #: the rear chopper's brake resistor R_Z (linewalk.core.models.brake_resistor)
+    brake_resistor_c: float = math.nan
 
 
 @dataclass(slots=True)

@@ -23,6 +23,7 @@ from typing import NamedTuple
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
 from linewalk.core.interface import Command, Measurement, Mode
 from linewalk.core.line.section import LineSection
+from linewalk.core.models import brake_resistor
 from linewalk.core.models.battery import charge_acceptance_power_w
 from linewalk.core.models.channels import (
     ChopperWaveform,
@@ -82,7 +83,9 @@ class SimulatedPlant(PlantBooks):
             state_of_charge=robot.battery.initial_state_of_charge,
             sensor_lag_front_c=t0,
             sensor_lag_rear_c=t0,
+            brake_resistor_c=t0,
         )
+        self._resistor = brake_resistor.node_of(robot.brake_chopper)
         self.last = StepFlows()
         self._rng = random.Random(seed)
         g = drivetrain.gearhead
@@ -230,7 +233,7 @@ class SimulatedPlant(PlantBooks):
         speed (current ∝ v) and so the force per speed; the friction adds its own."""
         rear, chop = self.dt.rear, self.dt.robot.brake_chopper
         duty = min(max(command.rear_duty, 0.0), chop.max_duty)
-        loop = r_rear + chop.resistance_ohm
+        loop = r_rear + self._resistance_z_ohm()
         wave = chopper_waveform(duty, rear.inductance_h / loop, 1.0 / chop.pwm_frequency_hz)
         k2 = rear.torque_constant_n_m_per_a
         peak_per_v = k2 * self._w_per_v / loop
@@ -292,7 +295,7 @@ class SimulatedPlant(PlantBooks):
         wave, peak_per_v = chopper.wave, chopper.peak_per_speed
         rms_sq_int = wave.rms_sq_per_peak_sq * peak_per_v * peak_per_v * int_v2  # ∫I_rms² dt
         fl.copper_loss_rear_j += r_rear * rms_sq_int
-        resistor_j = chop.resistance_ohm * rms_sq_int
+        resistor_j = self._resistance_z_ohm() * rms_sq_int
         fl.brake_resistor_j += resistor_j
         fl.snubber_j += (
             0.5
@@ -302,6 +305,14 @@ class SimulatedPlant(PlantBooks):
             * int_v2
         )
         return rms_sq_int, resistor_j
+
+    def _resistance_z_ohm(self) -> float:
+        """R_Z at the step's start: R_Z(T) where the robot says it follows its temperature,
+        else R_25."""
+        chop = self.dt.robot.brake_chopper
+        if not chop.resistance_follows_temperature:
+            return chop.resistance_ohm
+        return brake_resistor.resistance_ohm(self._resistor, self.state.brake_resistor_c)
 
     def _charge_limited_current_a(self, emf: float, r_front: float) -> float:
         """Front current at which the battery's charge acceptance is reached [A]."""

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Measurement
 from linewalk.core.line.section import LineSection
-from linewalk.core.models import thermal, thermometer
+from linewalk.core.models import brake_resistor, thermal, thermometer
 from linewalk.core.models.battery import (
     open_circuit_voltage_v,
     state_of_charge_after,
@@ -34,6 +34,7 @@ class PlantBooks:
     ambient_c: float
     air: MotorAir | None
     _rng: random.Random
+    _resistor: brake_resistor.ResistorNode
     _w_per_v: float
     _pending_battery_j: float
     _last_voltage_v: float
@@ -137,6 +138,16 @@ class PlantBooks:
         )
         s.winding_rear_c, s.housing_rear_c = res.winding_temperature_c, res.housing_temperature_c
         out.flows.copper_loss_rear_j = res.copper_loss_j
+        self._resistor_heat(out, h, t_s)
+
+    def _resistor_heat(self, out: StepFlows, h: float, t_s: float) -> None:
+        """The brake resistor's node over the step: the chopper's dissipation of the step held,
+        the air's temperature at its start as ambient (no sun, no wind: the part sits inside
+        the robot's body)."""
+        air_c = self.ambient_c if self.air is None else self.air.ambient_c(t_s)
+        self.state.brake_resistor_c = brake_resistor.step_power_c(
+            self._resistor, self.state.brake_resistor_c, out.power_brake_resistor_w, air_c, h
+        )
 
     def _network(
         self,

@@ -70,6 +70,7 @@ SIGNAL_UNITS = {
     "battery_voltage_v": "V",
     "power_to_battery_w": "W",
     "power_brake_resistor_w": "W",
+    "brake_resistor_temperature_c": "°C",
     "escalation_code": _codes_text("escalation_code"),
     "binding": "text",
 }
@@ -109,6 +110,7 @@ SIGNAL_DESCRIPTIONS = {
     "battery_voltage_v": "the battery's terminal voltage as measured",
     "power_to_battery_w": "chemical power into the battery (> 0 charging)",
     "power_brake_resistor_w": "power dissipated in the rear brake resistor",
+    "brake_resistor_temperature_c": "true temperature of the rear brake resistor R_Z (the plant's)",
     "escalation_code": "the supervisor's escalation beyond unpowered braking within rating",
     "binding": "which limit shaped the command (docs/glossary.md), empty if none",
 }
@@ -186,6 +188,7 @@ class Recorder:
                 measurement.battery_voltage_v,
                 last.power_to_battery_w,
                 last.power_brake_resistor_w,
+                st.brake_resistor_c,
                 escalation,
             )
         )

@@ -165,6 +165,7 @@ class SimulationResult:
             "peak_winding_temperature_rear_c": float(np.max(s["winding_temperature_rear_c"])),
             "peak_housing_temperature_front_c": float(np.max(s["housing_temperature_front_c"])),
             "peak_housing_temperature_rear_c": float(np.max(s["housing_temperature_rear_c"])),
+            "peak_brake_resistor_temperature_c": float(np.max(s["brake_resistor_temperature_c"])),
             "max_abs_winding_temperature_difference_k": float(np.max(np.abs(diff))),
             "final_abs_winding_temperature_difference_k": float(abs(diff[-1])),
             "energy_to_battery_wh": joules_to_wh(self.audit.recovered_j),
