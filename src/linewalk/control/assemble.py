@@ -23,11 +23,13 @@ from typing import TYPE_CHECKING
 
 from linewalk.control.braking import BrakingModel
 from linewalk.control.controller import BrakingPolicy, MissionController, StrategyController
+from linewalk.control.estimation.brake_resistor import BrakeResistorEstimator
 from linewalk.control.estimation.estimators import PaperMappingEstimator
 from linewalk.control.estimation.observer import WindingObserver
 from linewalk.control.optimal.controller import build_optimal_controller
 from linewalk.control.optimal.offline import build_offline_controller
 from linewalk.control.safety.envelope import EnvelopeMap, supervisor_envelope
+from linewalk.control.safety.resistor_guard import ResistorGuard
 from linewalk.control.safety.supervised import Supervised
 from linewalk.control.safety.supervisor import Supervisor
 from linewalk.control.strategies import NaturalSplitPolicy, PaperPolicy
@@ -244,9 +246,9 @@ def supervise(inner: StrategyController, setup: ControllerSetup) -> Supervised:
     mission = setup.mission
     model = setup.braking_model()
     envelope = mission_envelope(mission, model, getattr(inner, "route", None))
-    supervisor = Supervisor(
-        envelope, model, mission.config.supervisor, setup.period_s, mission.line
-    )
+    params = mission.config.supervisor
+    resistor = ResistorGuard(BrakeResistorEstimator(model.dt), model, params, setup.period_s)
+    supervisor = Supervisor(envelope, model, params, setup.period_s, mission.line, resistor)
     return Supervised(inner, supervisor)
 
 

@@ -47,6 +47,9 @@ class EventKind(enum.StrEnum):
     #: goes on; not a sensor fault, which the fault monitor flags)
     MODEL_MISMATCH = "model_mismatch"
     PLANNER_FALLBACK = "planner_fallback"
+    #: the supervisor's estimate of the brake resistor's temperature nears its limit: more
+    #: braking to the front, then powered braking, then a stop to cool (control/safety/resistor_guard.py)
+    BRAKE_RESISTOR_HOT = "brake_resistor_hot"
     #: the robot runtime's own
     OPERATOR_STOP = "operator_stop"
     OPERATOR_RESUME = "operator_resume"
@@ -84,6 +87,7 @@ ALARM_KINDS: tuple[EventKind, ...] = (
     EventKind.ABOVE_RATING,
     EventKind.DEPARTURE_CHECK,
     EventKind.MODEL_MISMATCH,
+    EventKind.BRAKE_RESISTOR_HOT,
 )
 
 
@@ -118,6 +122,8 @@ class Binding(enum.StrEnum):
     CANNOT_PROCEED = "cannot_proceed"
     BATTERY_RESERVE = "battery_reserve"
     SERVO_START = "servo_start"
+    #: the supervisor's brake-resistor guard reshaped the command (control/safety/resistor_guard.py)
+    BRAKE_RESISTOR = "brake_resistor"
 
 
 class InfeasibleReason(enum.StrEnum):

@@ -55,6 +55,7 @@ from typing import Any
 
 from linewalk.control.braking import BrakingModel, previewed
 from linewalk.control.safety.envelope import MEANS_NAMES, EnvelopeMap, Means
+from linewalk.control.safety.resistor_guard import ResistorGuard
 from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.control.safety.supervisor_records import (
     BLIND_STOP_FACTOR,
@@ -94,8 +95,11 @@ class Supervisor:
         params: SupervisorParams,
         period_s: float,
         line: LineSection | None = None,
+        resistor: ResistorGuard | None = None,
     ) -> None:
         self.envelope = envelope
+        #: the brake resistor's guard (control/safety/resistor_guard.py; None: not guarded)
+        self.resistor = resistor
         self.line = line  # the ledger, for the slope of the coming step (None: as measured)
         self.model = model
         self.unrated = BrakingModel(
@@ -228,7 +232,11 @@ class Supervisor:
         thermal: SafetyState,
     ) -> Command:
         """The command that goes to the actuators this period."""
+        if self.resistor is not None:
+            self.resistor.observe(m, est, self._emit)
         out = self._guard(t_s, m, est, command, thermal)
+        if self.resistor is not None:
+            self.resistor.applied(out)
         self._speed_prev = max(m.speed_m_per_s, 0.0)
         self._braking_steps = self._braking_steps + 1 if out.mode is Mode.BRAKE else 0
         return out
@@ -263,7 +271,10 @@ class Supervisor:
         if thermal is not SafetyState.RUN or command.binding == Binding.THERMAL_STOP:
             self._leave_escalation()
             return command  # the thermal stop-and-cool: already braking to standstill
-        return self._escalate(t_s, m, est, command, k)
+        out = self._escalate(t_s, m, est, command, k)
+        if self.resistor is None:
+            return out
+        return self.resistor.apply(m, est, out, self.envelope.reference_at(k)[0])
 
     def _stop_before_beyond(self, m: Measurement, k: int) -> Command | None:
         """Before a stretch the robot cannot pass: brake to a halt in time (with the lead of

@@ -58,6 +58,33 @@ class SupervisorParams(Record):
     battery_reserve_factor: float = Field(default=1.25, ge=1.0, allow_inf_nan=False)
     battery_reserve_hold_s: float = Field(default=1800.0, ge=0.0, allow_inf_nan=False)
     """the reserve also keeps the auxiliaries running this long while the robot waits [s]"""
+    # the brake resistor's guard (control/safety/resistor_guard.py): its estimate of R_Z's
+    # temperature this close below the robot's resistor_max_temperature_c [K]
+    brake_resistor_front_margin_k: float = Field(default=30.0, gt=0.0, allow_inf_nan=False)
+    """... moves braking to the front (λ up) [K]"""
+    brake_resistor_powered_margin_k: float = Field(default=15.0, gt=0.0, allow_inf_nan=False)
+    """... brakes with the servo amplifiers instead of the chopper [K]"""
+    brake_resistor_stop_margin_k: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
+    """... stops and holds until it has cooled [K]"""
+
+    @model_validator(mode="after")
+    def _resistor_margins(self) -> SupervisorParams:
+        check(
+            self.brake_resistor_front_margin_k > self.brake_resistor_powered_margin_k,
+            "brake_resistor_front_margin_k",
+            self.brake_resistor_front_margin_k,
+            "above brake_resistor_powered_margin_k = "
+            f"{self.brake_resistor_powered_margin_k:g} K (the guard moves braking to the front"
+            " before it brakes powered)",
+        )
+        check(
+            self.brake_resistor_powered_margin_k > self.brake_resistor_stop_margin_k,
+            "brake_resistor_powered_margin_k",
+            self.brake_resistor_powered_margin_k,
+            f"above brake_resistor_stop_margin_k = {self.brake_resistor_stop_margin_k:g} K (it"
+            " brakes powered before it stops)",
+        )
+        return self
 
 
 #: absolute slack on the speed tolerance [m/s] (sensor resolution at low speed)
