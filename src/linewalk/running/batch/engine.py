@@ -36,6 +36,10 @@ HANDED_BACK = {
     L.STATUS_BUDGET: "longer than the kernel's step budget",
     L.STATUS_EVENTS: f"more than {EVENT_CAPACITY} events",
     L.STATUS_NOT_FINITE: "a temperature that is not finite",
+    L.STATUS_RESISTOR: (
+        "the brake resistor nears the supervisor's guard (control/safety/resistor_guard.py,"
+        " not in the kernel)"
+    ),
 }
 _KERNEL: CompiledModule | None = None
 
@@ -168,6 +172,7 @@ def _summary(
         "peak_winding_temperature_rear_c": float(x[L.X_PEAK_TWR]),
         "peak_housing_temperature_front_c": float(x[L.X_PEAK_TSF]),
         "peak_housing_temperature_rear_c": float(x[L.X_PEAK_TSR]),
+        "peak_brake_resistor_temperature_c": float(x[L.X_PEAK_TBR]),
         "max_abs_winding_temperature_difference_k": float(x[L.X_MAX_DIFF]),
         "final_abs_winding_temperature_difference_k": float(abs(x[L.X_TWF] - x[L.X_TWR])),
         "energy_to_battery_wh": joules_to_wh(audit.recovered_j),

@@ -9,6 +9,7 @@ from linewalk.core.models.battery import (
     open_circuit_voltage_v,
     state_of_charge_after,
 )
+from linewalk.core.models.brake_resistor import held_power_step_c
 from linewalk.core.models.channels import (
     battery_current_for_power_a,
 )
@@ -23,6 +24,7 @@ from linewalk.running.batch.layout import (
     E_BATTERY_DISCHARGED,
     E_BATTERY_INTERNAL,
     E_BATTERY_STORED,
+    E_BRAKE_RESISTOR,
     E_COPPER_FRONT,
     E_COPPER_REAR,
     P_AMBIENT,
@@ -38,6 +40,8 @@ from linewalk.running.batch.layout import (
     P_S_RES,
     P_S_TAU,
     P_W_PER_V,
+    P_ZR_C,
+    P_ZR_RTH,
     X_LAGF,
     X_LAGR,
     X_LAST_VOLT,
@@ -49,6 +53,7 @@ from linewalk.running.batch.layout import (
     X_SAMPTF,
     X_SAMPTR,
     X_SOC,
+    X_TBR,
     X_TSF,
     X_TSR,
     X_TWF,
@@ -79,7 +84,8 @@ def battery(p, x, fl, h):
 
 
 def heat(p, x, fl, h, distance, rms_f, rms_r):
-    """PlantBooks._thermal: both networks' exact step (thermal.step)."""
+    """PlantBooks._thermal: both networks' exact step (thermal.step) and the brake
+    resistor's node."""
     w = p[P_W_PER_V] * distance / h
     res = step(front_network(p), x[X_TWF], x[X_TSF], rms_f, p[P_AMBIENT], h, p[P_F_TF] * w)
     x[X_TWF] = res.winding_temperature_c
@@ -89,6 +95,9 @@ def heat(p, x, fl, h, distance, rms_f, rms_r):
     x[X_TWR] = res.winding_temperature_c
     x[X_TSR] = res.housing_temperature_c
     fl[E_COPPER_REAR] = res.copper_loss_j
+    # PlantBooks._resistor_heat: the step's dissipation in R_Z held
+    power = fl[E_BRAKE_RESISTOR] / h
+    x[X_TBR] = held_power_step_c(x[X_TBR], power, p[P_AMBIENT], p[P_ZR_RTH], p[P_ZR_C], h)
 
 
 def sensors(p, x, noise, t_s, h):

@@ -42,6 +42,7 @@ from linewalk.running.batch.layout import (
     P_RUNAWAY_R,
     P_SP_TOL,
     P_TOTAL_M,
+    P_ZR_HANDBACK,
     S_MAX_DIFF,
     S_PEAK_TSF,
     S_PEAK_TSR,
@@ -54,6 +55,7 @@ from linewalk.running.batch.layout import (
     STATUS_ENDED,
     STATUS_EVENTS,
     STATUS_NOT_FINITE,
+    STATUS_RESISTOR,
     STATUS_RUNNING,
     V_BRAKING,
     V_SPEED,
@@ -82,6 +84,7 @@ from linewalk.running.batch.layout import (
     X_MAX_DIFF,
     X_MS_F,
     X_MS_R,
+    X_PEAK_TBR,
     X_PEAK_TSF,
     X_PEAK_TSR,
     X_PEAK_TWF,
@@ -96,6 +99,7 @@ from linewalk.running.batch.layout import (
     X_STATUS,
     X_STEPS,
     X_T,
+    X_TBR,
     X_TSF,
     X_TSR,
     X_TW_BRAKING_STEPS,
@@ -144,6 +148,7 @@ def book_row(x, s, tr, row, dt):
     x[X_PEAK_TSF] = max(x[X_PEAK_TSF], tsf)
     x[X_PEAK_TSR] = max(x[X_PEAK_TSR], tsr)
     x[X_MAX_DIFF] = max(x[X_MAX_DIFF], diff)
+    x[X_PEAK_TBR] = max(x[X_PEAK_TBR], x[X_TBR])
     k = int(x[X_GEO_SPAN])
     s[k, S_PEAK_TWF] = max(s[k, S_PEAK_TWF], twf)
     s[k, S_PEAK_TWR] = max(s[k, S_PEAK_TWR], twr)
@@ -239,6 +244,9 @@ def run_one(p, x, line, nspan, env, nseg, noise, s, ev, tr, fl):  # noqa: C901 (
         book_row(x, s, tr, n + 1, t_new - t)
         if not (math.isfinite(x[X_TWF]) and math.isfinite(x[X_TWR])):
             x[X_STATUS] = STATUS_NOT_FINITE
+            return
+        if x[X_TBR] >= p[P_ZR_HANDBACK]:  # the supervisor's resistor guard is not in the kernel
+            x[X_STATUS] = STATUS_RESISTOR
             return
         if x[X_SOC] <= p[P_B_SOCMIN]:
             emit(x, ev, t_new, EV_BATTERY_EMPTY, pos, span)

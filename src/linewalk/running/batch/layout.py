@@ -100,7 +100,12 @@ P_RUNAWAY_R = 90
 P_MS_WINDOW = 91
 P_N_SPANS = 92
 P_N_SEG = 93
-P_SIZE = 94
+#: the brake resistor's node (core/models/brake_resistor.py) and the temperature at which the
+#: kernel hands a run back (the supervisor's resistor guard is not in the kernel)
+P_ZR_RTH = 94
+P_ZR_C = 95
+P_ZR_HANDBACK = 96
+P_SIZE = 97
 
 X_T = 0
 X_STEPS = 1
@@ -201,7 +206,10 @@ X_GM1_SLOPE = 92
 X_GM1_HOR = 93
 #: energy the robot's weight stores in a loaded wire now [J] (SimulatedPlant._wire_j)
 X_WIRE_J = 94
-X_SIZE = 95
+#: the brake resistor's temperature and its peak over the run [°C]
+X_TBR = 95
+X_PEAK_TBR = 96
+X_SIZE = 97
 
 #: the energy terms of a step or a span, in the order of EnergyFlows' fields
 E_POTENTIAL_RELEASED = 0
@@ -297,6 +305,7 @@ STATUS_BATTERY_RESERVE = 3
 STATUS_BUDGET = 4
 STATUS_EVENTS = 5
 STATUS_NOT_FINITE = 6
+STATUS_RESISTOR = 7
 
 #: event codes: the index of the kind in linewalk.core.vocabulary.RUN_EVENT_KINDS (a test pins them)
 EV_THERMAL_STOP = 0

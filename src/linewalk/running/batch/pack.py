@@ -14,11 +14,14 @@ import numpy as np
 from linewalk.control.assemble import estimator_name, mission_envelope
 from linewalk.control.braking import BrakingModel
 from linewalk.control.safety.envelope import EnvelopeMap, Means
+from linewalk.control.safety.resistor_guard import HYSTERESIS_K as RESISTOR_HYSTERESIS_K
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.line.loaded.section import LoadedSection
 from linewalk.core.mission import Mission
 from linewalk.core.models.battery import open_circuit_voltage_v
 from linewalk.core.models.thermal import time_constants_s
+from linewalk.core.params.records import BrakeChopperParams
+from linewalk.core.params.safety import SupervisorParams
 from linewalk.running.batch import layout as L
 from linewalk.running.batch.scenario import Scenario, scenario_mission
 
@@ -37,6 +40,17 @@ BUDGET_STOPS_S = 4 * 3600.0
 EVENT_CAPACITY = 256
 
 
+def resistor_handback_c(chopper: BrakeChopperParams, supervisor: SupervisorParams) -> float:
+    """The brake resistor's temperature [°C] at which the kernel hands a run back to the
+    reference: the supervisor's resistor guard (not in the kernel) begins at the limit less
+    its front margin on its estimate; the hysteresis below that covers the estimate's error."""
+    return (
+        chopper.resistor_max_temperature_c
+        - supervisor.brake_resistor_front_margin_k
+        - RESISTOR_HYSTERESIS_K
+    )
+
+
 def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None = None) -> str:
     """Why the kernel does not cover this run ("" if it does)."""
     if strategy not in KERNEL_STRATEGIES:
@@ -48,6 +62,8 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
         return "a [plant] robot apart from the controller's (the kernel runs one robot)"
     if mission.config.weather is not None:
         return "a [weather] table (the kernel runs one constant ambient in still air)"
+    if mission.robot.brake_chopper.resistance_follows_temperature:
+        return "a brake resistor whose resistance follows its temperature (the kernel keeps R_25)"
     if envelope is not None and bool(np.any(envelope.means >= int(Means.BEYOND))):
         return "a stretch beyond the robot (cannot_proceed: the supervisor halts before it)"
     return ""
@@ -202,6 +218,8 @@ def _robot_values(dt: Drivetrain) -> dict[str, float]:
         "Z_R": chop.resistance_ohm,
         "Z_FPWM": chop.pwm_frequency_hz,
         "Z_MAXDUTY": chop.max_duty,
+        "ZR_RTH": chop.resistor_thermal_resistance_k_per_w,
+        "ZR_C": chop.resistor_heat_capacity_j_per_k,
         "S_TAU": sensor.time_constant_s,
         "S_PERIOD": sensor.sample_period_s,
         "S_RES": sensor.resolution_k,
@@ -248,6 +266,7 @@ def _run_values(
         "RUNAWAY_R": dt.rear.thermal.runaway_current_a(),
         "MS_WINDOW": math.exp(-h / time_constants_s(dt.front.thermal)[0]),
         "N_SPANS": len(line.spans),
+        "ZR_HANDBACK": resistor_handback_c(robot.brake_chopper, cfg.supervisor),
     }
 
 
@@ -269,7 +288,8 @@ def initial_state(p: np.ndarray, mission: Mission) -> np.ndarray:
         x[getattr(L, f"X_{name}")] = math.nan
     for name in ("SAMPTF", "SAMPTR", "UNPL_UNTIL", "W_FURTHEST"):
         x[getattr(L, f"X_{name}")] = -math.inf
-    for name in ("PEAK_TWF", "PEAK_TWR", "PEAK_TSF", "PEAK_TSR"):
+    x[L.X_TBR] = t0
+    for name in ("PEAK_TWF", "PEAK_TWR", "PEAK_TSF", "PEAK_TSR", "PEAK_TBR"):
         x[getattr(L, f"X_{name}")] = -math.inf
     x[L.X_GEO_SPAN], x[L.X_GEO_ELEV], x[L.X_GEO_SLOPE] = span, elevation, slope
     x[L.X_WIRE_J] = mission.line.wire_energy_at(0.0)
