@@ -112,6 +112,7 @@ class RuntimeRecords:
             "measured_flange_temperature_front_c": _opt(m.flange_temperature_front_c),
             "measured_flange_temperature_rear_c": _opt(m.flange_temperature_rear_c),
             "winding_temperature_difference_k": _opt(difference),
+            "brake_resistor_temperature_c": self._brake_resistor_c(),
             "winding_stop_c": limits.winding_stop_c,
             "flange_stop_c": limits.flange_stop_c,
             "temperature_difference_limit_k": dt_max,
@@ -119,6 +120,11 @@ class RuntimeRecords:
             "battery_voltage_v": _opt(m.battery_voltage_v),
             **self._winding_readings(m),
         }
+
+    def _brake_resistor_c(self) -> float | None:
+        """The supervisor's estimate of the brake resistor's temperature (None: not guarded)."""
+        guard = self.controller.supervisor.resistor
+        return None if guard is None else _opt(guard.temperature_c)
 
     def _winding_readings(self, m: Measurement) -> dict[str, float | None]:
         """The winding thermometer's readings, once: in the first record after they were taken."""

@@ -88,6 +88,16 @@ FIELDS: dict[str, dict[str, FieldSpec]] = {
             )
             for motor in ("front", "rear")
         },
+        # optional within version 1 (robots from before it do not send it)
+        "brake_resistor_temperature_c": FieldSpec(
+            float,
+            "the rear chopper's brake resistor R_Z: the supervisor's estimate on the robot, the "
+            "plant's in a simulated run (null before the first estimate; optional)",
+            _T_LO,
+            _T_HI,
+            nullable=True,
+            required=False,
+        ),
         "winding_temperature_difference_k": float_field(
             "ΔT, estimated front − rear winding", -400.0, 400.0, nullable=True
         ),

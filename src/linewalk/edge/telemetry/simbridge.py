@@ -33,6 +33,7 @@ SIGNAL_MAP: dict[str, str] = {
     "measured_flange_temperature_rear_c": "measured_flange_temperature_rear_c",
     "state_of_charge": "state_of_charge",
     "battery_voltage_v": "battery_voltage_v",
+    "brake_resistor_temperature_c": "brake_resistor_temperature_c",  # the plant's
 }
 MODE_NAMES = {0: "brake", 1: "servo", 2: "hold"}
 SAFETY_NAMES = {0: "run", 1: "stopping", 2: "holding"}

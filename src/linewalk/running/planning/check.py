@@ -10,7 +10,11 @@ Two sources, one answer:
   and needs no simulation;
 - a run of the digital twin with the mission's strategy: where the robot must pause to cool
   (``thermal_stop``, with the predicted peaks), whether the battery lasts (``battery_reserve``
-  where it would not), and the energy figures.
+  where it would not), where the rear chopper's brake resistor R_Z runs within the
+  supervisor's ``brake_resistor_front_margin_k`` of its ``resistor_max_temperature_c`` or
+  above it (``brake_resistor_limit``: the stretch where its guard moves braking to the front,
+  brakes powered or stops; the twin's resistor temperature and the guard's events decide it),
+  and the energy figures.
 
 With a ``[weather]`` forecast the envelope keeps the design point (the worst of the forecast
 over the mission's expected time, whenever the robot gets to a stretch within it), and the twin
@@ -33,6 +37,8 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from linewalk.control.assemble import build_controller, controller_setup
 from linewalk.control.safety.envelope import MEANS_NAMES, Means, Stretch
 from linewalk.core.interface import EventKind
@@ -40,6 +46,7 @@ from linewalk.core.mission import Mission
 from linewalk.core.models.battery import energy_between_j
 from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
+from linewalk.core.vocabulary import Binding
 from linewalk.core.weather.air import STOP_ALLOWANCE, MotorAir, expected_duration_s
 from linewalk.core.weather.forecast import worst_within
 from linewalk.running.sim.result import SimulationResult
@@ -59,11 +66,12 @@ KINDS = (
     "above_rating",
     "powered_braking",
     "thermal_stop",
+    "brake_resistor_limit",
     "cannot_proceed",
     "battery_reserve",
     "encoder_limit",
 )
-NEEDS_HELP = frozenset({"powered_braking", "thermal_stop"})
+NEEDS_HELP = frozenset({"powered_braking", "thermal_stop", "brake_resistor_limit"})
 NOT_FEASIBLE = frozenset({"cannot_proceed", "battery_reserve", "encoder_limit"})
 
 
@@ -338,6 +346,7 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
                 data={"time_s": ev.time_s, "encoder_max_temperature_c": encoder_c},
             )
         )
+    out.extend(_resistor_stretches(mission, run))
     for ev in run.events_of(EventKind.BATTERY_RESERVE):
         out.append(
             CheckStretch(
@@ -347,6 +356,40 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
                 "battery_reserve",
                 ev.detail,
                 data=dict(ev.data),
+            )
+        )
+    return out
+
+
+def _runs_of(flags: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) row of each run of True in ``flags``."""
+    edges = np.diff(np.concatenate(([0], flags.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
+
+
+def _resistor_stretches(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
+    """Where the twin's brake resistor runs within the guard's first margin of its limit (or
+    above it), or the guard reshaped a command: one ``brake_resistor_limit`` stretch each."""
+    s = run.signals
+    limit_c = mission.robot.brake_chopper.resistor_max_temperature_c
+    margin_k = mission.config.supervisor.brake_resistor_front_margin_k
+    temperature = s["brake_resistor_temperature_c"]
+    hot = (temperature >= limit_c - margin_k) | (s["binding"] == Binding.BRAKE_RESISTOR)
+    out = []
+    for first, last in _runs_of(hot):
+        peak = float(temperature[first : last + 1].max())
+        over = peak > limit_c
+        out.append(
+            CheckStretch(
+                float(s["position_m"][first]),
+                float(s["position_m"][last]),
+                _span_name(mission, int(s["span_index"][first])),
+                "brake_resistor_limit",
+                f"the brake resistor reaches {peak:.1f} °C "
+                + (f"above its limit {limit_c:g} °C" if over else f"(limit {limit_c:g} °C)")
+                + f" for {float(s['time_s'][last] - s['time_s'][first]):.0f} s: more braking to"
+                " the front, powered braking or a stop to cool it",
+                data={"peak_brake_resistor_c": peak, "resistor_max_temperature_c": limit_c},
             )
         )
     return out
@@ -371,6 +414,7 @@ def _prediction(mission: Mission, run: SimulationResult) -> dict[str, Any]:
         "peak_winding_temperature_rear_c",
         "peak_housing_temperature_front_c",
         "peak_housing_temperature_rear_c",
+        "peak_brake_resistor_temperature_c",
         "max_abs_winding_temperature_difference_k",
         "energy_to_battery_wh",
         "thermal_stop_count",
