@@ -44,6 +44,7 @@ WIRE_ALARMS_V1 = (
     "above_rating",
     "departure_check",
     "model_mismatch",  # issue 22: appended (the robot is not its model)
+    "brake_resistor_hot",  # issue 24 item 5: appended (the supervisor's resistor guard)
 )
 WIRE_BINDINGS_V1 = (
     "",
@@ -71,6 +72,7 @@ WIRE_BINDINGS_V1 = (
     "cannot_proceed",
     "battery_reserve",
     "servo_start",
+    "brake_resistor",  # issue 24 item 5: appended (the supervisor's resistor guard)
 )
 
 

@@ -100,6 +100,10 @@ def _agree(result, scenario: Scenario) -> None:
     details = [(step, kind, e.detail) for (step, kind), e in zip(want, ref.events, strict=True)]
     assert _details(result) == details, scenario.name
     summary = ref.summary()
+    # the plant's brake resistor node, restated in the kernel (issue 24 item 5)
+    assert result.summary["peak_brake_resistor_temperature_c"] == pytest.approx(
+        summary["peak_brake_resistor_temperature_c"], abs=TEMPERATURE_TOL_K
+    ), scenario.name
     for key in ENERGY_KEYS:
         assert result.summary[key] == pytest.approx(summary[key], rel=ENERGY_REL_TOL, abs=1e-12), (
             scenario.name,

@@ -40,6 +40,14 @@ def test_the_runtime_records_what_the_simulator_records(tmp_path: Path) -> None:
         got = np.array([r[name] for r in telemetry], dtype=float)
         assert np.array_equal(got, s[name][:n], equal_nan=True), name
     assert [r["binding"] for r in telemetry] == [str(b) for b in s["binding"][:n]]
+    # the brake resistor (issue 24 item 5): the robot sends its supervisor's estimate (null in
+    # the record before its first measurement; a record's estimate is its command's, a period
+    # before the plant's row), which follows the plant's temperature
+    resistor = np.array([r["brake_resistor_temperature_c"] for r in telemetry], dtype=float)
+    assert np.isnan(resistor[0])
+    resistor = resistor[1:]
+    assert np.max(np.abs(resistor - s["brake_resistor_temperature_c"][1:n])) < 0.5
+    assert np.max(resistor) > resistor[0] + 1.0  # it warms while the chopper brakes
 
 
 class _Counting:

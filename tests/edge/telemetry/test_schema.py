@@ -239,3 +239,17 @@ def test_one_alarm_vocabulary_with_the_supervisors_new_kinds() -> None:
     assert not msg.rejected and len(msg.records) == len(ALARM_KINDS)
     bad = decode_records(encode_records("r1", BOOT, [{**records[0], "alarm": "cannot_procede"}]))
     assert "expected one of" in bad.rejected[0][1]
+
+
+def test_brake_resistor_temperature_is_optional_within_version_1() -> None:
+    """Issue 24 item 5: the state message may carry the brake resistor's temperature; robots
+    from before it do not send it; an absurd value is refused naming the field."""
+    assert not decode_records(encode_records("r1", BOOT, [telemetry(0)])).rejected
+    new = telemetry(1, brake_resistor_temperature_c=61.5)
+    got = decode_records(encode_records("r1", BOOT, [new])).records[0]
+    assert got["brake_resistor_temperature_c"] == 61.5
+    msg = decode_records(
+        encode_records("r1", BOOT, [telemetry(2, brake_resistor_temperature_c=900.0)])
+    )
+    assert msg.rejected and "brake_resistor_temperature_c = 900.0" in msg.rejected[0][1]
+    assert EventKind.BRAKE_RESISTOR_HOT in ALARM_KINDS

@@ -62,7 +62,8 @@ def kernel_reason(mission: Mission, strategy: str, envelope: EnvelopeMap | None 
         return "a [plant] robot apart from the controller's (the kernel runs one robot)"
     if mission.config.weather is not None:
         return "a [weather] table (the kernel runs one constant ambient in still air)"
-    if mission.robot.brake_chopper.resistance_follows_temperature:
+    robot = getattr(mission, "robot", None)
+    if robot is not None and robot.brake_chopper.resistance_follows_temperature:
         return "a brake resistor whose resistance follows its temperature (the kernel keeps R_25)"
     if envelope is not None and bool(np.any(envelope.means >= int(Means.BEYOND))):
         return "a stretch beyond the robot (cannot_proceed: the supervisor halts before it)"
