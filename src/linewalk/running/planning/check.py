@@ -27,7 +27,8 @@ has the reasoning.
 ``linewalk check`` prints it and writes ``check.json``; the robot runtime runs it before it
 moves, ``linewalk plan`` and ``linewalk simulate`` report it, and the benchmarks use it to
 leave out what no strategy can do. Exit codes: :data:`EXIT_FEASIBLE` (0),
-:data:`EXIT_NEEDS_HELP` (3: feasible only with powered braking or thermal stops) and
+:data:`EXIT_NEEDS_HELP` (3: feasible only with powered braking, thermal stops or the brake
+resistor's guard) and
 :data:`EXIT_NOT_FEASIBLE` (4).
 """
 

@@ -76,6 +76,7 @@ STRETCH_COLOURS = {
     "powered_braking": "#f77f00",
     "cannot_proceed": HALT_COLOUR,
     "battery_reserve": "#6a040f",
+    "brake_resistor_limit": "#9d4edd",
 }
 
 
