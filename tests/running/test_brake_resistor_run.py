@@ -139,3 +139,13 @@ def test_the_batch_kernel_hands_the_long_descent_back(descent) -> None:
     assert result.summary["peak_brake_resistor_temperature_c"] == pytest.approx(
         guarded.summary()["peak_brake_resistor_temperature_c"], abs=1e-9
     )
+
+
+def test_the_invariants_flag_the_unguarded_resistor_and_pass_the_guarded_run(descent) -> None:
+    from linewalk.running.planning.verify import violations
+
+    mission, unguarded, guarded = descent
+    found = [v for v in violations(mission, unguarded) if v.invariant == "temperatures"]
+    assert found and "brake resistor" in found[0].detail and "limit 150 °C" in found[0].detail
+    check = check_mission(mission, ambient_c=AMBIENT_C, run=guarded)
+    assert not violations(mission, guarded, check)

@@ -5,14 +5,14 @@ and what a user can assert on their own runs (:func:`violations`):
 
 - ``speed``: the robot never exceeds 1.05 × its ``max_speed_m_per_s``;
 - ``temperatures``: no winding above its motor's maximum, no housing (flange, encoder) above
-  the encoder's limit;
+  the encoder's limit, no brake resistor above its ``resistor_max_temperature_c``;
 - ``energy_audit``: sources − sinks within 0.5 % of the energy exchanged
   (:meth:`linewalk.running.sim.result.EnergyAudit.exchanged_j`), for the run and every span;
 - ``battery``: a run never ends with an empty battery (the reserve halts it first);
 - ``check_agreement``: the check before departure (:mod:`linewalk.running.planning.check`) and the run
-  agree — every braking shortfall, overspeed, stall, drive shortfall, powered braking and halt
-  of the run lies in a stretch the check lists, and every stretch the check lists as reached
-  shows its means in the run.
+  agree — every braking shortfall, overspeed, stall, drive shortfall, powered braking, brake
+  resistor escalation and halt of the run lies in a stretch the check lists, and every stretch
+  the check lists as reached shows its means in the run.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ EXPLAINED_BY = {
     EventKind.POWERED_BRAKING: ("powered_braking",),
     EventKind.CANNOT_PROCEED: ("cannot_proceed",),
     EventKind.BATTERY_RESERVE: ("battery_reserve",),
+    EventKind.BRAKE_RESISTOR_HOT: ("brake_resistor_limit",),
 }
 
 
@@ -74,6 +75,16 @@ def violations(
     for kind in (EventKind.WINDING_LIMIT_EXCEEDED, EventKind.ENCODER_LIMIT_EXCEEDED):
         for ev in result.events_of(kind):
             out.append(Violation("temperatures", f"{kind} at {ev.position_m:.0f} m: {ev.detail}"))
+    resistor_c = float(np.max(s["brake_resistor_temperature_c"]))
+    if resistor_c > robot.brake_chopper.resistor_max_temperature_c:
+        where = float(s["position_m"][int(np.argmax(s["brake_resistor_temperature_c"]))])
+        out.append(
+            Violation(
+                "temperatures",
+                f"brake resistor {resistor_c:.1f} °C at {where:.0f} m > its limit "
+                f"{robot.brake_chopper.resistor_max_temperature_c:g} °C",
+            )
+        )
     audit = result.audit
     for name, flows in (("run", audit.total), *audit.per_span):
         residual = EnergyAudit.residual_percent(flows)
