@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Protocol
 
 from linewalk.control.braking import BrakingModel
 from linewalk.core.interface import Command, EventKind, Measurement, Mode, WindingEstimate
@@ -175,7 +175,3 @@ class ResistorGuard:
         if alloc.rear_duty >= command.rear_duty:  # the front has nothing more to give
             return command
         return alloc.command(Binding.BRAKE_RESISTOR)
-
-    def state(self) -> dict[str, Any]:
-        """The estimate and level, for the record."""
-        return {"temperature_c": self.temperature_c, "level": int(self.level)}
