@@ -25,6 +25,8 @@ from linewalk.running.planning.check import EXIT_NEEDS_HELP, check_mission
 from linewalk.running.sim.result import SimulationResult
 from linewalk.running.sim.simulator import simulate
 
+pytestmark = pytest.mark.slow  # whole missions (pyproject.toml's markers)
+
 ROOT = Path(__file__).resolve().parents[2]
 AMBIENT_C = 38.0
 LIMIT_C = 150.0
