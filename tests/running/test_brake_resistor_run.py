@@ -115,6 +115,8 @@ def test_the_check_lists_the_long_descent(descent) -> None:
     stretches = result.of_kind("brake_resistor_limit")
     assert stretches
     assert result.exit_code == EXIT_NEEDS_HELP
+    assert "the brake resistor's guard" in result.lines()[-1]
+    assert any("brake_resistor_limit" in line for line in result.lines())
     # every command the guard reshaped lies in a listed stretch
     s = guarded.signals
     where = s["position_m"][s["binding"] == Binding.BRAKE_RESISTOR]

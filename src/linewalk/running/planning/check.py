@@ -164,6 +164,10 @@ class CheckResult:
             EXIT_NEEDS_HELP: "feasible only with powered braking or thermal stops",
             EXIT_NOT_FEASIBLE: "not feasible",
         }[self.exit_code]
+        if self.exit_code == EXIT_NEEDS_HELP and any(
+            s.reached for s in self.of_kind("brake_resistor_limit")
+        ):
+            verdict += " (and the brake resistor's guard: more to the front, powered braking)"
         out.append(f"verdict: {verdict}")
         return out
 
