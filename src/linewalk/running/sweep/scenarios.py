@@ -35,6 +35,7 @@ from linewalk.core.params import presets
 from linewalk.core.params.base import ParameterError, Record, build
 from linewalk.core.params.mission import MissionConfig
 from linewalk.core.params.records import (
+    BrakeChopperParams,
     GearheadParams,
     HousingParams,
     MotorParams,
@@ -53,6 +54,30 @@ OPTIONAL_FIELDS = ("wire", "weather", "housing")
 ADDED_ROBOT_DEFAULTS: dict[str, Any] = {
     "sensor_accuracy": SensorAccuracyParams().model_dump(mode="json"),
 }
+#: the same for fields added to the robot's ``[brake_chopper]`` (issue 24 item 5: the brake
+#: resistor's thermal figures)
+ADDED_CHOPPER_DEFAULTS: dict[str, Any] = {
+    name: BrakeChopperParams.model_fields[name].default
+    for name in (
+        "resistor_thermal_resistance_k_per_w",
+        "resistor_heat_capacity_j_per_k",
+        "resistor_temperature_coefficient_per_k",
+        "resistor_max_temperature_c",
+        "resistance_follows_temperature",
+    )
+}
+
+
+def _without_added_defaults(robot: dict[str, Any]) -> None:
+    """Drop the robot's fields added later that are at their defaults (in place)."""
+    for name, default in ADDED_ROBOT_DEFAULTS.items():
+        if robot.get(name) == default:  # the field and its mention among the estimates
+            del robot[name]
+            robot["estimates"] = [e for e in robot.get("estimates", []) if e != name]
+    chopper = robot.get("brake_chopper", {})
+    for name, default in ADDED_CHOPPER_DEFAULTS.items():
+        if chopper.get(name) == default:
+            del chopper[name]
 
 
 class WeatherSeries(Record):
@@ -133,11 +158,7 @@ class ScenarioSpec(Record):
         for name in OPTIONAL_FIELDS:
             if data[name] is None:
                 del data[name]
-        robot = data["robot"]
-        for name, default in ADDED_ROBOT_DEFAULTS.items():
-            if robot.get(name) == default:  # the field and its mention among the estimates
-                del robot[name]
-                robot["estimates"] = [e for e in robot.get("estimates", []) if e != name]
+        _without_added_defaults(data["robot"])
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
