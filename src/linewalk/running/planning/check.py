@@ -10,7 +10,11 @@ Two sources, one answer:
   and needs no simulation;
 - a run of the digital twin with the mission's strategy: where the robot must pause to cool
   (``thermal_stop``, with the predicted peaks), whether the battery lasts (``battery_reserve``
-  where it would not), and the energy figures.
+  where it would not), where the rear chopper's brake resistor R_Z runs within the
+  supervisor's ``brake_resistor_front_margin_k`` of its ``resistor_max_temperature_c`` or
+  above it (``brake_resistor_limit``: the stretch where its guard moves braking to the front,
+  brakes powered or stops; the twin's resistor temperature and the guard's events decide it),
+  and the energy figures.
 
 With a ``[weather]`` forecast the envelope keeps the design point (the worst of the forecast
 over the mission's expected time, whenever the robot gets to a stretch within it), and the twin
@@ -23,7 +27,8 @@ has the reasoning.
 ``linewalk check`` prints it and writes ``check.json``; the robot runtime runs it before it
 moves, ``linewalk plan`` and ``linewalk simulate`` report it, and the benchmarks use it to
 leave out what no strategy can do. Exit codes: :data:`EXIT_FEASIBLE` (0),
-:data:`EXIT_NEEDS_HELP` (3: feasible only with powered braking or thermal stops) and
+:data:`EXIT_NEEDS_HELP` (3: feasible only with powered braking, thermal stops or the brake
+resistor's guard) and
 :data:`EXIT_NOT_FEASIBLE` (4).
 """
 
@@ -33,6 +38,8 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from linewalk.control.assemble import build_controller, controller_setup
 from linewalk.control.safety.envelope import MEANS_NAMES, Means, Stretch
 from linewalk.core.interface import EventKind
@@ -40,6 +47,7 @@ from linewalk.core.mission import Mission
 from linewalk.core.models.battery import energy_between_j
 from linewalk.core.params.mission import run_ambient_c
 from linewalk.core.units import joules_to_wh
+from linewalk.core.vocabulary import Binding
 from linewalk.core.weather.air import STOP_ALLOWANCE, MotorAir, expected_duration_s
 from linewalk.core.weather.forecast import worst_within
 from linewalk.running.sim.result import SimulationResult
@@ -59,11 +67,12 @@ KINDS = (
     "above_rating",
     "powered_braking",
     "thermal_stop",
+    "brake_resistor_limit",
     "cannot_proceed",
     "battery_reserve",
     "encoder_limit",
 )
-NEEDS_HELP = frozenset({"powered_braking", "thermal_stop"})
+NEEDS_HELP = frozenset({"powered_braking", "thermal_stop", "brake_resistor_limit"})
 NOT_FEASIBLE = frozenset({"cannot_proceed", "battery_reserve", "encoder_limit"})
 
 
@@ -155,6 +164,10 @@ class CheckResult:
             EXIT_NEEDS_HELP: "feasible only with powered braking or thermal stops",
             EXIT_NOT_FEASIBLE: "not feasible",
         }[self.exit_code]
+        if self.exit_code == EXIT_NEEDS_HELP and any(
+            s.reached for s in self.of_kind("brake_resistor_limit")
+        ):
+            verdict += " (and the brake resistor's guard: more to the front, powered braking)"
         out.append(f"verdict: {verdict}")
         return out
 
@@ -338,6 +351,7 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
                 data={"time_s": ev.time_s, "encoder_max_temperature_c": encoder_c},
             )
         )
+    out.extend(_resistor_stretches(mission, run))
     for ev in run.events_of(EventKind.BATTERY_RESERVE):
         out.append(
             CheckStretch(
@@ -347,6 +361,40 @@ def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
                 "battery_reserve",
                 ev.detail,
                 data=dict(ev.data),
+            )
+        )
+    return out
+
+
+def _runs_of(flags: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) row of each run of True in ``flags``."""
+    edges = np.diff(np.concatenate(([0], flags.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
+
+
+def _resistor_stretches(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
+    """Where the twin's brake resistor runs within the guard's first margin of its limit (or
+    above it), or the guard reshaped a command: one ``brake_resistor_limit`` stretch each."""
+    s = run.signals
+    limit_c = mission.robot.brake_chopper.resistor_max_temperature_c
+    margin_k = mission.config.supervisor.brake_resistor_front_margin_k
+    temperature = s["brake_resistor_temperature_c"]
+    hot = (temperature >= limit_c - margin_k) | (s["binding"] == Binding.BRAKE_RESISTOR)
+    out = []
+    for first, last in _runs_of(hot):
+        peak = float(temperature[first : last + 1].max())
+        over = peak > limit_c
+        out.append(
+            CheckStretch(
+                float(s["position_m"][first]),
+                float(s["position_m"][last]),
+                _span_name(mission, int(s["span_index"][first])),
+                "brake_resistor_limit",
+                f"the brake resistor reaches {peak:.1f} °C "
+                + (f"above its limit {limit_c:g} °C" if over else f"(limit {limit_c:g} °C)")
+                + f" for {float(s['time_s'][last] - s['time_s'][first]):.0f} s: more braking to"
+                " the front, powered braking or a stop to cool it",
+                data={"peak_brake_resistor_c": peak, "resistor_max_temperature_c": limit_c},
             )
         )
     return out
@@ -371,6 +419,7 @@ def _prediction(mission: Mission, run: SimulationResult) -> dict[str, Any]:
         "peak_winding_temperature_rear_c",
         "peak_housing_temperature_front_c",
         "peak_housing_temperature_rear_c",
+        "peak_brake_resistor_temperature_c",
         "max_abs_winding_temperature_difference_k",
         "energy_to_battery_wh",
         "thermal_stop_count",
