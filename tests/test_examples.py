@@ -20,6 +20,7 @@ def test_every_example_is_covered():
     assert {p.name for p in EXAMPLES.glob("*.toml")} - parts == {
         "network-sweep.toml",
         "paper-field-114-119.toml",
+        "paper-field-hot-day.toml",
         "reference-114-119.toml",
         "reference-hot-day.toml",
         "steep-spur.toml",
