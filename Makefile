@@ -8,27 +8,30 @@ DEMO_STAMP := $(VENV)/.installed-demo
 STAMP := $(VENV)/.installed
 LINT_STAMP := $(VENV)/.installed-dev
 DOCS_STAMP := $(VENV)/.installed-docs
+# the pinned versions every install takes (make lock regenerates them from $(VENV))
+CONSTRAINTS := requirements/constraints.txt
+PIP_INSTALL := $(PY) -m pip install --quiet -c $(CONSTRAINTS)
 
-.PHONY: demo test test-fast lint docs fuzz bench figures broker broker-stop clean
+.PHONY: demo test test-fast lint docs lock fuzz bench figures broker broker-stop clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(DEMO_STAMP): pyproject.toml | $(VENV)/bin/python
-	$(PY) -m pip install --quiet -e '.[demo]'
+$(DEMO_STAMP): pyproject.toml $(CONSTRAINTS) | $(VENV)/bin/python
+	$(PIP_INSTALL) -e '.[demo]'
 	touch $(DEMO_STAMP)
 
-$(STAMP): pyproject.toml | $(VENV)/bin/python
-	$(PY) -m pip install --quiet -e '.[test]'
+$(STAMP): pyproject.toml $(CONSTRAINTS) | $(VENV)/bin/python
+	$(PIP_INSTALL) -e '.[test]'
 	touch $(STAMP)
 
-$(DOCS_STAMP): pyproject.toml | $(VENV)/bin/python
-	$(PY) -m pip install --quiet -e '.[docs]'
+$(DOCS_STAMP): pyproject.toml $(CONSTRAINTS) | $(VENV)/bin/python
+	$(PIP_INSTALL) -e '.[docs]'
 	touch $(DOCS_STAMP)
 
 $(LINT_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PIP_INSTALL) -e '.[dev]'
 	touch $(LINT_STAMP)
 
 ## style and types: ruff's rules and its formatter (pyproject.toml [tool.ruff]), mypy on src/
@@ -55,6 +58,12 @@ test-fast: $(STAMP)
 ## the user guide and the API reference (mkdocs.yml) into build/site; a warning fails the build
 docs: $(DOCS_STAMP)
 	$(VENV)/bin/mkdocs build --strict
+
+## the constraints file from the versions $(VENV) holds, filtered to pyproject.toml's dependency
+## closure (an extra not installed is resolved by pip against them); to move a pin, upgrade it in
+## $(VENV) (`$(PY) -m pip install -U NAME`), run the tests, then `make lock`
+lock: | $(VENV)/bin/python
+	$(PY) requirements/lock.py --out $(CONSTRAINTS)
 
 ## the long safety fuzz: hypothesis's random profile, then 500 generated cases of up to 30 spans;
 ## failing cases are written to build/fuzz-failures as missions `linewalk simulate` runs again
