@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import time
 from collections.abc import Iterator
@@ -216,6 +217,8 @@ def test_browser_logs_in_and_sees_live_values(
             "the history charts",
         )
         assert len(driver.find_elements(By.CSS_SELECTOR, ".uplot canvas")) == 5
+        status = driver.find_element(By.ID, "history-status").text  # the counts, issue 26
+        assert re.match(r"\d+ telemetry records(, | stored, \d+ of them charted)", status), status
         assert "operator_stop" in driver.find_element(By.ID, "alarms").text
         assert "telemetry.csv" in driver.find_element(By.ID, "csv").get_attribute("href")
         assert "commands.csv" in driver.find_element(By.ID, "csv-commands").get_attribute("href")

@@ -15,7 +15,7 @@ from linewalk.edge.ground.service import Maintenance
 from linewalk.edge.ground.store import GroundStore
 from linewalk.edge.telemetry.schema import AlarmKind
 
-from .conftest import python_cli
+from .conftest import ROOT, python_cli
 from .test_schema import telemetry
 
 BOOT = "d" * 32
@@ -125,8 +125,6 @@ def test_deploy_files_start_what_the_docs_say() -> None:
 
     from linewalk.edge.cli.main import build_parser
 
-    from .conftest import ROOT
-
     unit = (ROOT / "deploy/systemd/linewalk-ground.service").read_text()
     exec_start = shlex.split(re.search(r"^ExecStart=(.*)$", unit, re.MULTILINE).group(1))  # type: ignore[union-attr]
     assert exec_start[0].endswith("/bin/linewalk")
@@ -165,3 +163,70 @@ def test_charts_sample_the_whole_history_and_exports_read_in_pages(
     lines = "".join(store.history_csv("r1")).splitlines()
     assert len(lines) == 11 and [int(x.split(",")[2]) for x in lines[1:]] == list(range(10))
     store.close()
+
+
+def test_the_history_says_how_many_records_are_stored_and_how_many_it_charts(
+    tmp_path: Path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    """Issue 26: the history page called the charted sample "N telemetry records"; the data
+    carries the stored counts beside the points and alarms it sends."""
+    from types import SimpleNamespace
+
+    import linewalk.edge.ground.web_live as web_live
+
+    store = GroundStore(tmp_path / "ground.db")
+    store.insert_batch([("r1", BOOT, telemetry(i)) for i in range(640)])
+    store.insert_batch([("r1", BOOT, _alarm(1000 + i)) for i in range(7)])
+    store.insert_batch([("r2", BOOT, telemetry(i)) for i in range(5)])
+    monkeypatch.setattr(web_live, "HISTORY_MAX_ALARMS", 3)
+    data = web_live.history_columns(SimpleNamespace(store=store), "r1", None, 100)  # type: ignore[arg-type]
+    assert data["telemetry_stored"] == 640 and len(data["time_unix_s"]) <= 100
+    assert data["alarms_stored"] == 7 and len(data["alarms"]) == 3
+    assert store.records_of("r1", "telemetry", BOOT) == 640
+    assert store.records_of("r1", "telemetry", "e" * 32) == 0
+    assert (
+        web_live.history_columns(SimpleNamespace(store=store), "r2", None, 100)[  # type: ignore[arg-type]
+            "telemetry_stored"
+        ]
+        == 5
+    )
+    store.close()
+
+
+def test_the_history_page_says_stored_and_charted_apart() -> None:
+    """The page's status line (static/history.js's historyStatus, run in node)."""
+    import json
+    import re
+    import shutil
+    import subprocess
+
+    import pytest
+
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip(
+            "needs node (the browser test, tests/edge/telemetry/test_dashboard.py, runs it)"
+        )
+    source = (ROOT / "src/linewalk/edge/ground/static/history.js").read_text()
+    found = re.search(r"^const historyStatus = .*?^};$", source, re.DOTALL | re.MULTILINE)
+    assert found, "history.js has no historyStatus"
+
+    def status(data: dict[str, object]) -> str:
+        script = f"const clock = t => 't' + t;\n{found.group(0)}\n"
+        script += f"console.log(historyStatus({json.dumps(data)}));\n"
+        return subprocess.run(
+            [node, "-e", script], capture_output=True, text=True, check=True
+        ).stdout.strip()
+
+    sampled = {
+        "time_unix_s": [1, 2, 3],
+        "telemetry_stored": 6400,
+        "alarms": [{}],
+        "alarms_stored": 1,
+    }
+    assert status(sampled) == (
+        "6400 telemetry records stored, 3 of them charted (evenly spaced, the newest included), "
+        "1 alarms from t1 to t3 UTC"
+    )
+    every = {"time_unix_s": [1, 2], "telemetry_stored": 2, "alarms": [{}], "alarms_stored": 9}
+    assert status(every) == "2 telemetry records, 9 alarms, the last 1 listed from t1 to t2 UTC"

@@ -164,6 +164,12 @@ class StoreQueries:
             {"robot_id": robot_id, "boot_id": b, **json.loads(body)} for b, body in reversed(rows)
         ]
 
+    def records_of(self, robot_id: str, kind: str, boot_id: str | None = None) -> int:
+        """How many records of a kind the store holds for a robot (or one of its boots)."""
+        where = "robot_id = ? AND kind = ?" + (" AND boot_id = ?" if boot_id else "")
+        args: list[Any] = [robot_id, kind, *([boot_id] if boot_id else [])]
+        return int(self._read(f"SELECT COUNT(*) FROM records WHERE {where}", args)[0][0])
+
     def sampled(
         self, robot_id: str, kind: str, boot_id: str | None, points: int
     ) -> list[dict[str, Any]]:

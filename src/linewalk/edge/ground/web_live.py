@@ -42,6 +42,8 @@ DEFAULT_TELEMETRY_PERIOD_S = 1.0
 #: what a screen shows (a 4K screen is 3,840 pixels wide)
 HISTORY_DEFAULT_POINTS = 2_000
 HISTORY_MAX_POINTS = 4_000
+#: the history page lists the last this many alarms
+HISTORY_MAX_ALARMS = 2_000
 #: the charts' series: telemetry field -> (label, chart)
 CHART_SERIES: dict[str, tuple[str, str]] = {
     "estimated_winding_temperature_front_c": ("winding front (est.) [°C]", "temperatures"),
@@ -102,14 +104,19 @@ def snapshot(station: GroundStation, robot_id: str) -> dict[str, Any]:
 def history_columns(
     station: GroundStation, robot_id: str, boot_id: str | None, points: int
 ) -> dict[str, Any]:
-    """The charts' data: wall-clock time and each series as columns (null where unknown), and
-    the alarms to mark."""
-    columns = station.store.sampled_columns(
+    """The charts' data: wall-clock time and each series as columns (null where unknown), the
+    alarms to mark (the last :data:`HISTORY_MAX_ALARMS`), and how many records of each the
+    store holds (``telemetry_stored``, ``alarms_stored``): the charts show at most ``points``
+    of them, sampled evenly."""
+    store = station.store
+    columns = store.sampled_columns(
         robot_id, "telemetry", boot_id, ["wall_time_unix_s", *CHART_SERIES], points
     )
-    alarms = station.store.history(robot_id, "alarm", boot_id, 2000)
+    alarms = store.history(robot_id, "alarm", boot_id, HISTORY_MAX_ALARMS)
     return {
         "robot_id": robot_id,
+        "telemetry_stored": store.records_of(robot_id, "telemetry", boot_id),
+        "alarms_stored": store.records_of(robot_id, "alarm", boot_id),
         "time_unix_s": columns["wall_time_unix_s"],
         "series": {name: columns[name] for name in CHART_SERIES},
         "labels": {name: label for name, (label, _) in CHART_SERIES.items()},

@@ -6,6 +6,17 @@ const { $, fmt, text, clock, rows } = lw;
 const ROBOT = document.body.dataset.robot, BOOT = document.body.dataset.boot;
 const COLORS = ["#c0392b", "#2471a3", "#e67e22", "#17a589", "#7d3c98", "#616a6b"];
 const ORDER = ["temperatures", "difference", "controls", "speed", "charge"];
+// what the page says it shows: the records stored, the points charted of them (sampled
+// evenly, the newest included) and the alarms listed
+const historyStatus = d => {
+  const shown = d.time_unix_s.length, stored = d.telemetry_stored;
+  const points = shown === stored ? `${stored} telemetry records` :
+    `${stored} telemetry records stored, ${shown} of them charted (evenly spaced, the newest included)`;
+  const alarms = d.alarms.length === d.alarms_stored ? `${d.alarms_stored} alarms` :
+    `${d.alarms_stored} alarms, the last ${d.alarms.length} listed`;
+  return `${points}, ${alarms}` + (shown ? ` from ${clock(d.time_unix_s[0])} to ` +
+    `${clock(d.time_unix_s[shown - 1])} UTC` : "");
+};
 const url = "/api/history.json?robot=" + encodeURIComponent(ROBOT) +
   (BOOT ? "&boot=" + encodeURIComponent(BOOT) : "");
 let data;
@@ -17,9 +28,7 @@ try {
   text("history-status", "could not load the history: " + error);
   return;
 }
-text("history-status", `${data.time_unix_s.length} telemetry records, ${data.alarms.length} alarms` +
-  (data.time_unix_s.length ? ` from ${clock(data.time_unix_s[0])} to ` +
-   `${clock(data.time_unix_s[data.time_unix_s.length - 1])} UTC` : ""));
+text("history-status", historyStatus(data));
 rows("alarms", data.alarms.map(a => [clock(a.time_unix_s), a.alarm, a.reason,
                                      fmt(a.position_m, 1)]));
 const markAlarms = {
