@@ -68,6 +68,7 @@ def test_the_table_reader_sees_a_changed_row():
     assert CHECK_ROW.findall("      1719 m         #S4-#S5        thermal_stop     flange limit\n")
 
 
+@pytest.mark.slow
 def test_the_steep_spur_table_is_what_check_prints(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     text = readme_text()

@@ -71,6 +71,7 @@ def test_raised_on_a_robot_20_percent_off_in_opposite_directions(
     assert _mismatch_motors(_plant(reference_mission, hot, cold)) == ["front", "rear"]
 
 
+@pytest.mark.slow
 def test_not_raised_on_the_datasheet_robot_nor_inside_2_percent(
     reference_mission: Mission,
 ) -> None:

@@ -163,6 +163,7 @@ def test_derating_names_its_wind_and_sun(tmp_path, monkeypatch):
     assert "wind 3 m/s across the axis, sun 600 W/m²" in windy
 
 
+@pytest.mark.slow
 def test_plan_writes_its_plot(tmp_path, monkeypatch):
     pytest.importorskip("casadi")
     from linewalk.edge.cli.main import main

@@ -143,6 +143,7 @@ def test_heat_map_labels_are_fixed_notation():
         assert "e" not in cell_text(metric, 0.000_12).lower()
 
 
+@pytest.mark.slow
 def test_the_network_example_recommends_light(tmp_path):
     """examples/network-sweep.toml in July with the paper's strategy, on a section every
     design completes (0) and one where heavy is halted before a climb beyond its drive (2):

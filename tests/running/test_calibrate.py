@@ -460,6 +460,7 @@ def _assert_honest(cal, motors) -> None:
     assert inside >= 0.9 * total, (inside, total)
 
 
+@pytest.mark.slow
 def test_a_telemetry_dropout_splits_the_log(true_run):
     """1,000 s of rows missing mid-log once became one 1,000 s step (R_th2 +20 % 'identified',
     the rear's R_th1 +317 %): now the gap cuts the log into two segments, the second starting
@@ -477,6 +478,7 @@ def test_a_telemetry_dropout_splits_the_log(true_run):
     _assert_honest(cal, motors)
 
 
+@pytest.mark.slow
 def test_missing_currents_are_missing_not_zero(true_run):
     """500 s of NaN currents were read as 0 A (+22 %, an observer 112 K off): now those steps
     cut the log (no replay across them) and the fit stays right."""
@@ -539,6 +541,7 @@ def _telemetry_frame(result, noise_a: float, gain: float = 1.0):
     return pd.DataFrame(frame)
 
 
+@pytest.mark.slow
 def test_noisy_mean_currents_fit_without_a_traceback(true_run, tmp_path, capsys):
     """The ground station's export, mean currents with 20 mA of noise: the rear RMS was inverted
     from the mean (1,671 A at a duty of 1e-9) and least_squares raised, a Python traceback.
@@ -563,6 +566,7 @@ def test_noisy_mean_currents_fit_without_a_traceback(true_run, tmp_path, capsys)
     assert "housing_ambient_resistance_k_per_w" in cal.reports["rear"].identified
 
 
+@pytest.mark.slow
 def test_an_ambient_offset_moves_its_nuisance_not_the_motor(true_run):
     """The ambient 0.5 K off (I_0 −35 % 'identified' once, χ² 1.18, no word): the ambient offset
     is estimated within 30 % of the −0.5 K, the motor values stay right."""

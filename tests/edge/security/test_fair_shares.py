@@ -15,6 +15,7 @@ import socket
 import ssl
 import threading
 
+import pytest
 from telemetry.conftest import PASSWORD
 from telemetry.test_schema import telemetry
 
@@ -120,6 +121,7 @@ def test_one_viewer_cannot_take_the_station_with_live_streams(
         s.close()
 
 
+@pytest.mark.slow
 def test_history_queries_are_bounded_in_points_and_memory(
     station_factory,  # type: ignore[no-untyped-def]
     broker: Broker,

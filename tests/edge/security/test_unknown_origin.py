@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
 from telemetry.conftest import (
     browser,
     browser_login,
@@ -70,6 +71,7 @@ def test_a_command_this_station_did_not_send_is_audited_and_alarmed(
     assert any(c["user"] == UNKNOWN_ORIGIN for c in page["commands"])
 
 
+@pytest.mark.slow
 @needs_browser
 def test_the_dashboard_shows_the_station_alarm(
     broker: Broker, ground: GroundStation, tmp_path: Path
