@@ -36,8 +36,8 @@ $(LINT_STAMP): $(STAMP)
 
 ## style and types: ruff's rules and its formatter (pyproject.toml [tool.ruff]), mypy on src/
 lint: $(LINT_STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks examples
-	$(VENV)/bin/ruff format --check src tests benchmarks examples
+	$(VENV)/bin/ruff check src tests benchmarks examples requirements
+	$(VENV)/bin/ruff format --check src tests benchmarks examples requirements
 	$(VENV)/bin/mypy
 
 ## the reference mission with every strategy the lean install runs, report written under out/
