@@ -39,6 +39,7 @@ temperatures; the online planner ``planner = "nlp"`` runs it over a receding win
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -89,6 +90,7 @@ def offline_optimum(
     drivetrain: Drivetrain | None = None,
     forecast: PlanForecast | None = None,
     use_forecast: bool = True,
+    node_bound_k: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> OfflineResult:
     """Solve the whole-mission optimum for ``mission`` at ``ambient_c`` [°C] with the ΔT bound
     ``bound_k`` [K] on a grid of ``grid_m`` [m]: the window NLP
@@ -100,7 +102,12 @@ def offline_optimum(
     ``use_forecast`` is false): each segment's ambient is the forecast's at the expected time
     of its middle, the route travelled from mission time 0 at its speeds without stops (the
     optimum is the benchmark of the online plans, which see the same forecast); the windings
-    and housings start at the forecast's air temperature unless the mission gives them."""
+    and housings start at the forecast's air temperature unless the mission gives them.
+
+    ``node_bound_k``: the bounds on T_w1 − T_w2 and on T_w2 − T_w1 at each node of the route
+    (its segments + 1) instead of ``bound_k`` [K]: the tightened bounds of the certified
+    optimum (:func:`linewalk.running.sim.certify.certified_offline`), whose replay in the plant
+    holds ``bound_k``."""
     cfg = mission.config
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
@@ -129,6 +136,8 @@ def offline_optimum(
         if cfg.initial_temperature_c is None:
             t0 = forecast.air_temperature_c(0.0)
     limits = _allocator_limits(mission, dt, params, bound_k, ambient, segment_ambient)
+    if node_bound_k is not None:
+        limits = replace(limits, node_bound_k=node_bound_k)
     table = segment_table(
         route, dt, ambient, params.adhesion(dt.robot), model.rated_front_a, params.servo_split
     )
@@ -185,9 +194,22 @@ def _allocator_limits(
     )
 
 
+#: a planned rear mean current below this [A] is "the front brakes alone" (the replay lets the
+#: front take the whole demand there, as the plan did, rather than its segment's mean current)
+REAR_IDLE_A = 1e-3
+
+
 class OfflineSchedulePolicy:
     """Replays an offline optimum's front-current schedule by position (strategy
-    ``offline-optimum``); MissionController's allocation lets the rear make up the demand."""
+    ``offline-optimum``); MissionController's allocation lets the rear make up the demand.
+
+    Where the plan brakes with the front alone (its rear current ≈ 0) or plans no braking at
+    all (a servo segment on which the robot brakes after all: the segment's slope at its middle
+    lies below the braking threshold, its start above), the replay asks the front for the whole
+    demand now, not the segment's mean current: the demand varies along a segment (the
+    catenary's slope), and a mean current held over it leaves the rear braking where the demand
+    is above the mean and the front short of the plan's energy (the flat section's spans lost
+    3 % to it). Elsewhere the segment's planned current is the target."""
 
     name = "offline-optimum"
 
@@ -206,7 +228,13 @@ class OfflineSchedulePolicy:
         model: BrakingModel,
         demand_n: float,
     ) -> tuple[float, str]:
-        return self.result.front_current_at(m.position_m), "offline_schedule"
+        res = self.result
+        k = res.segment_index(m.position_m)
+        if not res.braking[k] or res.rear_mean_current_a[k] <= REAR_IDLE_A:
+            whole = model.front_current_for_force_a(max(demand_n, 0.0), m.speed_m_per_s > 0.0)
+            hard, _ = model.front_limits_a(max(m.speed_m_per_s, 0.0), est.winding_front_c)
+            return min(whole, hard), "offline_schedule"
+        return float(res.front_current_a[k]), "offline_schedule"
 
 
 class OfflineController(MissionController):
@@ -259,10 +287,12 @@ def build_offline_controller(
     params: AllocatorParams | None = None,
     forecast: PlanForecast | None = None,
     period_s: float | None = None,
+    node_bound_k: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> OfflineController:
     """The ``offline-optimum`` strategy: solve (unless ``result`` is given) and replay
     (:class:`OfflineController`); ``forecast``: the weather over the mission
-    (:func:`offline_optimum`); ``period_s``: the control period (the mission's step)."""
+    (:func:`offline_optimum`); ``period_s``: the control period (the mission's step);
+    ``node_bound_k``: the solve's tightened bounds per node (:func:`offline_optimum`)."""
     params = params or mission.config.optimal
     result = result or offline_optimum(
         mission,
@@ -272,6 +302,7 @@ def build_offline_controller(
         params,
         drivetrain=drivetrain if mission.weather else None,
         forecast=forecast,
+        node_bound_k=node_bound_k,
     )  # with [weather], the controller's design point
     step = mission.config.simulation.step_s if period_s is None else period_s
     return OfflineController(mission, drivetrain, ambient_c, result, params, step)

@@ -42,6 +42,13 @@ class OfflineResult:
     solve_time_s: float
     grid_m: float
     route: Route  # the segments, modes and speeds the optimum was planned on (to the halt)
+    # the certification (linewalk.running.sim.certify): the plan replayed in the plant, and the
+    # NLP's bound tightened where the replay exceeded ``bound_k`` (None: not replayed)
+    replay_max_abs_dt_k: float | None = None
+    replay_energy_wh: float | None = None
+    model_optimum_wh: float | None = None  # the NLP's own optimum at bound_k, untightened
+    resolves: int = 0  # solves after the first, each with the bounds tightened
+    nlp_bound_min_k: float | None = None  # the tightest node bound the last solve held
 
     @property
     def position_m(self) -> np.ndarray:
@@ -71,7 +78,8 @@ class OfflineResult:
             np.max(np.abs(self.winding_temperature_front_c - self.winding_temperature_rear_c))
         )
 
-    def _segment(self, position_m: float) -> int:
+    def segment_index(self, position_m: float) -> int:
+        """The index of the segment at ``position_m`` [m] (clipped to the route)."""
         return int(
             np.clip(
                 np.searchsorted(self.position_m, position_m, side="right") - 1,
@@ -81,11 +89,11 @@ class OfflineResult:
         )
 
     def front_current_at(self, position_m: float) -> float:
-        return float(self.front_current_a[self._segment(position_m)])
+        return float(self.front_current_a[self.segment_index(position_m)])
 
     def servo_front_share_at(self, position_m: float) -> float:
         """The planned servo split at ``position_m`` (NaN: the amplifiers' default split)."""
-        return float(self.servo_front_share[self._segment(position_m)])
+        return float(self.servo_front_share[self.segment_index(position_m)])
 
     def to_columns(self) -> dict[str, np.ndarray]:
         """The trajectory as unit-suffixed columns, one row per segment (boundary values at
@@ -183,7 +191,25 @@ class OfflineResult:
         held = self.bound_exceptions(line)
         return "optimal" + (", ΔT bound held except: " + "; ".join(held) if held else "")
 
-    def summary(self) -> dict[str, float | str]:
+    def certification(self) -> dict[str, float | int | None]:
+        """The replay's figures (None where not replayed): its max |ΔT| [K], the bound's
+        remaining gap (bound − replay: ≥ −0.02 K when certified), its energy, the energy gap
+        to the NLP's own optimum at the bound (optimum − replay) [Wh], the resolves."""
+        replay, energy = self.replay_max_abs_dt_k, self.replay_energy_wh
+        optimum = self.model_optimum_wh
+        return {
+            "replay_max_abs_dt_k": replay,
+            "replay_bound_gap_k": None if replay is None else self.bound_k - replay,
+            "replay_energy_wh": energy,
+            "model_optimum_wh": optimum,
+            "model_optimum_gap_wh": (
+                None if energy is None or optimum is None else optimum - energy
+            ),
+            "resolves": self.resolves,
+            "nlp_bound_min_k": self.nlp_bound_min_k,
+        }
+
+    def summary(self) -> dict[str, float | str | int | None]:
         return {
             "energy_to_battery_wh": self.energy_to_battery_wh,
             "temperature_difference_bound_k": self.bound_k,
@@ -199,4 +225,5 @@ class OfflineResult:
             "solve_time_s": self.solve_time_s,
             "grid_m": self.grid_m,
             "planned_to_m": float(self.route.start_m[-1] + self.route.length_m[-1]),
+            **self.certification(),
         }

@@ -334,10 +334,11 @@ class WindowNLP:
                 limits.charge_power_w if on else inf,
                 rated_sq if on else inf,
             ]
-        bound, wl, hl = limits.bound_k, limits.winding_limit_c, limits.housing_limit_c
-        for _ in range(n + 1):
-            lbg += [-inf, -bound, -inf, -inf, -inf, -inf]
-            ubg += [bound, inf, wl, wl, hl, hl]
+        wl, hl = limits.winding_limit_c, limits.housing_limit_c
+        upper, lower = limits.node_bounds_k(start, end, n)
+        for j in range(n + 1):
+            lbg += [-inf, -float(lower[j]), -inf, -inf, -inf, -inf]
+            ubg += [float(upper[j]), inf, wl, wl, hl, hl]
         return np.asarray(lbg), np.asarray(ubg)
 
     def solve(

@@ -149,6 +149,19 @@ class WindowLimits:
     charge_power_w: float
     ambient_c: float
     segment_ambient_c: np.ndarray | None = None
+    #: per node of the table (its segments + 1): the bound on T_w1 − T_w2 and on T_w2 − T_w1
+    #: there instead of ``bound_k`` [K] (the certified offline optimum's tightened bounds)
+    node_bound_k: tuple[np.ndarray, np.ndarray] | None = None
+
+    def node_bounds_k(self, start: int, end: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds (on T_w1 − T_w2, on T_w2 − T_w1) [K] at the nodes of segments ``start``
+        to ``end``, padded to ``n`` + 1 nodes with ``bound_k``."""
+        upper, lower = np.full(n + 1, self.bound_k), np.full(n + 1, self.bound_k)
+        if self.node_bound_k is not None:
+            used = end - start + 1
+            upper[:used] = self.node_bound_k[0][start : end + 1]
+            lower[:used] = self.node_bound_k[1][start : end + 1]
+        return upper, lower
 
     def ambients_c(self, start: int, end: int, n: int) -> np.ndarray:
         """The ambient [°C] of segments ``start`` to ``end``, padded to ``n`` with the last."""

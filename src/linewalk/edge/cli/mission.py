@@ -136,7 +136,11 @@ def _strategy_list(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from linewalk.edge.io.report import format_comparison_table, write_compare_report
+    from linewalk.edge.io.report import (
+        format_comparison_table,
+        format_offline_certification,
+        write_compare_report,
+    )
     from linewalk.running.sim.compare import strategy_names
     from linewalk.running.sim.simulator import simulate
 
@@ -168,6 +172,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         plot_compare(results, out / "compare.png", RunSetting.of(mission), limit_k)
     print(f"{mission.config.name}: ambient {ambient:g} °C")
     print(format_comparison_table(results))
+    for line in format_offline_certification(results):
+        print(line)
     print(f"written to {out}")
     return EXIT_OK
 

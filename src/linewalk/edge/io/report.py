@@ -74,6 +74,31 @@ def format_comparison_table(results: Mapping[str, SimulationResult]) -> str:
     return "\n".join(lines)
 
 
+def format_offline_certification(results: Mapping[str, SimulationResult]) -> list[str]:
+    """One line per replayed offline optimum: its replay's max |ΔT| against the bound (the
+    remaining gap), the replay's energy against the NLP's own optimum at the bound, and how
+    often the bound was tightened and resolved (:mod:`linewalk.running.sim.certify`)."""
+    lines = []
+    for name, result in results.items():
+        oo = result.summary().get("offline_optimum")
+        if not oo or oo.get("replay_max_abs_dt_k") is None:
+            continue
+        lines.append(
+            f"{name}: replay max |ΔT| {oo['replay_max_abs_dt_k']:.3f} K against the "
+            f"{oo['temperature_difference_bound_k']:g} K bound (gap {oo['replay_bound_gap_k']:+.3f} K); "
+            f"replay {oo['replay_energy_wh']:.3f} Wh, the NLP's own optimum "
+            f"{oo['model_optimum_wh']:.3f} Wh (gap {oo['model_optimum_gap_wh']:+.3f} Wh); "
+            f"{oo['resolves']} resolve(s), tightest node bound {oo['nlp_bound_min_k']:.2f} K"
+        )
+    return lines
+
+
+def _offline_rows(results: Mapping[str, SimulationResult]) -> dict[str, Any]:
+    """The replayed offline optima's own summaries (certification included), by strategy."""
+    rows = {name: oo for name, r in results.items() if (oo := r.summary().get("offline_optimum"))}
+    return {"offline_optimum": rows} if rows else {}
+
+
 def write_compare_report(
     results: Mapping[str, SimulationResult], out_dir: str | Path
 ) -> dict[str, Path]:
@@ -99,6 +124,7 @@ def write_compare_report(
         "",
         format_comparison_table(results),
         "",
+        *(f"- {line}" for line in format_offline_certification(results)),
     ]
     md_path = out / "comparison.md"
     md_path.write_text("\n".join(md), encoding="utf-8")
@@ -108,6 +134,7 @@ def write_compare_report(
         "step_s": step,
         "columns": {key: title for key, title, _ in COLUMNS},
         "strategies": comparison_rows(results),
+        **_offline_rows(results),
     }
     json_path = out / "comparison.json"
     json_path.write_text(

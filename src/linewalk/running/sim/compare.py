@@ -59,6 +59,7 @@ class Comparison(Mapping[str, SimulationResult]):
         }
         for row in rows.values():
             row.pop("event_counts", None)
+            row.pop("offline_optimum", None)
         frame = pd.DataFrame.from_dict(rows, orient="index")
         frame.index.name = "strategy"
         return frame

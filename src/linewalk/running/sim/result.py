@@ -178,6 +178,12 @@ class SimulationResult:
             "final_state_of_charge": float(s["state_of_charge"][-1]),
             "energy_audit_residual_percent": EnergyAudit.residual_percent(total),
             "event_counts": {k: len(self.events_of(k)) for k in EVENT_KINDS if self.events_of(k)},
+            # a replayed offline optimum's own figures, its certification included
+            **(
+                {"offline_optimum": offline}
+                if (offline := self.metadata.get("offline_optimum"))
+                else {}
+            ),
         }
 
     def to_dataframe(self, *, code_names: bool = True) -> pd.DataFrame:

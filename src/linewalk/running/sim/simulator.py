@@ -19,6 +19,8 @@ import math
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, NamedTuple
 
+import numpy as np
+
 from linewalk.control.assemble import (
     ControllerSetup,
     build_controller,
@@ -44,6 +46,7 @@ from linewalk.core.mission import Mission
 from linewalk.core.params.mission import SimulationSettings, run_ambient_c
 from linewalk.core.vocabulary import EventKind
 from linewalk.running.plant.simulated import EnergyFlows, SimulatedPlant
+from linewalk.running.sim.certify import certified_offline
 from linewalk.running.sim.record import (
     COLUMNS,
     SAFETY_CODES,
@@ -278,6 +281,9 @@ def simulate(
         estimator = build_estimator(
             estimator_name(strategy, estimator or cfg.estimator), drivetrain, air
         )
+    if controller is None and strategy == OFFLINE_OPTIMUM:
+        name = estimator_name(strategy, cfg.estimator)
+        controller = _certified_offline_controller(mission, setup, ambient_c, step_s, air, name)
     supervised = (
         build_controller(strategy, setup) if controller is None else supervise(controller, setup)
     )
@@ -295,11 +301,68 @@ def simulate(
     bar.close()
     sup = supervised.supervisor
     metadata = _metadata(
-        mission, strategy, setup, plant, estimator, run.span_names, sup.params.speed_tolerance
+        mission,
+        strategy,
+        setup,
+        plant,
+        estimator,
+        run.span_names,
+        sup.params.speed_tolerance,
+        supervised.inner,
     )
     return SimulationResult(
         run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.envelope
     )
+
+
+#: the strategy whose plan is certified by its replay (:mod:`linewalk.running.sim.certify`)
+OFFLINE_OPTIMUM = "offline-optimum"
+
+
+def _certified_offline_controller(
+    mission: Mission,
+    setup: ControllerSetup,
+    ambient_c: float | None,
+    step_s: float | None,
+    air: MotorAir | None,
+    estimator: str,
+) -> StrategyController:
+    """The ``offline-optimum`` strategy's controller with its plan certified: replayed in this
+    plant and resolved with the bound tightened until the replay holds it
+    (:func:`linewalk.running.sim.certify.certified_offline`)."""
+    from linewalk.control.optimal.offline import build_offline_controller
+    from linewalk.control.optimal.offline_result import OfflineResult
+
+    cfg = mission.config
+
+    def build(
+        result: OfflineResult | None, bounds: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> StrategyController:
+        return build_offline_controller(
+            mission,
+            setup.drivetrain,
+            setup.ambient_c,
+            cfg.optimal.temperature_difference_bound_k,
+            result=result,
+            params=cfg.optimal,
+            forecast=setup.forecast,
+            period_s=setup.period_s,
+            node_bound_k=bounds,
+        )
+
+    def replay(result: OfflineResult) -> SimulationResult:
+        return simulate(
+            mission,
+            OFFLINE_OPTIMUM,
+            ambient_c=ambient_c,
+            step_s=step_s,
+            estimator=estimator,
+            controller=build(result),
+            air=air,
+        )
+
+    certified, _ = certified_offline(lambda b: build(None, b).offline_result, replay)
+    return build(certified)
 
 
 def _metadata(
@@ -310,6 +373,7 @@ def _metadata(
     estimator: Estimator,
     span_names: list[str],
     speed_tolerance: float,
+    controller: object = None,
 ) -> dict[str, object]:
     """What the result records about its run (the ``metadata`` of :class:`SimulationResult`)."""
     air, robot, line = plant.air, plant.dt.robot, mission.line
@@ -334,7 +398,14 @@ def _metadata(
         "max_speed_m_per_s": robot.max_speed_m_per_s,
         "speed_tolerance": speed_tolerance,
         "assumed": assumptions(mission, air),
+        **_offline_summary(controller),
     }
+
+
+def _offline_summary(controller: object) -> dict[str, object]:
+    """An offline optimum's summary (its certification included) where the run replayed one."""
+    result = getattr(controller, "offline_result", None)
+    return {} if result is None else {"offline_optimum": result.summary()}
 
 
 def assumptions(mission: Mission, air: MotorAir | None) -> dict[str, str]:
