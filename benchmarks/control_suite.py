@@ -9,7 +9,9 @@ so every row is measured by the same plant). ``share_of_offline_optimum`` divide
 measured energy by the measured energy of the offline-optimum replay for the same bound
 (baseline and paper: the 8 K replay, the paper's own threshold);
 ``share_of_offline_model_optimum`` by the NLP's own (model) figure instead. The replay is
-open loop and can exceed the bound; the model figure is what the NLP proves within it.
+certified (issue 24): resolved with the bound tightened where it exceeded the bound, until it
+holds it within 0.02 K (``offline_certification``: its |ΔT|, resolves, the gap to the NLP's
+own untightened optimum); the model figure is that untightened NLP's.
 
 Limit violations counted per row (``limit_violation_count``): the simulator's
 winding_limit_exceeded, encoder_limit_exceeded, thermal_runaway and overspeed events, plus
@@ -46,12 +48,14 @@ import numpy as np
 from linewalk.control.braking import BrakingModel
 from linewalk.control.optimal import AllocatorParams, build_optimal_controller
 from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
+from linewalk.control.optimal.offline_result import OfflineResult
 from linewalk.core.mission import Mission, mission_from_dict
 from linewalk.core.models.gearhead import braking_force_n
 from linewalk.core.models.robot import normal_loads_n
 from linewalk.core.params import presets
 from linewalk.core.units import GRAVITY_M_PER_S2
 from linewalk.running.planning.check import check_mission
+from linewalk.running.sim.certify import certified_offline
 from linewalk.running.sim.result import SimulationResult
 from linewalk.running.sim.simulator import simulate
 
@@ -213,6 +217,23 @@ def row(
     return out
 
 
+def certified_replay(
+    mission: Mission, ambient: float, bound: float, grid_m: float
+) -> tuple[OfflineResult, SimulationResult]:
+    """The offline optimum at ``bound`` on ``grid_m``, certified by its replay in the plant
+    (:func:`linewalk.running.sim.certify.certified_offline`: resolved with the bound tightened
+    where the replay exceeds it), and that replay."""
+
+    def solve(nodes: tuple[np.ndarray, np.ndarray] | None) -> OfflineResult:
+        return offline_optimum(mission, ambient, bound, grid_m, node_bound_k=nodes)
+
+    def replay(res: OfflineResult) -> SimulationResult:
+        ctrl = build_offline_controller(mission, mission.drivetrain(), ambient, bound, result=res)
+        return simulate(mission, "offline-optimum", ambient_c=ambient, controller=ctrl)
+
+    return certified_offline(solve, replay)
+
+
 def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
     mission_key, ambient, robot_key = case
     mission = load(mission_key, robot_key)
@@ -220,10 +241,11 @@ def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
     offline = {}
     offline_wh = {}
     solve_s = {}
+    replays = {}
     for bound in (2.0, 8.0):
-        res = offline_optimum(mission, ambient, bound, OFFLINE_GRID_M)
+        res, replays[bound] = certified_replay(mission, ambient, bound, OFFLINE_GRID_M)
         offline[bound] = res
-        offline_wh[bound] = res.energy_to_battery_wh
+        offline_wh[bound] = res.model_optimum_wh or res.energy_to_battery_wh  # untightened
         solve_s[bound] = res.solve_time_s
     results: dict[tuple[str, float | None, bool], tuple[SimulationResult, Any]] = {}
     fixed = mission.config.optimal.model_copy(update={"max_descent_speed_m_per_s": None})
@@ -238,10 +260,9 @@ def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
                 mission, drivetrain, ambient, bound_k=bound, params=None if speed_choice else fixed
             )
         elif strategy == "offline-optimum":
-            assert bound is not None
-            controller = build_offline_controller(
-                mission, drivetrain, ambient, bound, result=offline[bound]
-            )
+            assert bound is not None  # the certified plan's replay, run by the certification
+            results[(strategy, bound, speed_choice)] = (replays[bound], None)
+            continue
         result = simulate(mission, strategy, ambient_c=ambient, controller=controller)
         results[(strategy, bound, speed_choice)] = (result, controller)
     replay_wh = {
@@ -288,6 +309,7 @@ def run_case(case: tuple[str, float, str]) -> list[dict[str, Any]]:
             r["offline_model_thermal_limit_slack_max_k"] = float(
                 np.max(offline[bound].thermal_limit_slack_k)
             )
+            r["offline_certification"] = offline[bound].certification()
         rows.append(r)
     return rows
 

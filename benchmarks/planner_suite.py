@@ -10,7 +10,8 @@ Generated lines (``linewalk.core.line.generate``, line ``i`` from seed ``seed + 
 ``line_model = "unloaded"``), the default robot at its 0.3 m/s
 inspection speed, ambient 0, 25 or 40 °C by ``i mod 3``. Per line: the paper's strategy (8 K),
 ``optimal`` at 2 K and 8 K, and the offline optimum (the whole-mission NLP on a 20 m grid) at
-2 K and 8 K replayed open loop in the same plant. A line whose check before departure lists a
+2 K and 8 K replayed in the same plant, certified (resolved with the bound tightened where the
+replay exceeded it: ``control_suite.certified_replay``). A line whose check before departure lists a
 stretch no strategy can do is reported and left out of the targets.
 
 Model error: ``optimal`` at 2 K with the controller's thermal resistances and capacities ×0.8
@@ -45,12 +46,11 @@ from linewalk.core.mission import generated_mission
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from control_suite import limit_checks, load
+from control_suite import certified_replay, limit_checks, load
 
 from linewalk.control.assemble import build_estimator
 from linewalk.control.closed_loop import frozen_heap  # as the robot runtime runs a mission
 from linewalk.control.optimal import build_optimal_controller
-from linewalk.control.optimal.offline import build_offline_controller, offline_optimum
 from linewalk.core.line import generate as gen
 from linewalk.core.mission import Mission
 from linewalk.core.params import presets
@@ -154,13 +154,12 @@ def run_line(job: tuple[Any, ...]) -> dict[str, Any]:
         "length_m": mission.line.total_arc_length_m,
     }
     for bound in (BOUND_K, LOOSE_BOUND_K):
-        res = offline_optimum(mission, ambient, bound, OFFLINE_GRID_M)
-        ctrl = build_offline_controller(mission, mission.drivetrain(), ambient, bound, result=res)
-        replay = simulate(mission, "offline-optimum", ambient_c=ambient, controller=ctrl)
+        res, replay = certified_replay(mission, ambient, bound, OFFLINE_GRID_M)
         out[f"offline@{bound:g}K"] = {
             **_measure(replay, mission, ambient),
             "solve_s": res.solve_time_s,
             "status": res.solver_status,
+            "certification": res.certification(),
         }
         ctrl = build_optimal_controller(
             mission, mission.drivetrain(), ambient, bound_k=bound, params=optimal_params(mission)

@@ -74,6 +74,7 @@ __all__ = [
     "BOUND_PENALTY_J_PER_K",
     "SERVO_COPPER_WEIGHT",
     "SHORTFALL_PENALTY_J_PER_N",
+    "OfflineController",
     "OfflineSchedulePolicy",
     "build_offline_controller",
     "offline_optimum",

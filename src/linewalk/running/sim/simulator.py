@@ -330,14 +330,14 @@ def _certified_offline_controller(
     """The ``offline-optimum`` strategy's controller with its plan certified: replayed in this
     plant and resolved with the bound tightened until the replay holds it
     (:func:`linewalk.running.sim.certify.certified_offline`)."""
-    from linewalk.control.optimal.offline import build_offline_controller
+    from linewalk.control.optimal.offline import OfflineController, build_offline_controller
     from linewalk.control.optimal.offline_result import OfflineResult
 
     cfg = mission.config
 
     def build(
         result: OfflineResult | None, bounds: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> StrategyController:
+    ) -> OfflineController:
         return build_offline_controller(
             mission,
             setup.drivetrain,
