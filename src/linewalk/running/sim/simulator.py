@@ -277,13 +277,15 @@ def simulate(
         cfg.simulation.seed,
         air,
     )
+    # the estimator by name (an object passed in: the replays of a certification use the
+    # mission's estimator name)
+    named = estimator_name(
+        strategy, (estimator if isinstance(estimator, str) else None) or cfg.estimator
+    )
     if estimator is None or isinstance(estimator, str):
-        estimator = build_estimator(
-            estimator_name(strategy, estimator or cfg.estimator), drivetrain, air
-        )
+        estimator = build_estimator(named, drivetrain, air)
     if controller is None and strategy == OFFLINE_OPTIMUM:
-        name = estimator_name(strategy, cfg.estimator)
-        controller = _certified_offline_controller(mission, setup, ambient_c, step_s, air, name)
+        controller = _certified_offline_controller(mission, setup, ambient_c, step_s, air, named)
     supervised = (
         build_controller(strategy, setup) if controller is None else supervise(controller, setup)
     )
