@@ -104,11 +104,7 @@ def offline_optimum(
     of its middle, the route travelled from mission time 0 at its speeds without stops (the
     optimum is the benchmark of the online plans, which see the same forecast); the windings
     and housings start at the forecast's air temperature unless the mission gives them.
-
-    ``node_bound_k``: the bounds on T_w1 − T_w2 and on T_w2 − T_w1 at each node of the route
-    (its segments + 1) instead of ``bound_k`` [K]: the tightened bounds of the certified
-    optimum (:func:`linewalk.running.sim.certify.certified_offline`), whose replay in the plant
-    holds ``bound_k``."""
+    ``node_bound_k``: ±(T_w1 − T_w2)'s bounds per route node [K] (a certification's)."""
     cfg = mission.config
     ambient = run_ambient_c(cfg, ambient_c, "offline_optimum(ambient_c=...)")
     params = params or cfg.optimal
@@ -137,8 +133,7 @@ def offline_optimum(
         if cfg.initial_temperature_c is None:
             t0 = forecast.air_temperature_c(0.0)
     limits = _allocator_limits(mission, dt, params, bound_k, ambient, segment_ambient)
-    if node_bound_k is not None:
-        limits = replace(limits, node_bound_k=node_bound_k)
+    limits = replace(limits, node_bound_k=node_bound_k)
     table = segment_table(
         route, dt, ambient, params.adhesion(dt.robot), model.rated_front_a, params.servo_split
     )
