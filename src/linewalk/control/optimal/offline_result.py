@@ -48,6 +48,7 @@ class OfflineResult:
     replay_energy_wh: float | None = None
     model_optimum_wh: float | None = None  # the NLP's own optimum at bound_k, untightened
     resolves: int = 0  # solves after the first, each with the bounds tightened
+    first_replay_max_abs_dt_k: float | None = None  # the untightened plan's replay
     nlp_bound_min_k: float | None = None  # the tightest node bound the last solve held
 
     @property
@@ -194,7 +195,8 @@ class OfflineResult:
     def certification(self) -> dict[str, float | int | None]:
         """The replay's figures (None where not replayed): its max |ΔT| [K], the bound's
         remaining gap (bound − replay: ≥ −0.02 K when certified), its energy, the energy gap
-        to the NLP's own optimum at the bound (optimum − replay) [Wh], the resolves."""
+        to the NLP's own optimum at the bound (optimum − replay) [Wh], the resolves, the
+        tightest node bound and the untightened plan's replay |ΔT| [K]."""
         replay, energy = self.replay_max_abs_dt_k, self.replay_energy_wh
         optimum = self.model_optimum_wh
         return {
@@ -207,6 +209,7 @@ class OfflineResult:
             ),
             "resolves": self.resolves,
             "nlp_bound_min_k": self.nlp_bound_min_k,
+            "first_replay_max_abs_dt_k": self.first_replay_max_abs_dt_k,
         }
 
     def summary(self) -> dict[str, float | str | int | None]:

@@ -88,7 +88,8 @@ def format_offline_certification(results: Mapping[str, SimulationResult]) -> lis
             f"{oo['temperature_difference_bound_k']:g} K bound (gap {oo['replay_bound_gap_k']:+.3f} K); "
             f"replay {oo['replay_energy_wh']:.3f} Wh, the NLP's own optimum "
             f"{oo['model_optimum_wh']:.3f} Wh (gap {oo['model_optimum_gap_wh']:+.3f} Wh); "
-            f"{oo['resolves']} resolve(s), tightest node bound {oo['nlp_bound_min_k']:.2f} K"
+            f"{oo['resolves']} resolve(s), tightest node bound {oo['nlp_bound_min_k']:.2f} K "
+            f"(the untightened plan's replay: {oo['first_replay_max_abs_dt_k']:.3f} K)"
         )
     return lines
 

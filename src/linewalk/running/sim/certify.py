@@ -83,9 +83,11 @@ def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, Simu
     nodes = len(first.position_m) + 1
     bounds = (np.full(nodes, first.bound_k), np.full(nodes, first.bound_k))
     resolves = 0
+    first_worst = None
     while True:
         run = replay(result)
         worst = run.summary()["max_abs_winding_temperature_difference_k"]
+        first_worst = worst if first_worst is None else first_worst
         done = worst <= result.bound_k + REPLAY_TOLERANCE_K or resolves >= MAX_RESOLVES
         if done or float(np.max(result.bound_slack_k)) > REPLAY_TOLERANCE_K:
             break
@@ -102,5 +104,6 @@ def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, Simu
         model_optimum_wh=first.energy_to_battery_wh,
         resolves=resolves,
         nlp_bound_min_k=float(min(bounds[0].min(), bounds[1].min())),
+        first_replay_max_abs_dt_k=float(first_worst),
     )
     return certified, run
