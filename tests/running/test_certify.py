@@ -120,3 +120,35 @@ def test_the_certified_optimum_holds_its_bound_and_beats_every_strategy_that_doe
         holds = other["max_abs_winding_temperature_difference_k"] <= bound + REPLAY_TOLERANCE_K
         if strategy == "optimal" or holds:
             assert energy >= other["energy_to_battery_wh"] - 1e-4, (name, strategy)
+
+
+class _Run:
+    def __init__(self, summary):
+        self._summary = summary
+
+    def summary(self):
+        return self._summary
+
+
+def test_compare_prints_the_certification_where_the_offline_optimum_is_listed():
+    from linewalk.edge.io.report import format_offline_certification
+
+    oo = {
+        "temperature_difference_bound_k": 2.0,
+        "replay_max_abs_dt_k": 2.011,
+        "replay_bound_gap_k": -0.011,
+        "replay_energy_wh": 1.370,
+        "model_optimum_wh": 1.367,
+        "model_optimum_gap_wh": -0.003,
+        "resolves": 1,
+        "nlp_bound_min_k": 1.9,
+        "first_replay_max_abs_dt_k": 2.07,
+    }
+    lines = format_offline_certification(
+        {"paper": _Run({}), "offline-optimum": _Run({"offline_optimum": oo})}
+    )
+    assert len(lines) == 1
+    line = lines[0]
+    assert line.startswith("offline-optimum: replay max |ΔT| 2.011 K")
+    assert "gap -0.011 K" in line and "1.367 Wh (gap -0.003 Wh)" in line
+    assert "1 resolve(s)" in line and "2.070 K" in line
