@@ -49,6 +49,7 @@ class OfflineResult:
     model_optimum_wh: float | None = None  # the NLP's own optimum at bound_k, untightened
     resolves: int = 0  # solves after the first, each with the bounds tightened
     first_replay_max_abs_dt_k: float | None = None  # the untightened plan's replay
+    replay_certified: bool | None = None  # the replay holds the bound (+ 0.02 K)
     nlp_bound_min_k: float | None = None  # the tightest node bound the last solve held
 
     @property
@@ -192,7 +193,7 @@ class OfflineResult:
         held = self.bound_exceptions(line)
         return "optimal" + (", ΔT bound held except: " + "; ".join(held) if held else "")
 
-    def certification(self) -> dict[str, float | int | None]:
+    def certification(self) -> dict[str, float | int | bool | None]:
         """The replay's figures (None where not replayed): its max |ΔT| [K], the bound's
         remaining gap (bound − replay: ≥ −0.02 K when certified), its energy, the energy gap
         to the NLP's own optimum at the bound (optimum − replay) [Wh], the resolves, the
@@ -210,9 +211,10 @@ class OfflineResult:
             "resolves": self.resolves,
             "nlp_bound_min_k": self.nlp_bound_min_k,
             "first_replay_max_abs_dt_k": self.first_replay_max_abs_dt_k,
+            "replay_certified": self.replay_certified,
         }
 
-    def summary(self) -> dict[str, float | str | int | None]:
+    def summary(self) -> dict[str, float | str | int | bool | None]:
         return {
             "energy_to_battery_wh": self.energy_to_battery_wh,
             "temperature_difference_bound_k": self.bound_k,

@@ -90,6 +90,11 @@ def format_offline_certification(results: Mapping[str, SimulationResult]) -> lis
             f"{oo['model_optimum_wh']:.3f} Wh (gap {oo['model_optimum_gap_wh']:+.3f} Wh); "
             f"{oo['resolves']} resolve(s), tightest node bound {oo['nlp_bound_min_k']:.2f} K "
             f"(the untightened plan's replay: {oo['first_replay_max_abs_dt_k']:.3f} K)"
+            + (
+                ""
+                if oo.get("replay_certified", True)
+                else "; NOT certified: the replay exceeds the bound"
+            )
         )
     return lines
 

@@ -25,6 +25,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from linewalk.control.optimal.offline_result import (
+    HARD_SLACK_TOLERANCE_K,
+    SHORTFALL_TOLERANCE_N,
+)
+
 if TYPE_CHECKING:
     from linewalk.control.optimal.offline_result import OfflineResult
     from linewalk.running.sim.result import SimulationResult
@@ -72,13 +77,27 @@ def tightened_k(
     return out[0], out[1]
 
 
+def _beyond_the_plan(result: OfflineResult) -> bool:
+    """Whether the plan itself holds the bound or a hard limit only by a slack (physics, not
+    the discretisation: the replay's thermal stops, which the NLP does not plan, or a bound
+    the channels cannot hold), so no tightening can make its replay hold the bound."""
+    return (
+        float(np.max(result.bound_slack_k)) > REPLAY_TOLERANCE_K
+        or float(np.max(result.thermal_limit_slack_k)) > HARD_SLACK_TOLERANCE_K
+        or (
+            result.shortfall_n.size > 0
+            and float(np.max(result.shortfall_n)) > SHORTFALL_TOLERANCE_N
+        )
+    )
+
+
 def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, SimulationResult]:
     """Solve (``solve(None)``: at the nominal bound), replay, and while the replay's max
     |ΔT| exceeds the bound by more than :data:`REPLAY_TOLERANCE_K`, tighten the bounds where
     it did (:func:`tightened_k`) and resolve (``solve(bounds)``), at most :data:`MAX_RESOLVES`
     times; also stops when a tightening changes nothing or the plan itself does not hold its
-    bound (a slack: physics, not the discretisation). The last plan with its replay's figures,
-    and that replay."""
+    bound or a hard limit (:func:`_beyond_the_plan`). The last plan with its replay's
+    figures (``replay_certified``: whether the replay holds the bound), and that replay."""
     result = first = solve(None)
     nodes = len(first.position_m) + 1
     bounds = (np.full(nodes, first.bound_k), np.full(nodes, first.bound_k))
@@ -89,7 +108,7 @@ def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, Simu
         worst = run.summary()["max_abs_winding_temperature_difference_k"]
         first_worst = worst if first_worst is None else first_worst
         done = worst <= result.bound_k + REPLAY_TOLERANCE_K or resolves >= MAX_RESOLVES
-        if done or float(np.max(result.bound_slack_k)) > REPLAY_TOLERANCE_K:
+        if done or _beyond_the_plan(result):
             break
         new = tightened_k(bounds, segment_excess_k(result, run))
         if all(np.array_equal(a, b) for a, b in zip(new, bounds, strict=True)):
@@ -105,5 +124,6 @@ def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, Simu
         resolves=resolves,
         nlp_bound_min_k=float(min(bounds[0].min(), bounds[1].min())),
         first_replay_max_abs_dt_k=float(first_worst),
+        replay_certified=bool(worst <= result.bound_k + REPLAY_TOLERANCE_K),
     )
     return certified, run
