@@ -25,11 +25,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from linewalk.control.optimal.offline_result import (
-    HARD_SLACK_TOLERANCE_K,
-    SHORTFALL_TOLERANCE_N,
-)
-
 if TYPE_CHECKING:
     from linewalk.control.optimal.offline_result import OfflineResult
     from linewalk.running.sim.result import SimulationResult
@@ -77,27 +72,16 @@ def tightened_k(
     return out[0], out[1]
 
 
-def _beyond_the_plan(result: OfflineResult) -> bool:
-    """Whether the plan itself holds the bound or a hard limit only by a slack (physics, not
-    the discretisation: the replay's thermal stops, which the NLP does not plan, or a bound
-    the channels cannot hold), so no tightening can make its replay hold the bound."""
-    return (
-        float(np.max(result.bound_slack_k)) > REPLAY_TOLERANCE_K
-        or float(np.max(result.thermal_limit_slack_k)) > HARD_SLACK_TOLERANCE_K
-        or (
-            result.shortfall_n.size > 0
-            and float(np.max(result.shortfall_n)) > SHORTFALL_TOLERANCE_N
-        )
-    )
-
-
 def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, SimulationResult]:
     """Solve (``solve(None)``: at the nominal bound), replay, and while the replay's max
     |ΔT| exceeds the bound by more than :data:`REPLAY_TOLERANCE_K`, tighten the bounds where
     it did (:func:`tightened_k`) and resolve (``solve(bounds)``), at most :data:`MAX_RESOLVES`
     times; also stops when a tightening changes nothing or the plan itself does not hold its
-    bound or a hard limit (:func:`_beyond_the_plan`). The last plan with its replay's
-    figures (``replay_certified``: whether the replay holds the bound), and that replay."""
+    bound (a slack: the channels cannot hold it). A plan that holds a hard limit only by a
+    slack (thermal stops the NLP does not plan) is still tightened: its replay comes closer
+    (the heavy robot's long descent at 40 °C: 3.03 K untightened, 2.19 K after four resolves)
+    but need not hold the bound. The last plan with its replay's figures
+    (``replay_certified``: whether the replay holds the bound), and that replay."""
     result = first = solve(None)
     nodes = len(first.position_m) + 1
     bounds = (np.full(nodes, first.bound_k), np.full(nodes, first.bound_k))
@@ -108,7 +92,7 @@ def certified_offline(solve: Solve, replay: Replay) -> tuple[OfflineResult, Simu
         worst = run.summary()["max_abs_winding_temperature_difference_k"]
         first_worst = worst if first_worst is None else first_worst
         done = worst <= result.bound_k + REPLAY_TOLERANCE_K or resolves >= MAX_RESOLVES
-        if done or _beyond_the_plan(result):
+        if done or float(np.max(result.bound_slack_k)) > REPLAY_TOLERANCE_K:
             break
         new = tightened_k(bounds, segment_excess_k(result, run))
         if all(np.array_equal(a, b) for a, b in zip(new, bounds, strict=True)):
