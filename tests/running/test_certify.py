@@ -72,6 +72,7 @@ def test_the_strategy_is_certified_and_reports_its_replay(flat_span):
     oo = su["offline_optimum"]
     bound = oo["temperature_difference_bound_k"]
     assert su["max_abs_winding_temperature_difference_k"] <= bound + REPLAY_TOLERANCE_K
+    assert oo["replay_certified"] is True
     # the summary's replay figures are this run's (the certified plan's replay)
     assert oo["replay_max_abs_dt_k"] == pytest.approx(
         su["max_abs_winding_temperature_difference_k"], abs=1e-9
