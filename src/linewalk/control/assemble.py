@@ -35,6 +35,7 @@ from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import Estimator
 from linewalk.core.mission import Mission
 from linewalk.core.params.base import ParameterError, unknown_name
+from linewalk.core.params.estimation import LearningTuning
 from linewalk.core.params.mission import add_strategy_name, run_ambient_c, run_step_s
 
 if TYPE_CHECKING:
@@ -194,10 +195,15 @@ def strategy_entry(name: str) -> StrategyEntry:
 EstimatorFactory = Callable[[Drivetrain, "MotorAir | None"], Estimator]
 
 #: estimator name → factory (drivetrain, weather on the motors) -> estimator: the paper's
-#: steady-state mapping, the Kalman observer (its model follows the weather when given)
+#: steady-state mapping, the Kalman observer (its model follows the weather when given) that
+#: learns each motor's R_th1 and R_th2 on the way (issue 22, control/estimation/learning.py),
+#: and the same observer on the robot file's fixed values
 ESTIMATORS: dict[str, EstimatorFactory] = {
     "paper-mapping": lambda drivetrain, air: PaperMappingEstimator(drivetrain),
-    "observer": lambda drivetrain, air: WindingObserver(drivetrain, air=air),
+    "observer": lambda drivetrain, air: WindingObserver(
+        drivetrain, air=air, learning=LearningTuning()
+    ),
+    "observer-fixed": lambda drivetrain, air: WindingObserver(drivetrain, air=air),
 }
 
 

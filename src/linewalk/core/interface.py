@@ -98,6 +98,21 @@ class WindingEstimate:
     # the observer's adapted housing-to-ambient resistance R_th2,mod [K/W] (NaN: not adapted)
     housing_ambient_resistance_front_k_per_w: float = float("nan")
     housing_ambient_resistance_rear_k_per_w: float = float("nan")
+    # σ of each winding estimate [K] (0: the estimator states none): the supervisor's thermal
+    # limits hold on T̂_w + k·σ and the allocator's bound on |ΔT̂| + k·σ_ΔT (issue 22 item 3)
+    winding_std_front_k: float = 0.0
+    winding_std_rear_k: float = 0.0
+    # the learned winding-to-housing resistance R_th1 [K/W] and the σ of both learned values
+    # [K/W] (NaN: not learned; linewalk.control.estimation.learning)
+    winding_housing_resistance_front_k_per_w: float = float("nan")
+    winding_housing_resistance_rear_k_per_w: float = float("nan")
+    winding_housing_resistance_std_front_k_per_w: float = float("nan")
+    winding_housing_resistance_std_rear_k_per_w: float = float("nan")
+    housing_ambient_resistance_std_front_k_per_w: float = float("nan")
+    housing_ambient_resistance_std_rear_k_per_w: float = float("nan")
+    # the learned housing capacity C_s [J/K] (NaN: not learned)
+    housing_capacity_front_j_per_k: float = float("nan")
+    housing_capacity_rear_j_per_k: float = float("nan")
 
 
 class Estimator(Protocol):

@@ -194,3 +194,23 @@ class MotorFilter:
         )
         self.unit = dataclasses.replace(self.unit, thermal=self.net)
         self._r2 = resistance_k_per_w
+
+    def retune(
+        self,
+        winding_housing_k_per_w: float,
+        housing_ambient_k_per_w: float,
+        housing_capacity_j_per_k: float | None = None,
+    ) -> None:
+        """Step with R_th1, R_th2,mod [K/W] and (if given) C_s [J/K] from now on (the
+        learning's values)."""
+        cs = housing_capacity_j_per_k
+        self.net = dataclasses.replace(
+            self.net,
+            winding_housing_resistance_k_per_w=winding_housing_k_per_w,
+            housing_ambient_resistance_k_per_w=housing_ambient_k_per_w,
+            housing_capacity_j_per_k=self.net.housing_capacity_j_per_k if cs is None else cs,
+        )
+        self.unit = dataclasses.replace(self.unit, thermal=self.net)
+        self._r1 = winding_housing_k_per_w
+        self._r2 = housing_ambient_k_per_w
+        self._cs = self.net.housing_capacity_j_per_k

@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING
 
 from linewalk.control.estimation.faults import MOTORS, FlangeFaultMonitor
 from linewalk.control.estimation.housing_adaptation import AdaptationTuning, HousingAdaptation
+from linewalk.control.estimation.learning import MotorLearning
 from linewalk.control.estimation.mismatch import InnovationMismatchTest
 from linewalk.control.estimation.motor_filter import MotorFilter, Snapshot, scaled_unit
 from linewalk.control.estimation.observer_fallback import rollback
@@ -63,7 +64,12 @@ from linewalk.core.interface import Command, ControlEvent, Measurement, Mode, Wi
 from linewalk.core.models.channels import chopper_waveform, rear_rms_from_mean_a
 from linewalk.core.models.thermal import transition
 from linewalk.core.models.thermometer import reading_std_k
-from linewalk.core.params.estimation import FaultSettings, MismatchSettings, ObserverTuning
+from linewalk.core.params.estimation import (
+    FaultSettings,
+    LearningTuning,
+    MismatchSettings,
+    ObserverTuning,
+)
 
 if TYPE_CHECKING:
     from linewalk.core.weather.air import MotorAir
@@ -118,8 +124,11 @@ class WindingObserver:
         air: MotorAir | None = None,
         adaptation: AdaptationTuning | None = None,
         mismatch: MismatchSettings | None = None,
+        learning: LearningTuning | None = None,
     ) -> None:
         self.dt = drivetrain
+        # each motor's R_th1 and R_th2 learned online (None: the fixed model; learning.py)
+        self.learning = MotorLearning(drivetrain, learning) if learning else None
         # the test of the flange innovations against the model (model_mismatch events)
         self.mismatch = InnovationMismatchTest(mismatch)
         self.air = air  # the forecast's wind and sun on the housings (None: measured ambient)
@@ -207,12 +216,8 @@ class WindingObserver:
     # ------------------------------------------------------------------ step
     def step(self, t_s: float, command: Command, m: Measurement) -> WindingEstimate:
         if self._t is None:
-            self._start(t_s, m)
-            self._t = self._t_start = t_s
+            self._begin(t_s, m)
             h = 0.0
-            if self.adaptation is not None:
-                x = {mo: self.filters[mo].x for mo in MOTORS}
-                self.adaptation.start({mo: (v[0], v[1], v[2]) for mo, v in x.items()})
         else:
             h = t_s - self._t
             self._t = t_s
@@ -229,13 +234,77 @@ class WindingObserver:
         self._remember(t_s, h)
         wf, sf_ = self._reported("front", t_s)
         wr, sr_ = self._reported("rear", t_s)
+        if self.learning is not None:
+            return self._learn(h, m, (wf, wr, sf_, sr_))
         if self.adaptation is None:
             return WindingEstimate(wf, wr, sf_, sr_)
+        return self._adapt(h, m, (wf, wr, sf_, sr_))
+
+    def _begin(self, t_s: float, m: Measurement) -> None:
+        """The first step: the filters, the adaptation's and the learning's."""
+        self._start(t_s, m)
+        self._t = self._t_start = t_s
+        x = {mo: self.filters[mo].x for mo in MOTORS}
+        for part in (self.adaptation, self.learning):
+            if part is not None:
+                part.start({mo: (v[0], v[1], v[2]) for mo, v in x.items()})
+
+    def _adapt(
+        self, h: float, m: Measurement, reported: tuple[float, float, float, float]
+    ) -> WindingEstimate:
+        """Step the R_th2 adaptation alone (``adaptation``, without learning)."""
+        assert self.adaptation is not None
         if h > 0.0:
             self.adaptation.predict(self._inputs)
         self.adaptation.observe(m, self.noise_var_k2, self.winding_reading_var_k2)
         self._retune_housing()
-        return WindingEstimate(wf, wr, sf_, sr_, *self.adaptation.resistances_k_per_w())
+        return WindingEstimate(*reported, *self.adaptation.resistances_k_per_w())
+
+    def _learn(
+        self, h: float, m: Measurement, reported: tuple[float, float, float, float]
+    ) -> WindingEstimate:
+        """Step the learning, retune the filters with its values and hand them on."""
+        learning = self.learning
+        assert learning is not None
+        if h > 0.0:
+            learning.predict(self._inputs)
+        faulted = {motor for motor in MOTORS if self.monitor.faulted(motor)}
+        learning.observe(m, self.noise_var_k2, self.winding_reading_var_k2, faulted)
+        fraction = learning.tuning.retune_fraction
+        learned: dict[str, tuple[float, ...]] = {}
+        for motor, learner in learning.learners.items():
+            filt = self.filters[motor]
+            r1, r2, cs = learner.value(0), learner.value(1), learner.value(2)
+            now = (
+                filt.net.winding_housing_resistance_k_per_w,
+                filt.net.housing_ambient_resistance_k_per_w,
+                filt.net.housing_capacity_j_per_k,
+            )
+            if any(abs(v / n - 1.0) > fraction for v, n in zip((r1, r2, cs), now, strict=True)):
+                filt.retune(r1, r2, cs)
+                for run, k in zip(self.open_loop[motor], self._envelope_scales, strict=True):
+                    run.retune(r1 * k, r2 * k, cs * k)
+            std = learner.winding_std_k
+            if motor in faulted or not math.isfinite(std):
+                std = self.winding_std_k(motor)
+            one, two = learner.learned(0), learner.learned(1)
+            learned[motor] = (std, one.value, one.std, two.value, two.std, cs)
+        f, r = learned["front"], learned["rear"]
+        return WindingEstimate(
+            *reported,
+            housing_ambient_resistance_front_k_per_w=f[3],
+            housing_ambient_resistance_rear_k_per_w=r[3],
+            winding_std_front_k=f[0],
+            winding_std_rear_k=r[0],
+            winding_housing_resistance_front_k_per_w=f[1],
+            winding_housing_resistance_rear_k_per_w=r[1],
+            winding_housing_resistance_std_front_k_per_w=f[2],
+            winding_housing_resistance_std_rear_k_per_w=r[2],
+            housing_ambient_resistance_std_front_k_per_w=f[4],
+            housing_ambient_resistance_std_rear_k_per_w=r[4],
+            housing_capacity_front_j_per_k=f[5],
+            housing_capacity_rear_j_per_k=r[5],
+        )
 
     def _retune_housing(self) -> None:
         """Step the filter and its envelope runs with the adapted R_th2,mod once it is known
@@ -255,7 +324,8 @@ class WindingObserver:
         """The adaptation's and the mismatch test's events since the last call (the simulator
         books them)."""
         adapted = self.adaptation.pop_events() if self.adaptation is not None else []
-        return adapted + self.mismatch.pop_events()
+        learned = self.learning.pop_events() if self.learning is not None else []
+        return adapted + learned + self.mismatch.pop_events()
 
     def _correct(self, t_s: float, m: Measurement, h: float) -> None:
         """Screen the flange samples that are new and fold the usable ones in."""

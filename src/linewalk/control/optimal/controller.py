@@ -37,8 +37,15 @@ from linewalk.core.params.paper import PaperStrategyParams
 from linewalk.core.params.safety import SafetyLimits, SupervisorParams
 from linewalk.core.vocabulary import Binding, EventKind
 
-#: the observer's adapted R_th2,mod replaces the plans' once it differs by more than this
+#: the observer's adapted R_th2,mod (or learned R_th1, R_th2, C_s) replaces the plans' once one
+#: differs by more than this
 RETUNE_FRACTION = 0.03
+#: the thermal values the observer may learn, as ThermalNetwork names them
+LEARNED_FIELDS = (
+    "winding_housing_resistance_k_per_w",
+    "housing_ambient_resistance_k_per_w",
+    "housing_capacity_j_per_k",
+)
 
 if TYPE_CHECKING:
     from linewalk.core.mission import Mission
@@ -317,20 +324,34 @@ class OptimalController:
         return cmd
 
     def _adapt_housing(self, est: WindingEstimate) -> None:
-        """Plan with the observer's adapted R_th2,mod once it moved by RETUNE_FRACTION."""
-        adapted = (
-            est.housing_ambient_resistance_front_k_per_w,
-            est.housing_ambient_resistance_rear_k_per_w,
-        )
-        if not all(math.isfinite(v) and v > 0.0 for v in adapted):
-            return
+        """Plan with the observer's adapted or learned thermal values (R_th1, R_th2,mod, C_s;
+        a NaN one keeps the plans') once one of them moved by RETUNE_FRACTION."""
+        fields = LEARNED_FIELDS
+        learned = {
+            "front": (
+                est.winding_housing_resistance_front_k_per_w,
+                est.housing_ambient_resistance_front_k_per_w,
+                est.housing_capacity_front_j_per_k,
+            ),
+            "rear": (
+                est.winding_housing_resistance_rear_k_per_w,
+                est.housing_ambient_resistance_rear_k_per_w,
+                est.housing_capacity_rear_j_per_k,
+            ),
+        }
         dt = self.allocator.dt
-        now = (
-            dt.front.thermal.housing_ambient_resistance_k_per_w,
-            dt.rear.thermal.housing_ambient_resistance_k_per_w,
-        )
-        if any(abs(a / b - 1.0) > RETUNE_FRACTION for a, b in zip(adapted, now, strict=True)):
-            self.allocator.retune_housing(*adapted)
+        target: dict[str, dict[str, float]] = {}
+        moved = False
+        for motor, values in learned.items():
+            net = getattr(dt, motor).thermal
+            target[motor] = {}
+            for name, value in zip(fields, values, strict=True):
+                now = float(getattr(net, name))
+                use = value if math.isfinite(value) and value > 0.0 else now
+                target[motor][name] = use
+                moved = moved or abs(use / now - 1.0) > RETUNE_FRACTION
+        if moved:
+            self.allocator.retune_thermal(target["front"], target["rear"])
 
 
 def build_optimal_controller(

@@ -104,11 +104,19 @@ class OptimalAllocator:
         """Plan with these housing-to-ambient resistances R_th2,mod [K/W] from now on (the
         observer's adapted values): the propagators and the predictor's segment steps.
         The nlp planner keeps the model it was built with."""
+        self.retune_thermal(
+            {"housing_ambient_resistance_k_per_w": front_k_per_w},
+            {"housing_ambient_resistance_k_per_w": rear_k_per_w},
+        )
+
+    def retune_thermal(self, front: dict[str, float], rear: dict[str, float]) -> None:
+        """Plan with these thermal values (ThermalNetwork field → value, SI) from now on (the
+        observer's learned R_th1, R_th2,mod and C_s): the propagators and the predictor's
+        segment steps. The nlp planner keeps the model it was built with."""
         units = {}
-        for name, value in (("front", front_k_per_w), ("rear", rear_k_per_w)):
+        for name, values in (("front", front), ("rear", rear)):
             unit = getattr(self.dt, name)
-            network = replace(unit.thermal, housing_ambient_resistance_k_per_w=value)
-            units[name] = replace(unit, thermal=network)
+            units[name] = replace(unit, thermal=replace(unit.thermal, **values))
         self.dt = replace(self.dt, front=units["front"], rear=units["rear"])
         self.start.dt = self.predictor.dt = self.dt
         self._prop_f.retune(self.dt.front)

@@ -4,6 +4,7 @@ model-mismatch test's (:mod:`linewalk.control.estimation.mismatch`)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -139,3 +140,55 @@ class FaultSettings:
         for ok, name, value, expected in checks:
             if not ok:
                 raise ValueError(f"FaultSettings.{name} = {value!r}: expected {expected}")
+
+
+@dataclass(frozen=True, slots=True)
+class LearningTuning:
+    """The online learning of each motor's R_th1 and R_th2
+    (:mod:`linewalk.control.estimation.learning`): noise levels, the divergence test and when a
+    learned value is used. The prior's σ and the band come from the robot file's
+    ``[motor_tolerance]`` (:class:`~linewalk.core.params.records.MotorToleranceParams`)."""
+
+    drift_per_sqrt_h: float = 0.01  # σ of each log-parameter's random walk per √h [-]
+    winding_rate_std_k_per_s: float = 2e-3  # unmodelled rate of the winding node [K/s]
+    housing_rate_std_k_per_s: float = 2e-4  # unmodelled rate of the housing node [K/s]
+    initial_common_std_k: float = 10.0  # the nodes' start, all together [K]
+    gate_sigmas: float = 10.0  # a reading this many innovation σ off is not used
+    #: divergence: the mean normalised innovation squared (NIS, 1 on average) over the last
+    #: ``divergence_window`` flange samples above ``divergence_nis`` (χ² with 60 degrees of
+    #: freedom: P(mean > 4) < 1e-20 for a consistent filter) makes the learning fall back
+    divergence_window: int = 300
+    divergence_nis: float = 25.0
+    retune_fraction: float = 0.005  # the observer's filter takes a learned value moved this far
+    min_time_constant_s: float = 1.0  # the time constants' plausible range [s]
+    max_time_constant_s: float = 36000.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "drift_per_sqrt_h",
+            "winding_rate_std_k_per_s",
+            "housing_rate_std_k_per_s",
+            "retune_fraction",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"LearningTuning.{name} = {value!r}: expected a finite value ≥ 0")
+        for name in (
+            "initial_common_std_k",
+            "gate_sigmas",
+            "divergence_nis",
+            "min_time_constant_s",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"LearningTuning.{name} = {value!r}: expected a finite value > 0")
+        if not (isinstance(self.divergence_window, int) and self.divergence_window >= 2):
+            raise ValueError(
+                f"LearningTuning.divergence_window = {self.divergence_window!r}: expected an "
+                "integer of at least 2 samples"
+            )
+        if not self.max_time_constant_s > self.min_time_constant_s:
+            raise ValueError(
+                f"LearningTuning.max_time_constant_s = {self.max_time_constant_s!r} s: expected "
+                f"above min_time_constant_s = {self.min_time_constant_s!r} s"
+            )

@@ -36,7 +36,7 @@ LINE_MODELS = ("loaded", "unloaded")
 
 #: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
 #: "auto" (each strategy's own: :func:`linewalk.control.assemble.estimator_name`)
-ESTIMATORS = ("auto", "paper-mapping", "observer")
+ESTIMATORS = ("auto", "paper-mapping", "observer", "observer-fixed")
 
 
 #: the shortest integration step [s]: the plant averages the chopper's PWM (kHz) and the

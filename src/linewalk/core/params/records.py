@@ -235,6 +235,21 @@ class SensorAccuracyParams(Record):
     """one current reading's noise: the weight of the rear chopper's current readings"""
 
 
+class MotorToleranceParams(Record):
+    """How far each motor's thermal values may be from the motor files' (relative, the same for
+    both motors): the band of the online learning (:mod:`linewalk.control.estimation.learning`).
+    The band is ±tolerance around the file's value; the learning's prior is one standard
+    deviation of half the band (the band is the prior's 2σ), its learned values are clamped to
+    the band, and a value at the band's edge raises ``model_mismatch``. Missing (the defaults):
+    ±20 % on the housing path (R_th2), ±10 % on the winding path (R_th1), the spread of units
+    and mountings issue 22 measured."""
+
+    housing_path: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] = 0.2
+    """R_th2, housing to ambient (mounting, wind shadow) [-]"""
+    winding_path: Annotated[float, Field(gt=0.0, lt=1.0, allow_inf_nan=False)] = 0.1
+    """R_th1, winding to housing (unit to unit) [-]"""
+
+
 class ClampParams(Record):
     """Pressing mechanism that holds the robot at rest on the wire during a stop."""
 
@@ -282,6 +297,9 @@ class RobotParams(Record):
     """optional: read the windings' resistance during clamped holds (none: no such routine)"""
     sensor_accuracy: SensorAccuracyParams = SensorAccuracyParams()
     """the sensors' accuracy, the calibration's priors (defaults: ESTIMATES, see the record)"""
+    motor_tolerance: MotorToleranceParams = MotorToleranceParams()
+    """``[motor_tolerance]``: the band the motors' thermal values are learned in (defaults:
+    ±20 % housing path, ±10 % winding path; see the record)"""
 
     @model_validator(mode="after")
     def _consistent(self) -> RobotParams:
