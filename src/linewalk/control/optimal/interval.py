@@ -25,7 +25,7 @@ def plan_interval(
     least violation first, energy second). Violated on both sides: balance them.
     ``previous_a`` warm-starts the search."""
     k, frac = predictor.segment_at(position_m)
-    target = bound_target_k(params)
+    target = bound_target_k(params, predictor.start.difference_std_k)
     span = predictor.conv_max_a + 1.0  # |δ| beyond this clips every segment at a limit
     tw1, _, tw2, _ = predictor.start.state
     d0 = tw1 - tw2

@@ -43,6 +43,9 @@ class PlanState:
         self.ambient_c = ambient_c
         self.state = [ambient_c, ambient_c, ambient_c, ambient_c]
         self.charge_limit_a = math.inf
+        #: σ of the estimated T_w1 − T_w2 [K] (both windings' σ, independent filters): the
+        #: plans hold |ΔT̂| + k·σ_ΔT within the bound (search.bound_target_k)
+        self.difference_std_k = 0.0
         self.forecast = forecast
         self.time_s = 0.0
         self.offset_k = 0.0
@@ -55,6 +58,7 @@ class PlanState:
         seen = [est.winding_front_c, est.housing_front_c, est.winding_rear_c, est.housing_rear_c]
         if all(math.isfinite(v) for v in seen):
             self.state = seen
+        self.difference_std_k = math.hypot(est.winding_std_front_k, est.winding_std_rear_k)
         fc = self.forecast
         if fc is None:
             if math.isfinite(m.ambient_temperature_c):

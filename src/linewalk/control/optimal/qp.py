@@ -80,7 +80,7 @@ def plan_qp(predictor: Predictor, params: AllocatorParams, position_m: float) ->
     least energy second. Two Gauss-Newton passes absorb the clipping at the limits."""
     r = predictor.route
     k, frac = predictor.segment_at(position_m)
-    target = bound_target_k(params)
+    target = bound_target_k(params, predictor.start.difference_std_k)
     base_traj: list[float] = []
     base = predictor.rollout(k, [k], [0.0], frac, base_traj)
     if base.max_difference_k <= target and base.min_difference_k >= -target:

@@ -4,6 +4,7 @@ predictions, the δ search, the balance of two violations and the ``bound_infeas
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -34,10 +35,13 @@ def bisect(
     return lo, hi
 
 
-def bound_target_k(params: AllocatorParams) -> float:
-    """The |T_w1 − T_w2| the plans hold: the bound less its margin, at least half the bound [K]."""
+def bound_target_k(params: AllocatorParams, difference_std_k: float = 0.0) -> float:
+    """The |T_w1 − T_w2| the plans hold: the bound less its margin and ``uncertainty_k`` times
+    the σ of the estimated difference [K] (a non-finite σ: the tightest), at least half the
+    bound [K]."""
     bound = params.temperature_difference_bound_k
-    return max(bound - params.bound_margin_k, 0.5 * bound)
+    std = difference_std_k if math.isfinite(difference_std_k) else math.inf
+    return max(bound - params.bound_margin_k - params.uncertainty_k * std, 0.5 * bound)
 
 
 def infeasible_binding(route: Route, p: Prediction, side: str) -> str:

@@ -24,6 +24,12 @@ from linewalk.core.interface import Measurement, WindingEstimate
 from linewalk.core.params.safety import SafetyLimits
 
 
+def upper_bound_c(estimate_c: float, std_k: float, k: float) -> float:
+    """The estimate's upper confidence bound T̂ + k·σ [°C] (the estimate itself when the
+    estimator states no finite σ)."""
+    return estimate_c + k * std_k if math.isfinite(std_k) else estimate_c
+
+
 class SafetyState(enum.Enum):
     RUN = "run"
     STOPPING = "stopping"
@@ -45,8 +51,11 @@ class SafetySupervisor:
 
     def update(self, m: Measurement, est: WindingEstimate) -> SafetyState:
         flanges = (est.housing_front_c, est.housing_rear_c)
-        windings = (est.winding_front_c, est.winding_rear_c)
         lim = self.limits
+        windings = (
+            upper_bound_c(est.winding_front_c, est.winding_std_front_k, lim.winding_confidence_k),
+            upper_bound_c(est.winding_rear_c, est.winding_std_rear_k, lim.winding_confidence_k),
+        )
         if self.state is SafetyState.RUN:
             if max(flanges) >= lim.flange_stop_c:
                 self.state, self.reason = SafetyState.STOPPING, FLANGE_LIMIT

@@ -22,6 +22,10 @@ class AllocatorParams(Record):
     descent speed reached at the tower (route_speed_at) the benchmark's largest |ΔT| is
     1.92 K at 0.2 K and 1.95 K at 0.15 K (its four worst rows); 0.3 K costs ≈ 0.5 % energy
     (before, 0.15 K let the heavy robot reach 2.07 K starting from rest on 11.7°)"""
+    uncertainty_k: float = Field(default=2.0, ge=0.0, le=10.0, allow_inf_nan=False)
+    """k of the bound on the uncertain difference (issue 22 item 3): the plans hold
+    |ΔT̂| + k·σ_ΔT ≤ bound − margin, σ_ΔT from the estimator's σ of both windings (0 for an
+    estimator that states none), and never aim tighter than half the bound [-]"""
     adhesion_coefficient: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     """wheel-on-wire friction coefficient μ the plans assume (None: the robot's
     ``wheel_adhesion_coefficient``)"""

@@ -16,6 +16,9 @@ class SafetyLimits(Record):
     flange_resume_c: float = Field(default=65.0, allow_inf_nan=False)
     winding_stop_c: float = Field(default=150.0, allow_inf_nan=False)
     winding_resume_c: float = Field(default=110.0, allow_inf_nan=False)
+    winding_confidence_k: float = Field(default=2.0, ge=0.0, le=10.0, allow_inf_nan=False)
+    """the winding limits hold on each estimate's upper confidence bound T̂_w + k·σ (issue 22
+    item 3; σ the estimator's, 0 for one that states none) [-]"""
 
     @model_validator(mode="after")
     def _ordered(self) -> SafetyLimits:

@@ -71,6 +71,19 @@ SIGNAL_UNITS = {
     "power_to_battery_w": "W",
     "power_brake_resistor_w": "W",
     "escalation_code": _codes_text("escalation_code"),
+    # the estimator's σ and its learned thermal values (NaN: none; issue 22)
+    "estimated_winding_temperature_std_front_k": "K",
+    "estimated_winding_temperature_std_rear_k": "K",
+    "learned_winding_housing_resistance_front_k_per_w": "K/W",
+    "learned_winding_housing_resistance_std_front_k_per_w": "K/W",
+    "learned_winding_housing_resistance_rear_k_per_w": "K/W",
+    "learned_winding_housing_resistance_std_rear_k_per_w": "K/W",
+    "learned_housing_ambient_resistance_front_k_per_w": "K/W",
+    "learned_housing_ambient_resistance_std_front_k_per_w": "K/W",
+    "learned_housing_ambient_resistance_rear_k_per_w": "K/W",
+    "learned_housing_ambient_resistance_std_rear_k_per_w": "K/W",
+    "learned_housing_capacity_front_j_per_k": "J/K",
+    "learned_housing_capacity_rear_j_per_k": "J/K",
     "binding": "text",
 }
 
@@ -110,6 +123,18 @@ SIGNAL_DESCRIPTIONS = {
     "power_to_battery_w": "chemical power into the battery (> 0 charging)",
     "power_brake_resistor_w": "power dissipated in the rear brake resistor",
     "escalation_code": "the supervisor's escalation beyond unpowered braking within rating",
+    "estimated_winding_temperature_std_front_k": "σ of the front winding estimate (0: the estimator states none)",
+    "estimated_winding_temperature_std_rear_k": "σ of the rear winding estimate (0: the estimator states none)",
+    "learned_winding_housing_resistance_front_k_per_w": "the observer's learned front R_th1 (NaN: not learned)",
+    "learned_winding_housing_resistance_std_front_k_per_w": "σ of the learned front R_th1",
+    "learned_winding_housing_resistance_rear_k_per_w": "the observer's learned rear R_th1 (NaN: not learned)",
+    "learned_winding_housing_resistance_std_rear_k_per_w": "σ of the learned rear R_th1",
+    "learned_housing_ambient_resistance_front_k_per_w": "the observer's learned (or adapted) front R_th2 in still air",
+    "learned_housing_ambient_resistance_std_front_k_per_w": "σ of the learned front R_th2",
+    "learned_housing_ambient_resistance_rear_k_per_w": "the observer's learned (or adapted) rear R_th2 in still air",
+    "learned_housing_ambient_resistance_std_rear_k_per_w": "σ of the learned rear R_th2",
+    "learned_housing_capacity_front_j_per_k": "the observer's learned front housing capacity C_s",
+    "learned_housing_capacity_rear_j_per_k": "the observer's learned rear housing capacity C_s",
     "binding": "which limit shaped the command (docs/glossary.md), empty if none",
 }
 
@@ -130,6 +155,24 @@ def _servo_share(last: StepFlows) -> float:
         return math.nan
     total = last.wheel_force_front_n + last.wheel_force_rear_n
     return last.wheel_force_front_n / total if abs(total) > 1e-9 else math.nan
+
+
+def learned_row(est: WindingEstimate) -> tuple[float, ...]:
+    """The estimate's σ and learned values, in the order of the trace's last columns."""
+    return (
+        est.winding_std_front_k,
+        est.winding_std_rear_k,
+        est.winding_housing_resistance_front_k_per_w,
+        est.winding_housing_resistance_std_front_k_per_w,
+        est.winding_housing_resistance_rear_k_per_w,
+        est.winding_housing_resistance_std_rear_k_per_w,
+        est.housing_ambient_resistance_front_k_per_w,
+        est.housing_ambient_resistance_std_front_k_per_w,
+        est.housing_ambient_resistance_rear_k_per_w,
+        est.housing_ambient_resistance_std_rear_k_per_w,
+        est.housing_capacity_front_j_per_k,
+        est.housing_capacity_rear_j_per_k,
+    )
 
 
 class Recorder:
@@ -187,6 +230,7 @@ class Recorder:
                 last.power_to_battery_w,
                 last.power_brake_resistor_w,
                 escalation,
+                *learned_row(estimate),
             )
         )
         self.binding.append(cmd.binding)
