@@ -61,7 +61,8 @@ def _plant(mission: Mission, front: dict[str, float], rear: dict[str, float]) ->
 
 def _mismatch_motors(mission: Mission) -> list[str]:
     result = simulate(mission, "paper", ambient_c=25.0, estimator="observer")
-    return sorted(e.data["motor"] for e in result.events_of(EventKind.MODEL_MISMATCH))
+    # each motor once: the innovation test names the motor, the learning also each parameter
+    return sorted({e.data["motor"] for e in result.events_of(EventKind.MODEL_MISMATCH)})
 
 
 def test_raised_on_a_robot_20_percent_off_in_opposite_directions(

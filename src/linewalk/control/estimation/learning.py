@@ -18,7 +18,9 @@ R_th2 and C_s, ±10 % winding path, R_th1). Bad values (item 5): a learned value
 constants R·C of 1 s–10 h, never NaN; reaching the band's edge raises ``model_mismatch``
 naming the motor and the parameter (the motor is outside the file's tolerance). A filter whose
 state or covariance is no longer finite, or whose flange innovations are inconsistent with it
-(the mean normalised innovation squared over a window above its bound), has diverged: it stops,
+(the mean normalised innovation squared over a window above its bound, the innovations'
+variance floored at a tolerated misfit: a motor just outside its band, clamped, misfits by a
+few tenths of a kelvin and goes on), has diverged: it stops,
 the observer goes back to the fixed model (the file's values), and ``model_mismatch`` says so.
 """
 
@@ -199,7 +201,7 @@ class MotorLearner:
         s = float(self.p[index, index]) + noise_var_k2
         nu = value_c - float(self.x[index])
         if index == 2:
-            self._nis.append(nu * nu / s)
+            self._nis.append(nu * nu / (s + self.tuning.divergence_floor_k**2))
         if abs(nu) > self.tuning.gate_sigmas * math.sqrt(s):
             self._check_consistency()
             return False

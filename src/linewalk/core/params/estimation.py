@@ -154,11 +154,14 @@ class LearningTuning:
     housing_rate_std_k_per_s: float = 2e-4  # unmodelled rate of the housing node [K/s]
     initial_common_std_k: float = 10.0  # the nodes' start, all together [K]
     gate_sigmas: float = 10.0  # a reading this many innovation σ off is not used
-    #: divergence: the mean normalised innovation squared (NIS, 1 on average) over the last
-    #: ``divergence_window`` flange samples above ``divergence_nis`` (χ² with 60 degrees of
-    #: freedom: P(mean > 4) < 1e-20 for a consistent filter) makes the learning fall back
+    #: divergence: the mean normalised innovation squared ν²/(S + floor²) over the last
+    #: ``divergence_window`` flange samples above ``divergence_nis`` makes the learning fall
+    #: back. A consistent filter's mean is below 1 (χ² with 300 degrees of freedom over 300:
+    #: P(mean > 25) is nil); the floor ``divergence_floor_k`` is the misfit tolerated of a
+    #: model clamped at its band's edge, so the bound trips at an RMS innovation of ≈ 2.5 K
     divergence_window: int = 300
     divergence_nis: float = 25.0
+    divergence_floor_k: float = 0.5
     retune_fraction: float = 0.005  # the observer's filter takes a learned value moved this far
     min_time_constant_s: float = 1.0  # the time constants' plausible range [s]
     max_time_constant_s: float = 36000.0
@@ -177,6 +180,7 @@ class LearningTuning:
             "initial_common_std_k",
             "gate_sigmas",
             "divergence_nis",
+            "divergence_floor_k",
             "min_time_constant_s",
         ):
             value = getattr(self, name)
