@@ -48,7 +48,9 @@ REFERENCE = ROOT / "examples" / "reference-114-119.toml"
 #: the half-width of each parameter's uniform draw (relative)
 SPREAD = {"R_th1": 0.10, "R_th2": 0.20, "C_w": 0.10, "C_s": 0.20, "I_0": 0.10, "R_25": 0.10}
 AMBIENTS_C = (25.0, 40.0)
-STRATEGIES = ("optimal", "paper")  # at the missions' 2 K bound and 8 K rule
+#: at the missions' 2 K bound and 8 K rule; "optimal-true" (on request): optimal knowing the
+#: drawn motors, the reference of the energy figure
+STRATEGIES = ("optimal", "paper", "optimal-true")
 SETTLE_S = 20 * 60.0  # the estimate's error is also reported after this
 
 
@@ -82,12 +84,44 @@ def with_plant(mission: Mission, factors: dict[str, dict[str, float]], name: str
     return dataclasses.replace(mission, plant=plant)
 
 
+def knowing(mission: Mission, factors: dict[str, dict[str, float]], name: str) -> Mission:
+    """``mission`` whose controller's motors are the drawn ones too (the run that knows the
+    true motors: no [plant] apart)."""
+    front = scaled_motor(mission.front_motor, factors["front"], f"{name} front")
+    rear = scaled_motor(mission.rear_motor, factors["rear"], f"{name} rear")
+    return dataclasses.replace(mission, front_motor=front, rear_motor=rear, plant=None)
+
+
+def learned_errors(
+    mission: Mission, factors: dict[str, dict[str, float]], s: dict[str, np.ndarray]
+) -> dict[str, float]:
+    """The learned R_th1 and R_th2 at the run's end relative to the plant's, per motor
+    (NaN where the estimator learns nothing)."""
+    out: dict[str, float] = {}
+    for motor in ("front", "rear"):
+        net = getattr(mission.drivetrain(), motor).thermal
+        for key, name, file_value in (
+            ("R_th1", "winding_housing", net.winding_housing_resistance_k_per_w),
+            ("R_th2", "housing_ambient", net.housing_ambient_resistance_k_per_w),
+        ):
+            column = s.get(f"learned_{name}_resistance_{motor}_k_per_w")
+            learned = float(column[-1]) if column is not None else float("nan")
+            true = file_value * factors[motor].get(key, 1.0)
+            out[f"learned_{key}_error_{motor}"] = learned / true - 1.0
+    return out
+
+
 def run_one(job: dict[str, Any]) -> dict[str, Any]:
-    """One drawn robot on one line at one ambient under one strategy."""
+    """One drawn robot on one line at one ambient under one strategy (``optimal-true``: the
+    optimal strategy knowing the drawn motors)."""
     t0 = time.perf_counter()
     mission = _mission(job["line"], job["line_seed"], job["n_spans"])
-    mission = with_plant(mission, job["factors"], f"draw {job['draw']}")
-    result = simulate(mission, job["strategy"], ambient_c=job["ambient_c"])
+    strategy = job["strategy"]
+    if strategy == "optimal-true":
+        mission, strategy = knowing(mission, job["factors"], f"draw {job['draw']}"), "optimal"
+    else:
+        mission = with_plant(mission, job["factors"], f"draw {job['draw']}")
+    result = simulate(mission, strategy, ambient_c=job["ambient_c"])
     s = result.signals
     dt = np.abs(s["winding_temperature_front_c"] - s["winding_temperature_rear_c"])
     err = np.maximum(
@@ -105,6 +139,8 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         "max_estimate_error_after_20min_k": float(err[late].max()) if late.any() else 0.0,
         "model_mismatch_events": kinds.count("model_mismatch"),
         "mission_time_s": float(s["time_s"][-1]),
+        "energy_to_battery_wh": float(result.summary()["energy_to_battery_wh"]),
+        **learned_errors(mission, job["factors"], s),
         "wall_s": time.perf_counter() - t0,
     }
 
@@ -139,6 +175,36 @@ def _stats(values: list[float]) -> tuple[float, float]:
     return float(np.max(values)), float(np.percentile(values, 95))
 
 
+def learned_report(rows: list[dict[str, Any]]) -> None:
+    """The learned values' errors at the end of the reference mission (optimal's runs), and
+    the energy against the run that knows the true motors."""
+    ref = [r for r in rows if r["strategy"] == "optimal" and r["line"] == "reference"]
+    for key in ("R_th1", "R_th2"):
+        errs = [abs(r[f"learned_{key}_error_{m}"]) for r in ref for m in ("front", "rear")]
+        errs = [e for e in errs if np.isfinite(e)]
+        if errs:
+            print(
+                f"learned {key} at the reference mission's end: worst {100 * max(errs):.1f} %, "
+                f"p95 {100 * float(np.percentile(errs, 95)):.1f} % off the plant's "
+                f"({len(errs)} motors)"
+            )
+    true = {
+        (r["draw"], r["line"], r["ambient_c"]): r for r in rows if r["strategy"] == "optimal-true"
+    }
+    ratios = [
+        r["energy_to_battery_wh"] / true[key]["energy_to_battery_wh"]
+        for r in rows
+        if r["strategy"] == "optimal"
+        and (key := (r["draw"], r["line"], r["ambient_c"])) in true
+        and true[key]["energy_to_battery_wh"] > 0.0
+    ]
+    if ratios:
+        print(
+            f"energy of optimal@2K / optimal knowing the true motors: worst {min(ratios):.3f}, "
+            f"median {float(np.median(ratios)):.3f} ({len(ratios)} runs)"
+        )
+
+
 def report(rows: list[dict[str, Any]], draws: int) -> None:
     print(
         f"{'strategy':10s} {'runs':>4s} | {'worst |dT|':>10s} {'p95 |dT|':>9s} | "
@@ -155,11 +221,12 @@ def report(rows: list[dict[str, Any]], draws: int) -> None:
         flagged = sum(1 for r in mine if r["model_mismatch_events"])
         done = sum(1 for r in mine if r["completed"])
         worst[strategy] = dt_max
-        label = "optimal@2K" if strategy == "optimal" else "paper@8K"
+        label = {"optimal": "optimal@2K", "paper": "paper@8K"}.get(strategy, "true@2K")
         print(
             f"{label:10s} {len(mine):4d} | {dt_max:8.2f} K {dt_p95:7.2f} K | {err_max:7.2f} K "
             f"{err_p95:6.2f} K {late_max:8.2f} K | {flagged:8d} {done:5d}"
         )
+    learned_report(rows)
     if "paper" not in worst or "optimal" not in worst:
         return
     paired = {(r["draw"], r["line"], r["ambient_c"]): r for r in rows if r["strategy"] == "paper"}
@@ -193,8 +260,8 @@ def main() -> None:
     )
     p.add_argument(
         "--strategies",
-        default=",".join(STRATEGIES),
-        help="comma-separated, of optimal,paper (default: %(default)s)",
+        default="optimal,paper",
+        help="comma-separated, of optimal,paper,optimal-true (default: %(default)s)",
     )
     p.add_argument("--out", default=None, help="write every run's figures here (JSON)")
     args = p.parse_args()

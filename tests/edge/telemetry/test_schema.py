@@ -239,3 +239,39 @@ def test_one_alarm_vocabulary_with_the_supervisors_new_kinds() -> None:
     assert not msg.rejected and len(msg.records) == len(ALARM_KINDS)
     bad = decode_records(encode_records("r1", BOOT, [{**records[0], "alarm": "cannot_procede"}]))
     assert "expected one of" in bad.rejected[0][1]
+
+
+def test_learned_motor_values_are_optional_within_version_1() -> None:
+    """Issue 22: an estimator that learns the motors sends each winding estimate's σ and the
+    learned R_th1/R_th2 with their σ (the runtime's learned_fields); older records lack them."""
+    from linewalk.core.interface import WindingEstimate
+    from linewalk.edge.runtime.loop_records import learned_fields
+
+    assert learned_fields(WindingEstimate(60.0, 58.0, 50.0, 49.0)) == {}  # states nothing
+    est = WindingEstimate(
+        60.0,
+        58.0,
+        50.0,
+        49.0,
+        housing_ambient_resistance_front_k_per_w=5.1,
+        winding_std_front_k=0.4,
+        winding_housing_resistance_front_k_per_w=2.0,
+        winding_housing_resistance_std_front_k_per_w=0.05,
+        housing_ambient_resistance_std_front_k_per_w=0.1,
+    )
+    fields = learned_fields(est)
+    assert fields == {
+        "estimated_winding_temperature_std_front_k": 0.4,
+        "learned_winding_housing_resistance_front_k_per_w": 2.0,
+        "learned_winding_housing_resistance_std_front_k_per_w": 0.05,
+        "learned_housing_ambient_resistance_front_k_per_w": 5.1,
+        "learned_housing_ambient_resistance_std_front_k_per_w": 0.1,
+    }
+    out = decode_records(encode_records("r1", BOOT, [telemetry(1, **fields)]))
+    assert out.records[0]["learned_housing_ambient_resistance_front_k_per_w"] == 5.1
+    bad = decode_records(
+        encode_records(
+            "r1", BOOT, [telemetry(2, learned_housing_ambient_resistance_rear_k_per_w=-1.0)]
+        )
+    )
+    assert bad.rejected and "learned_housing_ambient_resistance_rear_k_per_w" in bad.rejected[0][1]

@@ -327,6 +327,22 @@ class MotorLearning:
             )
         )
 
+    def summary(self) -> dict[str, dict[str, dict[str, float]]]:
+        """motor → parameter → its learned value, σ and the robot file's value (SI, units in
+        the names): the run summary's ``learned``."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for motor, learner in self.learners.items():
+            out[motor] = {}
+            for k, name in enumerate(PARAMETERS):
+                v = learner.learned(k)
+                unit = "j_per_k" if name.startswith("C") else "k_per_w"
+                out[motor][name] = {
+                    f"value_{unit}": v.value,
+                    f"std_{unit}": v.std,
+                    f"file_{unit}": v.file_value,
+                }
+        return out
+
     def pop_events(self) -> list[ControlEvent]:
         out = list(self._events)
         self._events.clear()

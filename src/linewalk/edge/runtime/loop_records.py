@@ -118,6 +118,7 @@ class RuntimeRecords:
             "state_of_charge": m.state_of_charge,
             "battery_voltage_v": _opt(m.battery_voltage_v),
             **self._winding_readings(m),
+            **learned_fields(est),
         }
 
     def _winding_readings(self, m: Measurement) -> dict[str, float | None]:
@@ -192,3 +193,24 @@ class RuntimeRecords:
             # a strategy's own events (planner_fallback) are not alarms of the v1 schema: logged
             log.warning("%s at %.1f m: %s", ev.kind, ev.position_m, ev.detail)
         return out
+
+
+def learned_fields(est: WindingEstimate) -> dict[str, float]:
+    """The estimate's σ and learned thermal values for the telemetry record: only those the
+    estimator states (finite; the optional fields of version 1, issue 22)."""
+    out: dict[str, float] = {}
+    for motor in ("front", "rear"):
+        values = {
+            f"estimated_winding_temperature_std_{motor}_k": getattr(est, f"winding_std_{motor}_k"),
+            **{
+                f"learned_{name}_{motor}_k_per_w": getattr(est, f"{name}_{motor}_k_per_w")
+                for name in (
+                    "winding_housing_resistance",
+                    "winding_housing_resistance_std",
+                    "housing_ambient_resistance",
+                    "housing_ambient_resistance_std",
+                )
+            },
+        }
+        out.update({k: float(v) for k, v in values.items() if math.isfinite(v) and v > 0.0})
+    return out

@@ -75,6 +75,50 @@ FIELDS: dict[str, dict[str, FieldSpec]] = {
         "measured_flange_temperature_rear_c": float_field(
             "rear flange sensor (null before a sample)", _T_LO, _T_HI, nullable=True
         ),
+        # optional within version 1: sent by an estimator that learns the motors (issue 22)
+        **{
+            name: FieldSpec(
+                float,
+                f"{text} (absent: not learned; optional)",
+                lo,
+                hi,
+                nullable=True,
+                required=False,
+            )
+            for motor in ("front", "rear")
+            for name, text, lo, hi in (
+                (
+                    f"estimated_winding_temperature_std_{motor}_k",
+                    f"σ of the {motor} winding estimate",
+                    0.0,
+                    100.0,
+                ),
+                (
+                    f"learned_winding_housing_resistance_{motor}_k_per_w",
+                    f"learned {motor} R_th1, winding to housing",
+                    0.0,
+                    100.0,
+                ),
+                (
+                    f"learned_winding_housing_resistance_std_{motor}_k_per_w",
+                    f"σ of the learned {motor} R_th1",
+                    0.0,
+                    100.0,
+                ),
+                (
+                    f"learned_housing_ambient_resistance_{motor}_k_per_w",
+                    f"learned {motor} R_th2, housing to ambient in still air",
+                    0.0,
+                    100.0,
+                ),
+                (
+                    f"learned_housing_ambient_resistance_std_{motor}_k_per_w",
+                    f"σ of the learned {motor} R_th2",
+                    0.0,
+                    100.0,
+                ),
+            )
+        },
         # optional within version 1: sent only in the record after a reading was taken
         **{
             f"measured_winding_temperature_{motor}_c": FieldSpec(

@@ -178,6 +178,8 @@ class SimulationResult:
             "final_state_of_charge": float(s["state_of_charge"][-1]),
             "energy_audit_residual_percent": EnergyAudit.residual_percent(total),
             "event_counts": {k: len(self.events_of(k)) for k in EVENT_KINDS if self.events_of(k)},
+            # per motor and parameter: learned value, σ and the robot file's (learning runs)
+            **({"learned": self.metadata["learned"]} if "learned" in self.metadata else {}),
         }
 
     def to_dataframe(self, *, code_names: bool = True) -> pd.DataFrame:

@@ -334,7 +334,16 @@ def _metadata(
         "max_speed_m_per_s": robot.max_speed_m_per_s,
         "speed_tolerance": speed_tolerance,
         "assumed": assumptions(mission, air),
+        **_learned(estimator),
     }
+
+
+def _learned(estimator: Estimator) -> dict[str, object]:
+    """``{"learned": …}``: what the estimator learned of each motor (issue 22), if it learns."""
+    learning = getattr(estimator, "learning", None)
+    if learning is None or not getattr(learning, "learners", None):
+        return {}
+    return {"learned": learning.summary()}
 
 
 def assumptions(mission: Mission, air: MotorAir | None) -> dict[str, str]:
