@@ -20,6 +20,12 @@ and how many runs raised ``model_mismatch``. The last line is
 
     worst |dT| at a 2 K bound over N mismatched robots: X K (paper at 8 K: Y K)
 
+The controllers' estimator is the mission's (``optimal``: the observer, which learns each
+motor's R_th1, R_th2 and C_s on the way, issue 22 item 2); printed too: the learned R_th1 and
+R_th2 at the reference mission's end against the plant's, and with ``--strategies
+optimal,paper,optimal-true`` the energy against ``optimal`` knowing the drawn motors (the
+mission's own motors are the drawn ones, no ``[plant]``).
+
 ``--spread X``: every half-width X instead (``--spread 0.02``: robots inside ±2 %, on which
 ``model_mismatch`` should stay quiet). ``--quick``: 2 draws on 2-span generated lines at 40 °C
 only (a CI-sized run, not the figure).
@@ -96,7 +102,8 @@ def learned_errors(
     mission: Mission, factors: dict[str, dict[str, float]], s: dict[str, np.ndarray]
 ) -> dict[str, float]:
     """The learned R_th1 and R_th2 at the run's end relative to the plant's, per motor
-    (NaN where the estimator learns nothing)."""
+    (NaN where the estimator learns nothing; ``factors`` empty when the mission's motors are
+    the plant's)."""
     out: dict[str, float] = {}
     for motor in ("front", "rear"):
         net = getattr(mission.drivetrain(), motor).thermal
@@ -106,7 +113,7 @@ def learned_errors(
         ):
             column = s.get(f"learned_{name}_resistance_{motor}_k_per_w")
             learned = float(column[-1]) if column is not None else float("nan")
-            true = file_value * factors[motor].get(key, 1.0)
+            true = file_value * factors.get(motor, {}).get(key, 1.0)
             out[f"learned_{key}_error_{motor}"] = learned / true - 1.0
     return out
 
@@ -140,7 +147,7 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
         "model_mismatch_events": kinds.count("model_mismatch"),
         "mission_time_s": float(s["time_s"][-1]),
         "energy_to_battery_wh": float(result.summary()["energy_to_battery_wh"]),
-        **learned_errors(mission, job["factors"], s),
+        **learned_errors(mission, {} if job["strategy"] == "optimal-true" else job["factors"], s),
         "wall_s": time.perf_counter() - t0,
     }
 

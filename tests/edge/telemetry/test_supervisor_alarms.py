@@ -96,6 +96,10 @@ def test_a_model_mismatch_reaches_the_ground_as_an_alarm(tmp_path: Path):
             r["reason"] for r in records if r["kind"] == "alarm" and r["alarm"] == "model_mismatch"
         ]
     assert found["datasheet"] == []
-    assert len(found["mismatched"]) == 2
+    # the innovation test names each motor; the online learning (issue 22 item 2) also each
+    # parameter it clamped at the tolerance's edge (R_th1 20 % off: outside its ±10 %)
+    assert len(found["mismatched"]) >= 2
+    assert all("front" in r or "rear" in r for r in found["mismatched"])
     assert any("front" in r for r in found["mismatched"])
     assert any("rear" in r for r in found["mismatched"])
+    assert any("front motor R_th1" in r for r in found["mismatched"])
