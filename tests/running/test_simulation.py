@@ -87,6 +87,9 @@ def test_mission_completes_without_nan(reference_runs):
                 "measured_winding_temperature_rear_c",
             ):
                 continue
+            if name.startswith("learned_"):  # NaN: the paper's mapping learns nothing
+                assert np.all(np.isnan(values)), name
+                continue
             assert np.all(np.isfinite(values)), name
         # no winding thermometer on the default robot: no readings
         for motor in ("front", "rear"):
