@@ -16,6 +16,7 @@ from linewalk.control.estimation.observer import WindingObserver
 from linewalk.core.mission import Mission
 from linewalk.core.models import housing as h
 from linewalk.core.params.base import ParameterError
+from linewalk.core.params.estimation import LearningTuning
 from linewalk.edge.cli.main import main
 from linewalk.running.planning.check import check_mission
 from linewalk.running.sim.result import EnergyAudit, SimulationResult
@@ -176,12 +177,14 @@ def test_the_observer_and_the_check_see_the_plants_ambient_function(tmp_path: Pa
     assert float(np.max(error[s["time_s"] > 600.0])) < 3.0
     # an observer blind to the wind and sun (the measured ambient alone) is further off; the
     # flange samples keep both close
-    blind_observer = WindingObserver(m.drivetrain())
+    # (both learning each motor, the "observer" estimator's default, issue 22)
+    blind_observer = WindingObserver(m.drivetrain(), learning=LearningTuning())
     blind = simulate(m, "paper", estimator=blind_observer, air=air.shifted(9 * 3600.0)).signals
     blind_error = np.abs(
         blind["estimated_winding_temperature_front_c"] - blind["winding_temperature_front_c"]
     )
-    assert float(np.mean(error)) < float(np.mean(blind_error))  # 0.037 K against 0.049 K
+    # 0.057 K against 0.147 K (on the fixed model, before the learning: 0.037 K against 0.049 K)
+    assert float(np.mean(error)) < float(np.mean(blind_error))
     # the check's envelope and its run use the forecast, at the controllers' design point
     # (late_s = 0: the forecast as it is; by default the twin runs in the forecast's worst
     # over the robot's allowed lateness, tests/control/test_weather_forecast.py)
