@@ -55,15 +55,18 @@ def test_without_a_bound_the_optimum_is_the_max_power_current(one_span, optima):
 
 @pytest.mark.slow
 def test_allocator_within_a_few_percent_of_the_offline_optimum(one_span, optima):
+    """On the model both know (the observer on the robot file's fixed values, as the optimum
+    is computed); the learning observer's cost is below."""
     for bound in (2.0, 8.0):
         controller = build_optimal_controller(one_span, one_span.drivetrain(), 38.0, bound_k=bound)
-        online = simulate(one_span, "optimal", controller=controller)
+        online = simulate(one_span, "optimal", controller=controller, estimator="observer-fixed")
         replay = simulate(
             one_span,
             "offline-optimum",
             controller=build_offline_controller(
                 one_span, one_span.drivetrain(), 38.0, bound, result=optima[bound]
             ),
+            estimator="observer-fixed",
         )
         e_online = online.audit.recovered_j / 3600.0
         e_replay = replay.audit.recovered_j / 3600.0
@@ -72,3 +75,11 @@ def test_allocator_within_a_few_percent_of_the_offline_optimum(one_span, optima)
         assert e_online >= 0.97 * e_replay, bound
         # and the yardstick is one: the allocator cannot beat it by more than the model error
         assert e_online <= 1.02 * optima[bound].energy_to_battery_wh, bound
+        # learning the motors (the default observer, issue 22) and holding |ΔT̂| + 2σ_ΔT: the
+        # bound still held, at a cost (2 K: 0.428 Wh against 0.437 Wh on the fixed model, the
+        # σ large while the filter is still learning on this short mission)
+        controller = build_optimal_controller(one_span, one_span.drivetrain(), 38.0, bound_k=bound)
+        learning = simulate(one_span, "optimal", controller=controller)
+        assert np.max(np.abs(learning.signals["winding_temperature_difference_k"])) <= bound
+        e_learning = learning.audit.recovered_j / 3600.0
+        assert e_learning >= 0.95 * optima[bound].energy_to_battery_wh, bound
