@@ -34,8 +34,9 @@ def add_strategy_name(name: str) -> None:
 LINE_MODELS = ("loaded", "unloaded")
 
 
-#: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer, or
-#: "auto" (each strategy's own: :func:`linewalk.control.assemble.estimator_name`)
+#: winding-temperature estimators: the paper's steady-state mapping, the Kalman observer (which
+#: learns each motor's thermal values, issue 22), the same observer on the robot file's fixed
+#: values, or "auto" (each strategy's own: :func:`linewalk.control.assemble.estimator_name`)
 ESTIMATORS = ("auto", "paper-mapping", "observer", "observer-fixed")
 
 
