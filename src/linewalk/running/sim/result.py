@@ -185,6 +185,8 @@ class SimulationResult:
                 if (offline := self.metadata.get("offline_optimum"))
                 else {}
             ),
+            # per motor and parameter: learned value, σ and the robot file's (learning runs)
+            **({"learned": self.metadata["learned"]} if "learned" in self.metadata else {}),
         }
 
     def to_dataframe(self, *, code_names: bool = True) -> pd.DataFrame:

@@ -401,6 +401,7 @@ def _metadata(
         "speed_tolerance": speed_tolerance,
         "assumed": assumptions(mission, air),
         **_offline_summary(controller),
+        **_learned(estimator),
     }
 
 
@@ -408,6 +409,14 @@ def _offline_summary(controller: object) -> dict[str, object]:
     """An offline optimum's summary (its certification included) where the run replayed one."""
     result = getattr(controller, "offline_result", None)
     return {} if result is None else {"offline_optimum": result.summary()}
+
+
+def _learned(estimator: Estimator) -> dict[str, object]:
+    """``{"learned": …}``: what the estimator learned of each motor (issue 22), if it learns."""
+    learning = getattr(estimator, "learning", None)
+    if learning is None or not getattr(learning, "learners", None):
+        return {}
+    return {"learned": learning.summary()}
 
 
 def assumptions(mission: Mission, air: MotorAir | None) -> dict[str, str]:
