@@ -39,6 +39,7 @@ from linewalk.core.params.records import (
     GearheadParams,
     HousingParams,
     MotorParams,
+    MotorToleranceParams,
     RobotParams,
     SensorAccuracyParams,
     WireParams,
@@ -53,6 +54,7 @@ OPTIONAL_FIELDS = ("wire", "weather", "housing")
 #: default (a robot that states its own keeps them in)
 ADDED_ROBOT_DEFAULTS: dict[str, Any] = {
     "sensor_accuracy": SensorAccuracyParams().model_dump(mode="json"),
+    "motor_tolerance": MotorToleranceParams().model_dump(mode="json"),  # issue 22's learning band
 }
 #: the same for fields added to the robot's ``[brake_chopper]`` (issue 24 item 5: the brake
 #: resistor's thermal figures)
