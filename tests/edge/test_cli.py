@@ -519,16 +519,20 @@ def test_bad_input_gaps_are_one_message_and_exit_2(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_check_exit_codes_and_json(tmp_path, capsys):
-    """`linewalk check`: 3 on the reference mission (powered braking at the top of #115-#116
-    at hot windings), 4 where a climb is beyond the drives, check.json with the stretches."""
+    """`linewalk check`: 0 on the reference mission (the top of #115-#116 needs unpowered
+    braking beyond the rating: the windings' bound there stays below the temperature from which
+    it would need powered braking), 4 where a climb is beyond the drives, check.json with the
+    stretches."""
     assert (
         main(["check", str(EXAMPLES / "reference-114-119.toml"), "--out", str(tmp_path / "ref")])
-        == 3
+        == 0
     )
     data = json.loads((tmp_path / "ref" / "check.json").read_text())
-    assert data["feasible"] is True and data["exit_code"] == 3
+    assert data["feasible"] is True and data["exit_code"] == 0
     kinds = {s["kind"] for s in data["stretches"]}
-    assert "powered_braking" in kinds and not kinds & {"cannot_proceed", "battery_reserve"}
+    assert kinds == {"above_rating"}
+    (top,) = data["stretches"]
+    assert top["winding_bound_c"] < top["powered_from_winding_c"] < 155.0
     for s in data["stretches"]:
         assert {"start_m", "end_m", "span", "kind", "reason"} <= set(s)
     from conftest import make_mission

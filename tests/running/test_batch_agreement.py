@@ -173,18 +173,32 @@ def reference():
     return load_mission(ROOT / "examples" / "reference-114-119.toml")
 
 
+def wary(mission, margin_k: float = 100.0):
+    """``mission`` with the supervisor taking the windings ``margin_k`` above their estimate:
+    its temperature schedule then needs powered braking at the top of #115-#116 (unpowered
+    braking holds it only below 113 °C), as the envelope at the windings' limit does."""
+    import dataclasses
+
+    from linewalk.core.params.base import build
+
+    config = mission.config.model_dump()
+    config["supervisor"]["winding_bound_margin_k"] = margin_k
+    return dataclasses.replace(mission, config=build(type(mission.config), config))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("line_model", ["unloaded", "loaded"])
 def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, line_model):
     """57 °C: the flanges reach the 80 °C stop on the last climb (a stop of 18 min), and the
-    supervisor's powered braking and above-rating stretches on #115-#116; on the example's
-    ledger catenary and on the wire bending under the robot."""
+    supervisor's powered braking (with a wary bound on the windings) and above-rating
+    stretches on #115-#116; on the example's ledger catenary and on the wire bending under
+    the robot."""
     if line_model != reference.config.line_model:
         path = ROOT / "examples" / "reference-114-119.toml"
         data = presets.read_toml(path)
         data["line_model"] = line_model
         reference = mission_from_dict(data, path.parent, str(path))
-    s = Scenario(reference, "paper", ambient_c=57.0)
+    s = Scenario(wary(reference), "paper", ambient_c=57.0)
     (result,) = run_kernel([(0, s)], traces=True)
     assert result.engine == "kernel"
     kinds = [k for _, k in _events(result)]
@@ -192,6 +206,26 @@ def test_thermal_stop_and_escalations_agree_on_the_reference_mission(reference, 
     assert EventKind.POWERED_BRAKING in kinds and EventKind.ABOVE_RATING in kinds
     _agree(result, s)
     assert result.summary["thermal_stop_time_s"] > 600.0
+
+
+@pytest.mark.slow
+def test_the_kernel_schedules_the_envelope_by_the_windings_as_the_supervisor(reference):
+    """Issue 24 item 2: at 38 °C the windings stay far below the 113 °C from which the top of
+    #115-#116 needs powered braking, and both engines brake there unpowered beyond the rating;
+    with a wary bound (100 K above the estimate) both brake powered. Same events, same steps,
+    same details."""
+    scenarios = [
+        Scenario(reference, "paper", ambient_c=38.0),
+        Scenario(wary(reference), "paper", ambient_c=38.0),
+    ]
+    results = run_kernel(list(enumerate(scenarios)), traces=True)
+    kinds = []
+    for scenario, result in zip(scenarios, results, strict=True):
+        assert result.engine == "kernel", result.reference_reason
+        _agree(result, scenario)
+        kinds.append({k for _, k in _events(result)})
+    assert EventKind.ABOVE_RATING in kinds[0] and EventKind.POWERED_BRAKING not in kinds[0]
+    assert EventKind.POWERED_BRAKING in kinds[1]
 
 
 @pytest.mark.slow
@@ -217,7 +251,7 @@ def test_event_details_agree_on_limits_speeds_and_the_time_limit(reference):
             rear_motor={"max_winding_temperature_c": 90.0},
         ),
         Scenario(
-            reference,
+            wary(reference),
             "paper",
             ambient_c=30.0,
             robot={"max_speed_m_per_s": 0.32, "servo_speed_m_per_s": 0.32},

@@ -56,6 +56,12 @@ ENVELOPE_SEGMENT_M = 10.0
 #: the stop before a stretch the robot cannot pass plans with this share of the deceleration
 #: the model says servo braking gives there (the rest is margin for model error)
 STOP_DECELERATION_SHARE = 0.5
+#: a driving segment's load is evaluated at this many points evenly over it, and as many over
+#: each wheelbase straddling a tower in it (:func:`_load_positions`)
+LOAD_SAMPLES = 9
+#: bisection steps for the winding temperature from which unpowered braking no longer holds a
+#: segment (ambient to the limit: 2⁻¹⁴ of that range, < 0.01 K)
+SCHEDULE_BISECTIONS = 14
 
 
 def servo_force_n(unit: MotorUnit, dt: Drivetrain, current_a: float, braking: bool) -> float:
@@ -73,15 +79,34 @@ def servo_force_n(unit: MotorUnit, dt: Drivetrain, current_a: float, braking: bo
 
 
 def adhesion_limits_n(
-    dt: Drivetrain, slope: float, wheel_force_n: float, mu: float
+    dt: Drivetrain,
+    slope: float,
+    wheel_force_n: float,
+    mu: float,
+    wheel_slopes: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """The most tangential force each wheel can pass to the wire, μ·N (front, rear) [N], with
-    the normal loads shifted by the total wheel force ``wheel_force_n`` (> 0 driving)."""
-    robot = dt.robot
-    nf, nr = normal_loads_n(
-        robot.mass_kg, slope, wheel_force_n, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
-    )
+    the normal loads shifted by the total wheel force ``wheel_force_n`` (> 0 driving);
+    ``wheel_slopes``: each wheel's contact slope (front, rear) [rad] (None: both on ``slope``)."""
+    nf, nr = _normal_loads(dt, slope, wheel_force_n, wheel_slopes)
     return adhesion_limit_n(mu, nf), adhesion_limit_n(mu, nr)
+
+
+def _normal_loads(
+    dt: Drivetrain, slope: float, force_n: float, wheel_slopes: tuple[float, float] | None
+) -> tuple[float, float]:
+    """The wheels' normal loads [N] as the plant computes them (each wheel on its own contact
+    slope where ``wheel_slopes`` is given)."""
+    robot = dt.robot
+    front, rear = (slope, None) if wheel_slopes is None else wheel_slopes
+    return normal_loads_n(
+        robot.mass_kg,
+        front,
+        force_n,
+        robot.wheelbase_m,
+        robot.centre_of_mass_below_wire_m,
+        rear,
+    )
 
 
 def _servo_capacity_n(
@@ -93,17 +118,16 @@ def _servo_capacity_n(
     speed: float,
     winding_c: float,
     bus_v: float,
+    wheel_slopes: tuple[float, float] | None = None,
 ) -> float:
     """Both servo drives' force [N] with the amplifiers' default split (in proportion to the
-    normal loads) until the first reaches its current (and, driving, the bus voltage less the
+    normal loads, each wheel on its contact slope ``wheel_slopes`` where given, as the plant
+    splits) until the first reaches its current (and, driving, the bus voltage less the
     back-EMF) or its wheel's adhesion."""
     amp = dt.robot.servo_amplifier.max_current_a
-    robot = dt.robot
     force = -need_n if braking else need_n
-    grips = adhesion_limits_n(dt, slope, force, mu)
-    nf, nr = normal_loads_n(
-        robot.mass_kg, slope, force, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
-    )
+    grips = adhesion_limits_n(dt, slope, force, mu, wheel_slopes)
+    nf, nr = _normal_loads(dt, slope, force, wheel_slopes)
     shares = (nf / (nf + nr), nr / (nf + nr))
     total = math.inf
     for unit, grip, share in zip((dt.front, dt.rear), grips, shares, strict=True):
@@ -140,29 +164,23 @@ def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     return power, speed
 
 
-def _steepest_slopes(
-    line: LineSection, edges: np.ndarray, mids: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The steepest descent and climb [rad] over each segment between ``edges``.
-
-    The slope changes along a segment (a span steepens toward its towers): a climb's need is
-    taken where it is largest, at either end (inside the segment's span) or the middle (``mids``).
-    On a loaded line the slope also jumps inside a segment, where a wheel crosses a tower, and is
-    steepest on one side of the jump: both sides count too."""
-    n = len(edges) - 1
-    inset = 1e-6 * np.maximum(edges[1:] - edges[:-1], 1.0)
-    at_start = np.asarray(line.profile(edges[:-1] + inset).slope_angle_rad, dtype=float)
-    at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
-    steepest_down = np.minimum(np.minimum(at_start, at_end), mids)
-    steepest_up = np.maximum(np.maximum(at_start, at_end), mids)
-    jumps = np.asarray(line.slope_jumps_m, dtype=float)
-    for side in (-1e-6, 1e-6):
-        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
-        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
-        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
-        np.minimum.at(steepest_down, inside, beside)
-        np.maximum.at(steepest_up, inside, beside)
-    return steepest_down, steepest_up
+def _load_positions(line: LineSection, start_m: float, end_m: float, half_m: float) -> list[float]:
+    """Where a driving segment's load is evaluated [m]: :data:`LOAD_SAMPLES` points evenly
+    over [start_m, end_m] (its ends a hair inside, so that a tower edge is the segment's own
+    span), both sides of every slope jump inside it (a wheel crossing a tower on a loaded
+    line) and :data:`LOAD_SAMPLES` points over every stretch of it where the wheelbase
+    (``half_m`` either side of the reference point) straddles a tower."""
+    inset = 1e-6 * max(end_m - start_m, 1.0)
+    a, b = start_m + inset, end_m - inset
+    out = np.linspace(a, b, LOAD_SAMPLES).tolist()
+    for x in line.slope_jumps_m:
+        out.extend(y for y in (x - 1e-6, x + 1e-6) if a <= y <= b)
+    if half_m > 0.0:
+        for t in line.tower_arc_positions_m:
+            lo, hi = max(t - half_m, a), min(t + half_m, b)
+            if lo < hi:
+                out.extend(np.linspace(lo, hi, LOAD_SAMPLES).tolist())
+    return out
 
 
 @dataclass(frozen=True)
@@ -225,19 +243,58 @@ class _Capacities:
         servo = _servo_capacity_n(dt, slope, need, True, self.mu, v, self.hot_c, self.bus_low_v)
         held = -model.required_force_n(slope, ref)
         decel = max(servo - held, 0.0) / dt.effective_mass_kg
-        return need, nominal, unpowered, servo, decel
+        powered_from = math.inf if need <= unpowered else self.powered_from_c(need, v, grip)
+        return need, nominal, unpowered, servo, decel, powered_from
 
-    def driving(self, slope: float, ref: float) -> tuple[float, ...]:
-        """(need, nominal, unpowered, servo, decel) in servo drive: a climb, a flat, or a
-        descent too gentle to brake on (to stop, the drives brake and gravity and rolling help
-        on a climb)."""
+    def powered_from_c(self, need_n: float, speed: float, grip_n: float) -> float:
+        """The lowest winding temperature [°C] (both windings) from which unpowered braking
+        beyond the rating no longer gives ``need_n`` at ``speed`` (R(T) rises with the winding
+        temperature, so the EMF-limited currents and the capacity fall): bisected between the
+        ambient and the limit to :data:`SCHEDULE_BISECTIONS` steps, rounded down (below the
+        value returned, unpowered braking holds). −inf: it does not hold even at the ambient
+        (or the wheels' adhesion is short)."""
+
+        def holds(winding_c: float) -> bool:
+            return min(self.unrated.capacity_n(speed, winding_c), grip_n) >= need_n
+
+        lo, hi = min(self.model.ambient_c, self.hot_c), self.hot_c
+        if not holds(lo):
+            return -math.inf
+        for _ in range(SCHEDULE_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+        return lo
+
+    def driving(
+        self, line: LineSection, positions_m: list[float], ref: float
+    ) -> tuple[tuple[float, ...], float]:
+        """((need, nominal, unpowered, servo, decel, powered_from), slope) in servo drive (a
+        climb, a flat, or a descent too gentle to brake on) where the load leaves the drives
+        the least margin among ``positions_m``: the robot's slope there (the force along the
+        wire), each wheel's contact slope for the split between the drives and their grip, as
+        the plant computes them. To stop, the drives brake and gravity and rolling help on a
+        climb."""
         dt = self.model.dt
-        need = self.model.required_force_n(slope, ref)
-        servo = _servo_capacity_n(
-            dt, slope, abs(need), need < 0.0, self.mu, ref, self.hot_c, self.bus_low_v
-        )
+        worst = (math.inf, 0.0, 0.0, 0.0)  # (margin, need, servo, slope)
+        for x in positions_m:
+            slope = line.geometry_at(x)[2]
+            need = self.model.required_force_n(slope, ref)
+            servo = _servo_capacity_n(
+                dt,
+                slope,
+                abs(need),
+                need < 0.0,
+                self.mu,
+                ref,
+                self.hot_c,
+                self.bus_low_v,
+                line.wheel_slopes_at(x),
+            )
+            if servo - abs(need) < worst[0]:
+                worst = (servo - abs(need), need, servo, slope)
+        _, need, servo, slope = worst
         decel = max(self.brake_servo_max_n + need, 0.0) / dt.effective_mass_kg
-        return abs(need), servo, servo, servo, decel
+        return (abs(need), servo, servo, servo, decel, math.inf), slope
 
 
 def _means(
@@ -288,18 +345,22 @@ def build_envelope(
     :func:`segment_edges_m` on descents (the optimal strategy may descend faster than the
     robot's descent speed); None: the robot's descent speed. A descent's need is taken at the
     segment's middle (the speed band covers the rest of the segment, and the supervisor's
-    unplanned escalation what a model error leaves), a climb's where it is steepest."""
+    unplanned escalation what a model error leaves), a driving segment's where the load leaves
+    the drives the least margin (:func:`_load_positions`). The means recorded are those at the
+    windings' limit; ``powered_from_c`` says from which winding temperature a segment needs
+    powered braking (:meth:`EnvelopeMap.means_at`)."""
     edges = segment_edges_m(line, segment_m)
     n = len(edges) - 1
     prof = line.profile(0.5 * (edges[:-1] + edges[1:]))
     slopes = np.asarray(prof.slope_angle_rad, dtype=float)
-    steepest_down, steepest_up = _steepest_slopes(line, edges, slopes)
     threshold = brake_threshold_n(model)
     caps = _Capacities.of(model, adhesion_coefficient, speed_tolerance)
-    names = ("need", "nominal", "unpowered", "servo", "decel")
+    half = 0.5 * model.dt.robot.wheelbase_m
+    names = ("need", "nominal", "unpowered", "servo", "decel", "powered_from")
     out = {name: np.zeros(n) for name in (*names, "speed", "back", "slope")}
     braking = np.zeros(n, dtype=bool)
     means = np.zeros(n, dtype=int)
+    cool = np.zeros(n, dtype=int)
     for k, mid in enumerate(slopes.tolist()):
         ref = model.reference_speed_m_per_s(mid)
         braking[k] = -model.required_force_n(mid, ref) > threshold  # the strategies brake here
@@ -309,13 +370,14 @@ def build_envelope(
                 ref = max(float(descent_speed_m_per_s[k]), ref)
             values = caps.braking(slope, ref)
         else:
-            slope = float(steepest_up[k]) if mid >= 0.0 else float(steepest_down[k])
-            values = caps.driving(slope, ref)
+            positions = _load_positions(line, float(edges[k]), float(edges[k + 1]), half)
+            values, slope = caps.driving(line, positions, ref)
         for name, value in zip(names, values, strict=True):
             out[name][k] = value
         out["speed"][k], out["slope"][k] = ref, slope
         need, nominal, unpowered, servo = values[:4]
         means[k] = _means(need, nominal, unpowered, servo, bool(braking[k]), servo_margin)
+        cool[k] = _means(need, nominal, math.inf, servo, bool(braking[k]), servo_margin)
         power, v_back = _return_power_w(model, slope)
         out["back"][k] = power * (edges[k + 1] - edges[k]) / v_back
     spans = np.asarray(prof.span_index, dtype=int)
@@ -342,6 +404,10 @@ def build_envelope(
         return_energy_j=back,
         next_beyond_index=nxt,
         approach_deceleration_m_per_s2=approach,
+        limit_means=means.copy(),
+        powered_from_c=out["powered_from"],
+        unpowered_means=cool,
+        winding_bound_c=np.full(n, np.nan),
     )
 
 

@@ -4,6 +4,7 @@ docstring describes how it is built)."""
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from bisect import bisect_right
@@ -45,6 +46,20 @@ class Stretch:
     unpowered_n: float
     servo_n: float
     speed_m_per_s: float
+    #: the bound on the windings the means was taken at [°C] (NaN: their limit), and from which
+    #: winding temperature unpowered braking no longer holds where the need is largest
+    winding_bound_c: float = math.nan
+    powered_from_c: float = math.inf
+
+    @property
+    def _schedule(self) -> str:
+        """The temperature schedule in words ("" where it does not decide the means)."""
+        if not (math.isfinite(self.powered_from_c) and math.isfinite(self.winding_bound_c)):
+            return ""
+        return (
+            f"; unpowered braking holds with the windings below {self.powered_from_c:.0f} °C, "
+            f"their bound here {self.winding_bound_c:.0f} °C"
+        )
 
     @property
     def reason(self) -> str:
@@ -61,11 +76,12 @@ class Stretch:
         if self.means is Means.POWERED_BRAKING:
             return (
                 f"{need}; unpowered braking gives at most {self.unpowered_n:.0f} N "
-                f"(servo: {self.servo_n:.0f} N)"
+                f"(servo: {self.servo_n:.0f} N) with the windings at their limit"
+                + self._schedule
             )
         return (
             f"{need}; within the continuous rating {self.nominal_n:.0f} N, beyond it up "
-            f"to {self.unpowered_n:.0f} N"
+            f"to {self.unpowered_n:.0f} N with the windings at their limit" + self._schedule
         )
 
 
@@ -90,6 +106,14 @@ class EnvelopeMap:
     )  # battery energy to drive back from the segment's end to its span's first tower
     next_beyond_index: np.ndarray  # int: the first BEYOND segment at or after this one (n: none)
     approach_deceleration_m_per_s2: np.ndarray  # the least stop deceleration from here to it
+    # the temperature schedule (issue 24 item 2): the means with both windings at their limit,
+    # the winding temperature [°C] from which unpowered braking no longer holds the segment
+    # (inf: it holds at the limit; -inf: not even at the ambient), the means where it holds,
+    # and the bound on the windings each segment's ``means`` was taken at (NaN: the limit)
+    limit_means: np.ndarray  # int (Means)
+    powered_from_c: np.ndarray
+    unpowered_means: np.ndarray  # int (Means)
+    winding_bound_c: np.ndarray
 
     # plain-list copies for the per-step lookups (a numpy call per scalar costs more than the
     # lookup itself: the supervisor asks several times a step)
@@ -111,9 +135,34 @@ class EnvelopeMap:
                     "speed_m_per_s",
                     "braking",
                     "approach_deceleration_m_per_s2",
+                    "limit_means",
+                    "powered_from_c",
+                    "unpowered_means",
                 )
             },
         )
+
+    def means_at(self, k: int, winding_c: float) -> int:
+        """Segment ``k``'s means with the windings at most ``winding_c`` [°C] (NaN: unknown,
+        the limit's means): powered braking only from its ``powered_from_c`` up."""
+        limit: int = self._lists["limit_means"][k]
+        if limit == Means.POWERED_BRAKING and winding_c < self._lists["powered_from_c"][k]:
+            cool: int = self._lists["unpowered_means"][k]
+            return cool
+        return limit
+
+    def scheduled(self, winding_bound_c: np.ndarray) -> EnvelopeMap:
+        """The map with each segment's means taken at its bound on the windings
+        ``winding_bound_c`` [°C] (NaN: the limit), which it records."""
+        bound = np.asarray(winding_bound_c, dtype=float)
+        if bound.shape != self.limit_means.shape:
+            raise ValueError(
+                f"winding_bound_c: {bound.shape[0] if bound.ndim else 0} values for an "
+                f"envelope of {len(self.limit_means)} segments; expected one per segment"
+            )
+        cool = (self.limit_means == Means.POWERED_BRAKING) & (bound < self.powered_from_c)
+        means = np.where(cool, self.unpowered_means, self.limit_means)
+        return dataclasses.replace(self, means=means, winding_bound_c=bound.copy())
 
     def index_at(self, position_m: float) -> int:
         start = self._lists["start_m"]
@@ -123,10 +172,17 @@ class EnvelopeMap:
         """(reference speed [m/s], braking) of segment ``k``."""
         return self._lists["speed_m_per_s"][k], self._lists["braking"][k]
 
-    def worst(self, from_m: float, to_m: float) -> tuple[Means, int]:
-        """The most demanding means on [from_m, to_m] and the first segment needing it."""
+    def worst(
+        self, from_m: float, to_m: float, winding_c: float | None = None
+    ) -> tuple[Means, int]:
+        """The most demanding means on [from_m, to_m] and the first segment needing it;
+        ``winding_c``: with the windings at most this [°C] (:meth:`means_at`; None: the
+        means the map records)."""
         a, b = self.index_at(from_m), self.index_at(max(to_m, from_m))
-        window = self._lists["means"][a : b + 1]
+        if winding_c is None:
+            window = self._lists["means"][a : b + 1]
+        else:
+            window = [self.means_at(k, winding_c) for k in range(a, b + 1)]
         top = max(window)
         return Means(top), a + window.index(top)
 
@@ -168,6 +224,9 @@ class EnvelopeMap:
                 j += 1
             idx = k + int(np.argmax(self.need_n[k : j + 1]))
             steep = k + int(np.argmax(np.abs(self.slope_angle_rad[k : j + 1])))
+            bounds = self.winding_bound_c[k : j + 1]
+            # the limit (NaN) where any of its segments was not bounded better
+            bound = math.nan if np.isnan(bounds).any() else float(np.max(bounds))
             out.append(
                 Stretch(
                     float(self.start_m[k]),
@@ -181,6 +240,8 @@ class EnvelopeMap:
                     float(self.unpowered_n[idx]),
                     float(self.servo_n[idx]),
                     float(self.speed_m_per_s[idx]),
+                    bound,
+                    float(self.powered_from_c[idx]),
                 )
             )
             k = j + 1

@@ -53,6 +53,8 @@ import math
 from collections import deque
 from typing import Any
 
+import numpy as np
+
 from linewalk.control.braking import BrakingModel, previewed
 from linewalk.control.safety.envelope import MEANS_NAMES, EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
@@ -64,8 +66,11 @@ from linewalk.control.safety.supervisor_records import (
     braking_short,
     escalation_detail,
     halt_binding,
+    preview_end_m,
+    preview_heating_k,
     preview_worst,
     stretch_reason,
+    winding_bound_c,
 )
 from linewalk.core.interface import (
     MAX_PENDING_EVENTS,
@@ -119,6 +124,16 @@ class Supervisor:
         #: False once the speed sensor has failed (the measured speed is its last good value)
         self.speed_trusted = True
         self._blind_until_s = -math.inf  # the blind servo stop brakes until then
+        #: the most the windings can heat over the preview (and a period) [K]
+        top_speed = float(envelope.speed_m_per_s.max()) * (1.0 + params.speed_tolerance)
+        self.preview_heating_k = preview_heating_k(
+            model.dt, model.ambient_c, top_speed, params.preview_s + period_s
+        )
+        #: the bound on the windings now (NaN: none yet, the limit) and per segment the highest
+        #: the guard picked its means with while the segment was in its preview
+        self.winding_bound_c = math.nan
+        self._bound_seen_c = [math.nan] * len(envelope.start_m)
+        self._held_bound_c = math.nan
         # bounded: a loop that never asks for them cannot make the supervisor grow
         self._events: deque[ControlEvent] = deque(maxlen=MAX_PENDING_EVENTS)
 
@@ -164,6 +179,22 @@ class Supervisor:
         if self.halt is None:
             self.halt, self.halt_reason = Halt.HARDWARE_FAULT, detail
             self._leave_escalation()
+
+    def run_envelope(self) -> EnvelopeMap:
+        """The envelope as this supervisor's run used it: each segment's means at the highest
+        bound on the windings the guard looked at it with (the limit where it never did)."""
+        return self.envelope.scheduled(np.array(self._bound_seen_c))
+
+    def _note_bound(self, k: int, position_m: float, speed: float) -> None:
+        """Record the bound now for the segments of the preview from segment ``k``."""
+        env, bound = self.envelope, self.winding_bound_c
+        end = preview_end_m(env, k, position_m, speed, self.params.preview_s)
+        seen = self._bound_seen_c
+        for i in range(k, env.index_at(max(end, position_m)) + 1):
+            if math.isnan(bound):
+                seen[i] = math.inf  # an unknown bound: the limit for good
+            elif not seen[i] >= bound:  # NaN (not seen yet) or lower
+                seen[i] = bound
 
     def _leave_escalation(self) -> None:
         self.escalation, self.unplanned = Means.NOMINAL, False
@@ -302,7 +333,10 @@ class Supervisor:
         env, p = self.envelope, self.params
         v = max(m.speed_m_per_s, 0.0)
         ref_k, _ = env.reference_at(k)
-        worst, j = preview_worst(env, k, m.position_m, v, p.preview_s)
+        self.winding_bound_c = self._scheduled_bound(m, est, k, v)
+        self._note_bound(k, m.position_m, v)
+        bound = None if math.isnan(self.winding_bound_c) else self.winding_bound_c
+        worst, j = preview_worst(env, k, m.position_m, v, p.preview_s, bound)
         reference = min(ref_k, env.reference_at(j)[0])
         level = Means.NOMINAL
         if worst >= Means.POWERED_BRAKING or self._unplanned_needed(t_s, m, command, k):
@@ -323,6 +357,20 @@ class Supervisor:
         ):
             return self._above_rating(m, est, command, reference)
         return command
+
+    def _scheduled_bound(self, m: Measurement, est: WindingEstimate, k: int, v: float) -> float:
+        """The bound on the windings the guard picks its means with [°C] (NaN: the limit):
+        :func:`winding_bound_c`, never falling while the preview holds a stretch that needs
+        powered braking at the limit (the estimate moves with the current each means draws:
+        without the hold the means would chatter at the stretch's threshold)."""
+        p = self.params
+        bound = winding_bound_c(est, m, p.winding_bound_margin_k, self.preview_heating_k)
+        limit, _ = preview_worst(self.envelope, k, m.position_m, v, p.preview_s)
+        held = self._held_bound_c if limit >= Means.POWERED_BRAKING else math.nan
+        if held > bound:  # False where either is NaN
+            bound = held
+        self._held_bound_c = bound if limit >= Means.POWERED_BRAKING else math.nan
+        return bound
 
     def _unplanned_needed(self, t_s: float, m: Measurement, command: Command, k: int) -> bool:
         """Powered braking the map did not plan: the robot runs above the reference speed (by
@@ -347,7 +395,8 @@ class Supervisor:
         if level is Means.NOMINAL:
             return
         env = self.envelope
-        detail = escalation_detail(env, unplanned, m.speed_m_per_s, k)
+        bound = None if math.isnan(self.winding_bound_c) else self.winding_bound_c
+        detail = escalation_detail(env, unplanned, m.speed_m_per_s, k, bound)
         self._emit(
             EventKind(MEANS_NAMES[level]),
             m,
@@ -357,6 +406,7 @@ class Supervisor:
             force_needed_n=float(env.need_n[k]),
             unpowered_capacity_n=float(env.unpowered_n[k]),
             servo_capacity_n=float(env.servo_n[k]),
+            winding_bound_c=self.winding_bound_c,
         )
 
     def _stretch_reason(self, k: int) -> str:

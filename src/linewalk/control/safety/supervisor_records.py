@@ -10,8 +10,12 @@ from dataclasses import dataclass
 
 from linewalk.control.safety.envelope import EnvelopeMap, Means
 from linewalk.control.safety.stop_and_cool import SafetyState
+import numpy as np
+
 from linewalk.core import event_details
-from linewalk.core.interface import EventKind
+from linewalk.core.drivetrain import Drivetrain
+from linewalk.core.interface import EventKind, Measurement, WindingEstimate
+from linewalk.core.models.thermal import adiabatic_rise_k, heat_input_w
 from linewalk.core.params.safety import SPEED_SLACK_M_PER_S
 from linewalk.core.vocabulary import Binding
 
@@ -66,26 +70,104 @@ class Watch:
     thermal: SafetyState = SafetyState.RUN
 
 
-def preview_worst(
+def preview_end_m(
     envelope: EnvelopeMap, k: int, position_m: float, speed_m_per_s: float, preview_s: float
+) -> float:
+    """Where the guard's preview from ``position_m`` (in its segment ``k``) at
+    ``speed_m_per_s`` (≥ 0) ends [m]."""
+    return position_m + max(speed_m_per_s, envelope.reference_at(k)[0]) * preview_s
+
+
+def preview_worst(
+    envelope: EnvelopeMap,
+    k: int,
+    position_m: float,
+    speed_m_per_s: float,
+    preview_s: float,
+    winding_c: float | None = None,
 ) -> tuple[Means, int]:
     """The worst means of the envelope over the guard's preview from ``position_m`` (in its
-    segment ``k``) at ``speed_m_per_s`` (≥ 0), and the segment where it is."""
-    ahead = position_m + max(speed_m_per_s, envelope.reference_at(k)[0]) * preview_s
-    return envelope.worst(position_m, ahead)
+    segment ``k``) at ``speed_m_per_s`` (≥ 0), and the segment where it is; ``winding_c``:
+    the bound on the windings [°C] (None: the means the map records)."""
+    ahead = preview_end_m(envelope, k, position_m, speed_m_per_s, preview_s)
+    return envelope.worst(position_m, ahead, winding_c)
 
 
-def stretch_reason(envelope: EnvelopeMap, k: int) -> str:
-    """The envelope's stretch that holds segment ``k``, in words ("" if none)."""
-    for stretch in envelope.stretches(Means(int(envelope.means[k]))):
+def preview_heating_k(
+    dt: Drivetrain, ambient_c: float, top_speed_m_per_s: float, horizon_s: float
+) -> float:
+    """The most either winding can heat over ``horizon_s`` [K]: adiabatic, at the largest
+    current a channel carries up to ``top_speed_m_per_s`` (the top of the working speed band:
+    beyond it the supervisor brakes powered, unplanned) — the servo amplifiers', the
+    converter's, or the rear chopper's peak with the winding at the ambient — the copper at its
+    limit, plus the motor's no-load loss at that speed."""
+    robot = dt.robot
+    omega = dt.motor_speed_per_speed_rad_per_m * top_speed_m_per_s
+    rise = 0.0
+    for unit in (dt.front, dt.rear):
+        peak = (
+            unit.torque_constant_n_m_per_a
+            * omega
+            / (unit.resistance_ohm(ambient_c) + robot.brake_chopper.resistance_ohm)
+        )
+        current = max(
+            robot.servo_amplifier.max_current_a, robot.regen_converter.max_input_current_a, peak
+        )
+        heat = heat_input_w(
+            unit.resistance_ohm(unit.max_winding_temperature_c),
+            current * current,
+            unit.friction_torque_n_m * omega,
+        )
+        rise = max(rise, adiabatic_rise_k(heat, horizon_s, unit.thermal.winding_capacity_j_per_k))
+    return rise
+
+
+def winding_bound_c(
+    estimate: WindingEstimate, measurement: Measurement, margin_k: float, heating_k: float
+) -> float:
+    """The bound on both windings the guard picks its means for [°C]: the hotter estimate plus
+    ``margin_k`` and the preview's ``heating_k``, never below what the robot measures (its
+    flanges, and the winding thermometer's readings); NaN where the estimate is not a number
+    (the envelope then takes the limit)."""
+    est = max(estimate.winding_front_c, estimate.winding_rear_c)
+    if not math.isfinite(est) or not math.isfinite(
+        min(estimate.winding_front_c, estimate.winding_rear_c)
+    ):
+        return math.nan
+    bound = est + margin_k + heating_k
+    for reading in (
+        measurement.flange_temperature_front_c,
+        measurement.flange_temperature_rear_c,
+        measurement.winding_reading_front_c,
+        measurement.winding_reading_rear_c,
+    ):
+        if math.isfinite(reading):
+            bound = max(bound, reading + heating_k)
+    return bound
+
+
+def stretch_reason(envelope: EnvelopeMap, k: int, means: Means | None = None) -> str:
+    """The envelope's stretch of ``means`` (None: the means the map records there) that holds
+    segment ``k``, in words ("" if none)."""
+    for stretch in envelope.stretches(Means(int(envelope.means[k])) if means is None else means):
         if stretch.start_m <= float(envelope.start_m[k]) < stretch.end_m:
             return event_details.stretch(stretch.start_m, stretch.end_m, stretch.reason)
     return ""
 
 
-def escalation_detail(envelope: EnvelopeMap, unplanned: bool, speed_m_per_s: float, k: int) -> str:
+def escalation_detail(
+    envelope: EnvelopeMap,
+    unplanned: bool,
+    speed_m_per_s: float,
+    k: int,
+    winding_c: float | None = None,
+) -> str:
     """The detail of an escalation's event: unplanned (the speed against segment ``k``'s
-    reference), or the stretch it was planned for (the segment ``k`` of the worst means)."""
+    reference), or the stretch it was planned for (the segment ``k`` of the worst means, with
+    the windings at most ``winding_c`` [°C]; None: the means the map records)."""
     if unplanned:
         return event_details.unplanned_braking(speed_m_per_s, float(envelope.speed_m_per_s[k]))
-    return stretch_reason(envelope, k)
+    if winding_c is None:
+        return stretch_reason(envelope, k)
+    bounds = np.full(len(envelope.start_m), winding_c)
+    return stretch_reason(envelope.scheduled(bounds), k)

@@ -55,6 +55,11 @@ class SupervisorParams(Record):
     ``cannot_proceed`` [m]"""
     unplanned_hold_s: float = Field(default=5.0, ge=0.0, allow_inf_nan=False)
     """an unplanned powered braking lasts at least this long [s]"""
+    winding_bound_margin_k: float = Field(default=25.0, ge=0.0, allow_inf_nan=False)
+    """the supervisor takes the windings at most this far above their estimate when it picks
+    the means of braking by the envelope's temperature schedule (the estimators give no
+    uncertainty; the paper's mapping is off by up to 21 K on the reference mission, README
+    "Winding-temperature observer") [K]"""
     battery_reserve_factor: float = Field(default=1.25, ge=1.0, allow_inf_nan=False)
     battery_reserve_hold_s: float = Field(default=1800.0, ge=0.0, allow_inf_nan=False)
     """the reserve also keeps the auxiliaries running this long while the robot waits [s]"""

@@ -242,9 +242,10 @@ def event_detail(packed: Packed, j: int, kind: EventKind, e: np.ndarray, stop_s:
         env = packed.envelopes[j]
         k = env.index_at(pos)
         unplanned = c != 0.0
+        bound = None if math.isnan(b) else b  # the supervisor's bound on the windings
         if not unplanned:  # the stretch of the worst means over the guard's preview
-            k = preview_worst(env, k, pos, max(a, 0.0), p[L.P_SP_PREVIEW])[1]
-        return escalation_detail(env, unplanned, a, k)
+            k = preview_worst(env, k, pos, max(a, 0.0), p[L.P_SP_PREVIEW], bound)[1]
+        return escalation_detail(env, unplanned, a, k, bound)
     return ""
 
 

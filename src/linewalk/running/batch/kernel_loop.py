@@ -52,7 +52,9 @@ from linewalk.running.batch.layout import (
     P_MAX_V,
     P_RATED_F,
     P_RATED_R,
+    P_SP_BOUND_MARGIN,
     P_SP_PREVIEW,
+    P_SP_PREVIEW_HEAT,
     P_SP_PROGRESS,
     P_SP_RES_FACTOR,
     P_SP_RES_HOLD,
@@ -67,19 +69,25 @@ from linewalk.running.batch.layout import (
     V_BRAKING,
     V_END,
     V_MEANS,
+    V_POWERED_FROM,
     V_RETURN_J,
     V_SPAN,
     V_SPEED,
     V_START,
+    V_UNPOWERED_MEANS,
     X_BRAKING_STEPS,
     X_CLAMPED,
     X_E_ENCF,
     X_E_RUNF,
     X_E_TWF,
+    X_BOUND,
+    X_HELD_BOUND,
     X_ENV_K,
     X_ESC,
     X_EST_WF,
     X_EST_WR,
+    X_FLANGE_F,
+    X_FLANGE_R,
     X_GEO_SLOPE,
     X_GEO_SPAN,
     X_LB_I,
@@ -138,17 +146,52 @@ def env_index_from(env, nseg, position, hint):
     return k
 
 
-def env_worst(env, nseg, a, from_m, to_m):
-    """EnvelopeMap.worst: (the most demanding means on [from_m, to_m], its first segment),
-    ``a`` the segment of from_m."""
+def means_at(env, k, winding_c):
+    """EnvelopeMap.means_at (a NaN ``winding_c``: the limit's means)."""
+    limit = env[k, V_MEANS]
+    if limit == MEANS_POWERED_BRAKING and winding_c < env[k, V_POWERED_FROM]:
+        return env[k, V_UNPOWERED_MEANS]
+    return limit
+
+
+def env_worst(env, nseg, a, from_m, to_m, winding_c):
+    """EnvelopeMap.worst with the windings at most ``winding_c``: (the most demanding means on
+    [from_m, to_m], its first segment), ``a`` the segment of from_m."""
     b = env_index_from(env, nseg, max(to_m, from_m), a)
-    top = env[a, V_MEANS]
+    top = means_at(env, a, winding_c)
     at = a
     for k in range(a + 1, b + 1):
-        if env[k, V_MEANS] > top:
-            top = env[k, V_MEANS]
+        m = means_at(env, k, winding_c)
+        if m > top:
+            top = m
             at = k
     return top, at
+
+
+def winding_bound(p, x):
+    """supervisor_records.winding_bound_c, the flanges as the estimator last read them."""
+    wf = x[X_EST_WF]
+    wr = x[X_EST_WR]
+    if not (math.isfinite(wf) and math.isfinite(wr)):
+        return math.nan
+    heat = p[P_SP_PREVIEW_HEAT]
+    bound = max(wf, wr) + p[P_SP_BOUND_MARGIN] + heat
+    for reading in (x[X_FLANGE_F], x[X_FLANGE_R]):
+        if math.isfinite(reading):
+            bound = max(bound, reading + heat)
+    return bound
+
+
+def scheduled_bound(p, x, env, nseg, k, pos, ahead):
+    """Supervisor._scheduled_bound (into x, the held bound too)."""
+    bound = winding_bound(p, x)
+    limit, _ = env_worst(env, nseg, k, pos, ahead, math.nan)
+    held = x[X_HELD_BOUND] if limit >= MEANS_POWERED_BRAKING else math.nan
+    if held > bound:
+        bound = held
+    x[X_HELD_BOUND] = bound if limit >= MEANS_POWERED_BRAKING else math.nan
+    x[X_BOUND] = bound
+    return bound
 
 
 def return_energy_j(env, k, position):
@@ -192,7 +235,7 @@ def emit(x, ev, t, code, position, span):  # noqa: C901 (the kernel's copy of th
     elif code == EV_THERMAL_STOP:
         a = x[X_SAFETY_REASON]
     elif code in (EV_POWERED_BRAKING, EV_ABOVE_RATING):
-        a, c = x[X_V], x[X_UNPL]
+        a, b, c = x[X_V], x[X_BOUND], x[X_UNPL]
     ev[n, EVENT_VALUES] = a
     ev[n, EVENT_VALUES + 1] = b
     ev[n, EVENT_VALUES + 2] = c
@@ -257,7 +300,8 @@ def guard(p, x, line, nspan, env, nseg, ev, t, speed, slope_m, clamped, command,
         return mode, front_a, duty, vset, binding, False
     ref_k = env[k, V_SPEED]
     ahead = pos + max(v, ref_k) * p[P_SP_PREVIEW]
-    worst, j = env_worst(env, nseg, k, pos, ahead)
+    bound = scheduled_bound(p, x, env, nseg, k, pos, ahead)
+    worst, j = env_worst(env, nseg, k, pos, ahead, bound)
     reference = min(ref_k, env[j, V_SPEED])
     level = 0.0
     if worst >= MEANS_POWERED_BRAKING or unplanned_needed(p, x, env, k, t, speed, mode):

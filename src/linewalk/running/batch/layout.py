@@ -100,7 +100,9 @@ P_RUNAWAY_R = 90
 P_MS_WINDOW = 91
 P_N_SPANS = 92
 P_N_SEG = 93
-P_SIZE = 94
+P_SP_BOUND_MARGIN = 94
+P_SP_PREVIEW_HEAT = 95
+P_SIZE = 96
 
 X_T = 0
 X_STEPS = 1
@@ -201,7 +203,11 @@ X_GM1_SLOPE = 92
 X_GM1_HOR = 93
 #: energy the robot's weight stores in a loaded wire now [J] (SimulatedPlant._wire_j)
 X_WIRE_J = 94
-X_SIZE = 95
+#: the supervisor's bound on the windings at its last guard [°C] (Supervisor.winding_bound_c)
+X_BOUND = 95
+#: the bound held while the preview holds a stretch needing powered braking at the limit
+X_HELD_BOUND = 96
+X_SIZE = 97
 
 #: the energy terms of a step or a span, in the order of EnergyFlows' fields
 E_POTENTIAL_RELEASED = 0
@@ -240,7 +246,9 @@ V_SPEED = 3
 V_BRAKING = 4
 V_RETURN_J = 5
 V_SPAN = 6
-V_SIZE = 7
+V_POWERED_FROM = 7
+V_UNPOWERED_MEANS = 8
+V_SIZE = 9
 
 L_START_ARC = 0
 L_START_ELEV = 1

@@ -14,6 +14,7 @@ import numpy as np
 from linewalk.control.assemble import estimator_name, mission_envelope
 from linewalk.control.braking import BrakingModel
 from linewalk.control.safety.envelope import EnvelopeMap, Means
+from linewalk.control.safety.supervisor_records import preview_heating_k
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.line.loaded.section import LoadedSection
 from linewalk.core.mission import Mission
@@ -105,7 +106,9 @@ def _env_table(env: EnvelopeMap) -> np.ndarray:
     rows = np.zeros((len(env.start_m), L.V_SIZE))
     rows[:, L.V_START] = env.start_m
     rows[:, L.V_END] = env.end_m
-    rows[:, L.V_MEANS] = env.means
+    rows[:, L.V_MEANS] = env.limit_means
+    rows[:, L.V_POWERED_FROM] = env.powered_from_c
+    rows[:, L.V_UNPOWERED_MEANS] = env.unpowered_means
     rows[:, L.V_SPEED] = env.speed_m_per_s
     rows[:, L.V_BRAKING] = env.braking
     rows[:, L.V_RETURN_J] = env.return_energy_j
@@ -225,6 +228,7 @@ def _run_values(
         "WIND_RESUME": cfg.safety.winding_resume_c,
         "SP_TOL": cfg.supervisor.speed_tolerance,
         "SP_PREVIEW": cfg.supervisor.preview_s,
+        "SP_BOUND_MARGIN": cfg.supervisor.winding_bound_margin_k,
         "SP_UNPL_HOLD": cfg.supervisor.unplanned_hold_s,
         "SP_STALL": cfg.supervisor.stall_timeout_s,
         "SP_PROGRESS": cfg.supervisor.progress_m,
@@ -265,7 +269,16 @@ def initial_state(p: np.ndarray, mission: Mission) -> np.ndarray:
     x[L.X_LAST_VOLT] = open_circuit_voltage_v(
         p[L.P_B_SOC0], int(p[L.P_B_CELLS]), p[L.P_B_VE], p[L.P_B_VF]
     )
-    for name in ("SAMPF", "SAMPR", "FLANGE_F", "FLANGE_R", "PP_SHARE", "W_LAST_STOP"):
+    for name in (
+        "SAMPF",
+        "SAMPR",
+        "FLANGE_F",
+        "FLANGE_R",
+        "PP_SHARE",
+        "W_LAST_STOP",
+        "BOUND",
+        "HELD_BOUND",
+    ):
         x[getattr(L, f"X_{name}")] = math.nan
     for name in ("SAMPTF", "SAMPTR", "UNPL_UNTIL", "W_FURTHEST"):
         x[getattr(L, f"X_{name}")] = -math.inf
@@ -376,6 +389,11 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
             others.append((index, s, why))
             continue
         p[L.P_N_SEG] = len(env.start_m)
+        sup = mission.config.supervisor
+        top_speed = float(env.speed_m_per_s.max()) * (1.0 + sup.speed_tolerance)
+        p[L.P_SP_PREVIEW_HEAT] = preview_heating_k(
+            model.dt, ambient, top_speed, sup.preview_s + h
+        )
         lines.setdefault(line_key, (len(lines), mission.line))
         sensor = mission.robot.flange_sensor
         nk = (mission.config.simulation.seed, sensor.noise_std_k)

@@ -6,8 +6,11 @@ Two sources, one answer:
 - the speed envelope (:mod:`linewalk.control.safety.envelope`), the same map the supervisor escalates
   by: stretches above the continuous rating, stretches that need powered braking and stretches
   no means holds (the robot halts before the first of them: ``cannot_proceed``). This part is
-  physics at the envelope's conservative corner (hottest windings, 1.1 × the reference speed)
-  and needs no simulation;
+  physics at the envelope's conservative corner (1.1 × the reference speed; the servo means
+  with the windings at their limit) and needs no simulation; whether unpowered braking holds
+  a stretch is taken at the bound on the windings the twin run's supervisor used there (its
+  estimate plus ``winding_bound_margin_k`` and the preview's heating; the limit without a
+  twin run), so that the stretches listed are the escalations the run makes;
 - a run of the digital twin with the mission's strategy: where the robot must pause to cool
   (``thermal_stop``, with the predicted peaks), whether the battery lasts (``battery_reserve``
   where it would not), and the energy figures.
@@ -34,7 +37,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from linewalk.control.assemble import build_controller, controller_setup
-from linewalk.control.safety.envelope import MEANS_NAMES, Means, Stretch
+from linewalk.control.safety.envelope import MEANS_NAMES, EnvelopeMap, Means, Stretch
 from linewalk.core.interface import EventKind
 from linewalk.core.mission import Mission
 from linewalk.core.models.battery import energy_between_j
@@ -208,6 +211,10 @@ def _envelope_stretches(
             "force_unpowered_n": st.unpowered_n,
             "force_servo_n": st.servo_n,
         }
+        if math.isfinite(st.winding_bound_c):
+            data["winding_bound_c"] = st.winding_bound_c
+        if math.isfinite(st.powered_from_c):
+            data["powered_from_winding_c"] = st.powered_from_c
         if st.start_m == first_beyond:
             data["halt_m"] = max(first_beyond - margin, 0.0)
         reached = st.start_m < cutoff or st.start_m == first_beyond == cutoff
@@ -223,6 +230,28 @@ def _envelope_stretches(
             )
         )
     return stretches
+
+
+def _envelope(
+    mission: Mission,
+    strategy: str,
+    ambient: float,
+    ambient_c: float | None,
+    given: SimulationResult | None,
+    run: SimulationResult | None,
+) -> EnvelopeMap:
+    """The envelope the check lists: a given run's (each segment's means at the bound on the
+    windings its supervisor looked at it with), else the map at the forecast's design point
+    where the mission has [weather], as the run's controllers, scheduled by the twin run's
+    bounds (the windings' limit without a twin run, or where it never looked)."""
+    if given is not None and given.envelope is not None:
+        return given.envelope  # type: ignore[no-any-return]
+    setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
+    env = build_controller(strategy, setup).supervisor.envelope
+    twin = None if run is None else run.envelope
+    if twin is not None and len(twin.start_m) == len(env.start_m):
+        env = env.scheduled(twin.winding_bound_c)
+    return env
 
 
 def _encoder_stretch(mission: Mission, ambient: float) -> CheckStretch:
@@ -260,17 +289,13 @@ def check_mission(
     cfg = mission.config
     strategy = strategy or cfg.strategy
     ambient = run_ambient_c(cfg, ambient_c, "check_mission(ambient_c=...)")
-    if run is not None and run.envelope is not None:
-        env = run.envelope
-    else:
-        # the forecast's design point where the mission has [weather], as the run's controllers
-        setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
-        env = build_controller(strategy, setup).supervisor.envelope
-    found = env.stretches(Means.ABOVE_RATING)
-    first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
+    given = run
     lateness = None
     if run is None and simulate_run:
         run, lateness = _twin_run(mission, strategy, ambient, ambient_c, late_s)
+    env = _envelope(mission, strategy, ambient, ambient_c, given, run)
+    found = env.stretches(Means.ABOVE_RATING)
+    first_beyond = min((st.start_m for st in found if st.means is Means.BEYOND), default=math.inf)
     cutoff = first_beyond  # the robot never gets past this
     if run is not None and run.events_of(EventKind.BATTERY_RESERVE):
         cutoff = min(cutoff, float(run.signals["position_m"][-1]))

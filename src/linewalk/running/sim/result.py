@@ -126,7 +126,9 @@ class SimulationResult:
     audit: EnergyAudit
     metadata: dict[str, Any] = field(default_factory=dict)
     #: the supervisor's speed envelope the run escalated by (linewalk.control.safety.envelope;
-    #: not exported: the check before departure lists it)
+    #: each segment's means at the highest bound on the windings the supervisor looked at it
+    #: with, the windings' limit where it never did; not exported: the check before departure
+    #: lists it)
     envelope: Any = None
 
     def __getitem__(self, name: str) -> np.ndarray:

@@ -298,7 +298,7 @@ def simulate(
         mission, strategy, setup, plant, estimator, run.span_names, sup.params.speed_tolerance
     )
     return SimulationResult(
-        run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.envelope
+        run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.run_envelope()
     )
 
 
