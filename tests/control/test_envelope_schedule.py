@@ -5,6 +5,7 @@ driving segment (both wheels' contact slopes, while they straddle a tower too)."
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 
@@ -60,7 +61,7 @@ def test_unpowered_capacity_is_larger_with_cooler_windings_by_the_copper(supervi
     assert cool == pytest.approx(78.3, abs=0.1) and hot == pytest.approx(65.2, abs=0.1)
     assert hot == pytest.approx(float(env.unpowered_n[k]))  # the map's limit value
     grid = [unrated.capacity_n(v, t) for t in np.linspace(-20.0, 155.0, 36)]
-    assert all(a >= b for a, b in zip(grid, grid[1:], strict=False))
+    assert all(a >= b for a, b in itertools.pairwise(grid))
 
 
 def test_the_segment_needs_powered_braking_only_from_its_threshold(supervisor):

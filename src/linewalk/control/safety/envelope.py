@@ -18,21 +18,29 @@ means that holds it:
    must stop before it.
 
 Capacities are evaluated where they are smallest, so that the map holds whatever the robot's
-state: unpowered braking beyond the rating at the motors' maximum winding temperature (R(T)
-highest, the EMF-limited currents lowest) and at ``1 + speed_tolerance`` times the reference
+state: unpowered braking beyond the rating at ``1 + speed_tolerance`` times the reference
 speed (the robot is declared short of braking only above that; this capacity grows with
 speed, so the robot settles below it); within the rating, where capacity is not monotone,
 the smallest margin over the speed band and winding temperatures from ambient to the
-maximum; the servo means with a margin ``servo_margin`` of their force kept in reserve for
-model error. The supervisor
-(:mod:`linewalk.control.safety.supervisor`) escalates by this map and the check before departure
-(:mod:`linewalk.running.planning.check`) lists it: one map, so the two agree by construction.
+maximum; the servo means with the windings at their maximum and a margin ``servo_margin`` of
+their force kept in reserve for model error; a driving segment's load where the drives have
+the least margin, with both wheels' contact slopes (:func:`_load_positions`).
+
+Unpowered braking beyond the rating is temperature-scheduled: the means recorded are those at
+the windings' maximum (R(T) highest, the EMF-limited currents lowest), and each segment records
+the winding temperature from which unpowered braking no longer holds it (``powered_from_c``);
+the supervisor picks the means for its bound on the windings
+(:meth:`~linewalk.control.safety.envelope_map.EnvelopeMap.means_at`), and its run's map
+(:meth:`~linewalk.control.safety.envelope_map.EnvelopeMap.scheduled`) is what the check before
+departure (:mod:`linewalk.running.planning.check`) lists: one map, so the two agree by
+construction. docs/safety.md has the figures.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -56,9 +64,11 @@ ENVELOPE_SEGMENT_M = 10.0
 #: the stop before a stretch the robot cannot pass plans with this share of the deceleration
 #: the model says servo braking gives there (the rest is margin for model error)
 STOP_DECELERATION_SHARE = 0.5
-#: a driving segment's load is evaluated at this many points evenly over it, and as many over
-#: each wheelbase straddling a tower in it (:func:`_load_positions`)
-LOAD_SAMPLES = 9
+#: a driving segment's load is evaluated at this many points evenly over it, and at
+#: STRADDLE_SAMPLES over each stretch of it where the wheelbase straddles a tower
+#: (:func:`_load_positions`)
+LOAD_SAMPLES = 5
+STRADDLE_SAMPLES = 9
 #: bisection steps for the winding temperature from which unpowered braking no longer holds a
 #: segment (ambient to the limit: 2⁻¹⁴ of that range, < 0.01 K)
 SCHEDULE_BISECTIONS = 14
@@ -164,22 +174,25 @@ def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     return power, speed
 
 
-def _load_positions(line: LineSection, start_m: float, end_m: float, half_m: float) -> list[float]:
-    """Where a driving segment's load is evaluated [m]: :data:`LOAD_SAMPLES` points evenly
-    over [start_m, end_m] (its ends a hair inside, so that a tower edge is the segment's own
-    span), both sides of every slope jump inside it (a wheel crossing a tower on a loaded
-    line) and :data:`LOAD_SAMPLES` points over every stretch of it where the wheelbase
-    (``half_m`` either side of the reference point) straddles a tower."""
+def _load_positions(
+    edges: tuple[float, float], jumps: list[float], towers: list[float], half_m: float
+) -> list[float]:
+    """Where a driving segment's load is evaluated [m]: :data:`LOAD_SAMPLES` points evenly over
+    it (its ends a hair inside, so that a tower edge is the segment's own span), both sides of
+    every slope jump inside it (``jumps``, sorted: a wheel crossing a tower on a loaded line)
+    and :data:`STRADDLE_SAMPLES` points over every stretch of it where the wheelbase
+    (``half_m`` either side of the reference point) straddles one of the ``towers``."""
+    start_m, end_m = edges
     inset = 1e-6 * max(end_m - start_m, 1.0)
     a, b = start_m + inset, end_m - inset
     out = np.linspace(a, b, LOAD_SAMPLES).tolist()
-    for x in line.slope_jumps_m:
+    for x in jumps[bisect_left(jumps, a - 1e-6) : bisect_right(jumps, b + 1e-6)]:
         out.extend(y for y in (x - 1e-6, x + 1e-6) if a <= y <= b)
     if half_m > 0.0:
-        for t in line.tower_arc_positions_m:
+        for t in towers[bisect_left(towers, a - half_m) : bisect_right(towers, b + half_m)]:
             lo, hi = max(t - half_m, a), min(t + half_m, b)
             if lo < hi:
-                out.extend(np.linspace(lo, hi, LOAD_SAMPLES).tolist())
+                out.extend(np.linspace(lo, hi, STRADDLE_SAMPLES).tolist())
     return out
 
 
@@ -355,12 +368,15 @@ def build_envelope(
     slopes = np.asarray(prof.slope_angle_rad, dtype=float)
     threshold = brake_threshold_n(model)
     caps = _Capacities.of(model, adhesion_coefficient, speed_tolerance)
-    half = 0.5 * model.dt.robot.wheelbase_m
+    where = (
+        sorted(line.slope_jumps_m),
+        list(line.tower_arc_positions_m),
+        0.5 * model.dt.robot.wheelbase_m,
+    )
     names = ("need", "nominal", "unpowered", "servo", "decel", "powered_from")
     out = {name: np.zeros(n) for name in (*names, "speed", "back", "slope")}
     braking = np.zeros(n, dtype=bool)
-    means = np.zeros(n, dtype=int)
-    cool = np.zeros(n, dtype=int)
+    means, cool = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
     for k, mid in enumerate(slopes.tolist()):
         ref = model.reference_speed_m_per_s(mid)
         braking[k] = -model.required_force_n(mid, ref) > threshold  # the strategies brake here
@@ -370,8 +386,8 @@ def build_envelope(
                 ref = max(float(descent_speed_m_per_s[k]), ref)
             values = caps.braking(slope, ref)
         else:
-            positions = _load_positions(line, float(edges[k]), float(edges[k + 1]), half)
-            values, slope = caps.driving(line, positions, ref)
+            segment = (float(edges[k]), float(edges[k + 1]))
+            values, slope = caps.driving(line, _load_positions(segment, *where), ref)
         for name, value in zip(names, values, strict=True):
             out[name][k] = value
         out["speed"][k], out["slope"][k] = ref, slope
@@ -385,6 +401,18 @@ def build_envelope(
     for k in range(1, n):  # cumulative from each span's first tower
         if spans[k] == spans[k - 1]:
             back[k] += back[k - 1]
+    return _map(edges, spans, out, braking, means, cool)
+
+
+def _map(
+    edges: np.ndarray,
+    spans: np.ndarray,
+    out: dict[str, np.ndarray],
+    braking: np.ndarray,
+    means: np.ndarray,
+    cool: np.ndarray,
+) -> EnvelopeMap:
+    """The map of :func:`build_envelope`'s per-segment values (at the windings' limit)."""
     # the stop before a BEYOND segment plans with half of the deceleration the model gives
     decel = STOP_DECELERATION_SHARE * out["decel"]
     nxt, approach = _approach(means, decel)
@@ -401,13 +429,13 @@ def build_envelope(
         servo_n=out["servo"],
         means=means,
         stop_deceleration_m_per_s2=decel,
-        return_energy_j=back,
+        return_energy_j=out["back"],
         next_beyond_index=nxt,
         approach_deceleration_m_per_s2=approach,
         limit_means=means.copy(),
         powered_from_c=out["powered_from"],
         unpowered_means=cool,
-        winding_bound_c=np.full(n, np.nan),
+        winding_bound_c=np.full(len(means), np.nan),
     )
 
 

@@ -76,8 +76,7 @@ class Stretch:
         if self.means is Means.POWERED_BRAKING:
             return (
                 f"{need}; unpowered braking gives at most {self.unpowered_n:.0f} N "
-                f"(servo: {self.servo_n:.0f} N) with the windings at their limit"
-                + self._schedule
+                f"(servo: {self.servo_n:.0f} N) with the windings at their limit" + self._schedule
             )
         return (
             f"{need}; within the continuous rating {self.nominal_n:.0f} N, beyond it up "

@@ -7,7 +7,11 @@ temperatures stays where it was (:mod:`linewalk.control.safety.stop_and_cool`, r
 controller); the supervisor adds what no strategy may override:
 
 **Speed envelope.** The route's :class:`~linewalk.control.safety.envelope.EnvelopeMap` says, segment by
-segment, which means holds the reference speed. Looking ``preview_s`` ahead at the current
+segment, which means holds the reference speed, whether unpowered braking does with the
+windings at a given temperature: the supervisor asks it at its bound on the windings (the
+hotter estimate plus ``winding_bound_margin_k`` and the preview's adiabatic heating, never
+below the flanges' readings, held while a stretch needing powered braking at the limit is in
+the preview; the limit without an estimate). Looking ``preview_s`` ahead at the current
 speed, the supervisor escalates in this order (each step an event with place and reason; the
 simulator adds its cost in energy and heat):
 

@@ -8,10 +8,10 @@ import enum
 import math
 from dataclasses import dataclass
 
-from linewalk.control.safety.envelope import EnvelopeMap, Means
-from linewalk.control.safety.stop_and_cool import SafetyState
 import numpy as np
 
+from linewalk.control.safety.envelope import EnvelopeMap, Means
+from linewalk.control.safety.stop_and_cool import SafetyState
 from linewalk.core import event_details
 from linewalk.core.drivetrain import Drivetrain
 from linewalk.core.interface import EventKind, Measurement, WindingEstimate

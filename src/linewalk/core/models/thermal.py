@@ -199,7 +199,9 @@ def heat_input_w(winding_resistance_ohm: Any, current_rms_sq_a2: Any, extra_loss
     return winding_resistance_ohm * current_rms_sq_a2 + extra_loss_w
 
 
-def adiabatic_rise_k(heat_input_w: float, duration_s: float, winding_capacity_j_per_k: float) -> float:
+def adiabatic_rise_k(
+    heat_input_w: float, duration_s: float, winding_capacity_j_per_k: float
+) -> float:
     """The most a winding can heat in ``duration_s`` [K]: all of ``heat_input_w`` into its own
     capacity, none passed to the housing (an upper bound of the network's step)."""
     return heat_input_w * duration_s / winding_capacity_j_per_k

@@ -391,9 +391,7 @@ def pack(items: list[tuple[int, Scenario]]) -> tuple[Packed, list[tuple[int, Sce
         p[L.P_N_SEG] = len(env.start_m)
         sup = mission.config.supervisor
         top_speed = float(env.speed_m_per_s.max()) * (1.0 + sup.speed_tolerance)
-        p[L.P_SP_PREVIEW_HEAT] = preview_heating_k(
-            model.dt, ambient, top_speed, sup.preview_s + h
-        )
+        p[L.P_SP_PREVIEW_HEAT] = preview_heating_k(model.dt, ambient, top_speed, sup.preview_s + h)
         lines.setdefault(line_key, (len(lines), mission.line))
         sensor = mission.robot.flange_sensor
         nk = (mission.config.simulation.seed, sensor.noise_std_k)

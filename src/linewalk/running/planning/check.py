@@ -245,7 +245,7 @@ def _envelope(
     where the mission has [weather], as the run's controllers, scheduled by the twin run's
     bounds (the windings' limit without a twin run, or where it never looked)."""
     if given is not None and given.envelope is not None:
-        return given.envelope  # type: ignore[no-any-return]
+        return given.envelope
     setup = controller_setup(mission, ambient, None, mission.motor_air(ambient_c), "check")
     env = build_controller(strategy, setup).supervisor.envelope
     twin = None if run is None else run.envelope
