@@ -124,7 +124,15 @@ def build_route(
     braking, speed, demand, sf, sr, split = loads
     halt = math.inf
     if supervisor is not None:
-        halt = _supervised(line, model, supervisor, adhesion_coefficient, edges, slopes, loads)
+        halt = _supervised(
+            line,
+            model,
+            supervisor,
+            adhesion_coefficient,
+            (edges, slopes),
+            loads,
+            nominal_winding_c + supervisor.winding_bound_margin_k,
+        )
     length = np.diff(edges)
     omega = dt.motor_speed_per_speed_rad_per_m * speed
     return Route(
@@ -217,14 +225,17 @@ def _supervised(
     model: BrakingModel,
     supervisor: SupervisorParams,
     adhesion_coefficient: float,
-    edges: np.ndarray,
-    slopes: np.ndarray,
+    geometry: tuple[np.ndarray, np.ndarray],
     loads: _Loads,
+    winding_bound_c: float,
 ) -> float:
     """Apply the supervisor's speed envelope for the route's speeds (in place on ``loads``; the
-    segments between ``edges``, ``slopes`` at their middles):
-    where it brakes with the servo amplifiers the route is a servo segment; the position where
-    the robot halts [m] (inf: nowhere)."""
+    segments between ``edges``, ``slopes`` at their middles of ``geometry``): where it brakes
+    with the servo amplifiers, its means taken at ``winding_bound_c`` [°C] (the supervisor's
+    bound with the estimate at the route's nominal winding temperature, before the preview's
+    heating), the route is a servo segment; the position where the robot halts [m] (inf:
+    nowhere)."""
+    edges, slopes = geometry
     braking, speed, demand, sf, sr, split = loads
     n = len(speed)
     mids = 0.5 * (edges[:-1] + edges[1:])
@@ -236,7 +247,7 @@ def _supervised(
         lambda x: float(speed[min(max(int(np.searchsorted(edges, x, "right")) - 1, 0), n - 1)]),
     )
     for j in np.flatnonzero(braking):
-        if env.means[env.index_at(float(mids[j]))] >= Means.POWERED_BRAKING:
+        if env.means_at(env.index_at(float(mids[j])), winding_bound_c) >= Means.POWERED_BRAKING:
             slope = float(slopes[j])
             braking[j], demand[j] = False, 0.0
             sf[j], sr[j], split[j] = _servo_segment(
