@@ -47,8 +47,10 @@ def test_api_tour_reads_the_trace_and_the_comparison_as_tables(capsys, monkeypat
         runpy.run_path(str(EXAMPLES / "api_tour.py"), run_name="__main__")
     assert done.value.code == 0
     out = capsys.readouterr().out
-    assert "verdict: feasible only with powered braking" in out
-    assert "kinds: ['above_rating', 'powered_braking']" in out
+    # 38 °C: the windings' bound at the top of #115-#116 stays below the temperature from
+    # which it needs powered braking (issue 24 item 2): the rating is lifted there, no more
+    assert "verdict: feasible\n" in out
+    assert "kinds: ['above_rating']" in out
     assert "\n  brake " in out and "\n  servo " in out  # the codes by their names
     assert "mode_code   brake  servo" in out  # minutes per span and mode
     assert "\nbaseline " in out and "\npaper " in out
