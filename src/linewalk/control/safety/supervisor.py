@@ -401,6 +401,8 @@ class Supervisor:
         env = self.envelope
         bound = None if math.isnan(self.winding_bound_c) else self.winding_bound_c
         detail = escalation_detail(env, unplanned, m.speed_m_per_s, k, bound)
+        # the bound on the windings the means was picked for (none: the limit)
+        extra = {} if bound is None else {"winding_bound_c": bound}
         self._emit(
             EventKind(MEANS_NAMES[level]),
             m,
@@ -410,7 +412,7 @@ class Supervisor:
             force_needed_n=float(env.need_n[k]),
             unpowered_capacity_n=float(env.unpowered_n[k]),
             servo_capacity_n=float(env.servo_n[k]),
-            winding_bound_c=self.winding_bound_c,
+            **extra,
         )
 
     def _stretch_reason(self, k: int) -> str:
