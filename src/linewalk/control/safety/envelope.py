@@ -18,21 +18,29 @@ means that holds it:
    must stop before it.
 
 Capacities are evaluated where they are smallest, so that the map holds whatever the robot's
-state: unpowered braking beyond the rating at the motors' maximum winding temperature (R(T)
-highest, the EMF-limited currents lowest) and at ``1 + speed_tolerance`` times the reference
+state: unpowered braking beyond the rating at ``1 + speed_tolerance`` times the reference
 speed (the robot is declared short of braking only above that; this capacity grows with
 speed, so the robot settles below it); within the rating, where capacity is not monotone,
 the smallest margin over the speed band and winding temperatures from ambient to the
-maximum; the servo means with a margin ``servo_margin`` of their force kept in reserve for
-model error. The supervisor
-(:mod:`linewalk.control.safety.supervisor`) escalates by this map and the check before departure
-(:mod:`linewalk.running.planning.check`) lists it: one map, so the two agree by construction.
+maximum; the servo means with the windings at their maximum and a margin ``servo_margin`` of
+their force kept in reserve for model error; a driving segment's load where the drives have
+the least margin, with both wheels' contact slopes (:func:`_load_positions`).
+
+Unpowered braking beyond the rating is temperature-scheduled: the means recorded are those at
+the windings' maximum (R(T) highest, the EMF-limited currents lowest), and each segment records
+the winding temperature from which unpowered braking no longer holds it (``powered_from_c``);
+the supervisor picks the means for its bound on the windings
+(:meth:`~linewalk.control.safety.envelope_map.EnvelopeMap.means_at`), and its run's map
+(:meth:`~linewalk.control.safety.envelope_map.EnvelopeMap.scheduled`) is what the check before
+departure (:mod:`linewalk.running.planning.check`) lists: one map, so the two agree by
+construction. docs/safety.md has the figures.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -56,6 +64,14 @@ ENVELOPE_SEGMENT_M = 10.0
 #: the stop before a stretch the robot cannot pass plans with this share of the deceleration
 #: the model says servo braking gives there (the rest is margin for model error)
 STOP_DECELERATION_SHARE = 0.5
+#: a driving segment's load is evaluated at this many points evenly over it, and at
+#: STRADDLE_SAMPLES over each stretch of it where the wheelbase straddles a tower
+#: (:func:`_load_positions`)
+LOAD_SAMPLES = 5
+STRADDLE_SAMPLES = 9
+#: bisection steps for the winding temperature from which unpowered braking no longer holds a
+#: segment (ambient to the limit: 2⁻¹⁴ of that range, < 0.01 K)
+SCHEDULE_BISECTIONS = 14
 
 
 def servo_force_n(unit: MotorUnit, dt: Drivetrain, current_a: float, braking: bool) -> float:
@@ -73,15 +89,34 @@ def servo_force_n(unit: MotorUnit, dt: Drivetrain, current_a: float, braking: bo
 
 
 def adhesion_limits_n(
-    dt: Drivetrain, slope: float, wheel_force_n: float, mu: float
+    dt: Drivetrain,
+    slope: float,
+    wheel_force_n: float,
+    mu: float,
+    wheel_slopes: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """The most tangential force each wheel can pass to the wire, μ·N (front, rear) [N], with
-    the normal loads shifted by the total wheel force ``wheel_force_n`` (> 0 driving)."""
-    robot = dt.robot
-    nf, nr = normal_loads_n(
-        robot.mass_kg, slope, wheel_force_n, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
-    )
+    the normal loads shifted by the total wheel force ``wheel_force_n`` (> 0 driving);
+    ``wheel_slopes``: each wheel's contact slope (front, rear) [rad] (None: both on ``slope``)."""
+    nf, nr = _normal_loads(dt, slope, wheel_force_n, wheel_slopes)
     return adhesion_limit_n(mu, nf), adhesion_limit_n(mu, nr)
+
+
+def _normal_loads(
+    dt: Drivetrain, slope: float, force_n: float, wheel_slopes: tuple[float, float] | None
+) -> tuple[float, float]:
+    """The wheels' normal loads [N] as the plant computes them (each wheel on its own contact
+    slope where ``wheel_slopes`` is given)."""
+    robot = dt.robot
+    front, rear = (slope, None) if wheel_slopes is None else wheel_slopes
+    return normal_loads_n(
+        robot.mass_kg,
+        front,
+        force_n,
+        robot.wheelbase_m,
+        robot.centre_of_mass_below_wire_m,
+        rear,
+    )
 
 
 def _servo_capacity_n(
@@ -93,17 +128,16 @@ def _servo_capacity_n(
     speed: float,
     winding_c: float,
     bus_v: float,
+    wheel_slopes: tuple[float, float] | None = None,
 ) -> float:
     """Both servo drives' force [N] with the amplifiers' default split (in proportion to the
-    normal loads) until the first reaches its current (and, driving, the bus voltage less the
+    normal loads, each wheel on its contact slope ``wheel_slopes`` where given, as the plant
+    splits) until the first reaches its current (and, driving, the bus voltage less the
     back-EMF) or its wheel's adhesion."""
     amp = dt.robot.servo_amplifier.max_current_a
-    robot = dt.robot
     force = -need_n if braking else need_n
-    grips = adhesion_limits_n(dt, slope, force, mu)
-    nf, nr = normal_loads_n(
-        robot.mass_kg, slope, force, robot.wheelbase_m, robot.centre_of_mass_below_wire_m
-    )
+    grips = adhesion_limits_n(dt, slope, force, mu, wheel_slopes)
+    nf, nr = _normal_loads(dt, slope, force, wheel_slopes)
     shares = (nf / (nf + nr), nr / (nf + nr))
     total = math.inf
     for unit, grip, share in zip((dt.front, dt.rear), grips, shares, strict=True):
@@ -140,29 +174,26 @@ def _return_power_w(model: BrakingModel, slope: float) -> tuple[float, float]:
     return power, speed
 
 
-def _steepest_slopes(
-    line: LineSection, edges: np.ndarray, mids: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The steepest descent and climb [rad] over each segment between ``edges``.
-
-    The slope changes along a segment (a span steepens toward its towers): a climb's need is
-    taken where it is largest, at either end (inside the segment's span) or the middle (``mids``).
-    On a loaded line the slope also jumps inside a segment, where a wheel crosses a tower, and is
-    steepest on one side of the jump: both sides count too."""
-    n = len(edges) - 1
-    inset = 1e-6 * np.maximum(edges[1:] - edges[:-1], 1.0)
-    at_start = np.asarray(line.profile(edges[:-1] + inset).slope_angle_rad, dtype=float)
-    at_end = np.asarray(line.profile(edges[1:] - inset).slope_angle_rad, dtype=float)
-    steepest_down = np.minimum(np.minimum(at_start, at_end), mids)
-    steepest_up = np.maximum(np.maximum(at_start, at_end), mids)
-    jumps = np.asarray(line.slope_jumps_m, dtype=float)
-    for side in (-1e-6, 1e-6):
-        at = np.clip(jumps + side, 0.0, line.total_arc_length_m)
-        inside = np.clip(np.searchsorted(edges, at, side="right") - 1, 0, n - 1)
-        beside = np.asarray(line.profile(at).slope_angle_rad, dtype=float)
-        np.minimum.at(steepest_down, inside, beside)
-        np.maximum.at(steepest_up, inside, beside)
-    return steepest_down, steepest_up
+def _load_positions(
+    edges: tuple[float, float], jumps: list[float], towers: list[float], half_m: float
+) -> list[float]:
+    """Where a driving segment's load is evaluated [m]: :data:`LOAD_SAMPLES` points evenly over
+    it (its ends a hair inside, so that a tower edge is the segment's own span), both sides of
+    every slope jump inside it (``jumps``, sorted: a wheel crossing a tower on a loaded line)
+    and :data:`STRADDLE_SAMPLES` points over every stretch of it where the wheelbase
+    (``half_m`` either side of the reference point) straddles one of the ``towers``."""
+    start_m, end_m = edges
+    inset = 1e-6 * max(end_m - start_m, 1.0)
+    a, b = start_m + inset, end_m - inset
+    out = np.linspace(a, b, LOAD_SAMPLES).tolist()
+    for x in jumps[bisect_left(jumps, a - 1e-6) : bisect_right(jumps, b + 1e-6)]:
+        out.extend(y for y in (x - 1e-6, x + 1e-6) if a <= y <= b)
+    if half_m > 0.0:
+        for t in towers[bisect_left(towers, a - half_m) : bisect_right(towers, b + half_m)]:
+            lo, hi = max(t - half_m, a), min(t + half_m, b)
+            if lo < hi:
+                out.extend(np.linspace(lo, hi, STRADDLE_SAMPLES).tolist())
+    return out
 
 
 @dataclass(frozen=True)
@@ -225,19 +256,58 @@ class _Capacities:
         servo = _servo_capacity_n(dt, slope, need, True, self.mu, v, self.hot_c, self.bus_low_v)
         held = -model.required_force_n(slope, ref)
         decel = max(servo - held, 0.0) / dt.effective_mass_kg
-        return need, nominal, unpowered, servo, decel
+        powered_from = math.inf if need <= unpowered else self.powered_from_c(need, v, grip)
+        return need, nominal, unpowered, servo, decel, powered_from
 
-    def driving(self, slope: float, ref: float) -> tuple[float, ...]:
-        """(need, nominal, unpowered, servo, decel) in servo drive: a climb, a flat, or a
-        descent too gentle to brake on (to stop, the drives brake and gravity and rolling help
-        on a climb)."""
+    def powered_from_c(self, need_n: float, speed: float, grip_n: float) -> float:
+        """The lowest winding temperature [°C] (both windings) from which unpowered braking
+        beyond the rating no longer gives ``need_n`` at ``speed`` (R(T) rises with the winding
+        temperature, so the EMF-limited currents and the capacity fall): bisected between the
+        ambient and the limit to :data:`SCHEDULE_BISECTIONS` steps, rounded down (below the
+        value returned, unpowered braking holds). −inf: it does not hold even at the ambient
+        (or the wheels' adhesion is short)."""
+
+        def holds(winding_c: float) -> bool:
+            return min(self.unrated.capacity_n(speed, winding_c), grip_n) >= need_n
+
+        lo, hi = min(self.model.ambient_c, self.hot_c), self.hot_c
+        if not holds(lo):
+            return -math.inf
+        for _ in range(SCHEDULE_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+        return lo
+
+    def driving(
+        self, line: LineSection, positions_m: list[float], ref: float
+    ) -> tuple[tuple[float, ...], float]:
+        """((need, nominal, unpowered, servo, decel, powered_from), slope) in servo drive (a
+        climb, a flat, or a descent too gentle to brake on) where the load leaves the drives
+        the least margin among ``positions_m``: the robot's slope there (the force along the
+        wire), each wheel's contact slope for the split between the drives and their grip, as
+        the plant computes them. To stop, the drives brake and gravity and rolling help on a
+        climb."""
         dt = self.model.dt
-        need = self.model.required_force_n(slope, ref)
-        servo = _servo_capacity_n(
-            dt, slope, abs(need), need < 0.0, self.mu, ref, self.hot_c, self.bus_low_v
-        )
+        worst = (math.inf, 0.0, 0.0, 0.0)  # (margin, need, servo, slope)
+        for x in positions_m:
+            slope = line.geometry_at(x)[2]
+            need = self.model.required_force_n(slope, ref)
+            servo = _servo_capacity_n(
+                dt,
+                slope,
+                abs(need),
+                need < 0.0,
+                self.mu,
+                ref,
+                self.hot_c,
+                self.bus_low_v,
+                line.wheel_slopes_at(x),
+            )
+            if servo - abs(need) < worst[0]:
+                worst = (servo - abs(need), need, servo, slope)
+        _, need, servo, slope = worst
         decel = max(self.brake_servo_max_n + need, 0.0) / dt.effective_mass_kg
-        return abs(need), servo, servo, servo, decel
+        return (abs(need), servo, servo, servo, decel, math.inf), slope
 
 
 def _means(
@@ -288,18 +358,25 @@ def build_envelope(
     :func:`segment_edges_m` on descents (the optimal strategy may descend faster than the
     robot's descent speed); None: the robot's descent speed. A descent's need is taken at the
     segment's middle (the speed band covers the rest of the segment, and the supervisor's
-    unplanned escalation what a model error leaves), a climb's where it is steepest."""
+    unplanned escalation what a model error leaves), a driving segment's where the load leaves
+    the drives the least margin (:func:`_load_positions`). The means recorded are those at the
+    windings' limit; ``powered_from_c`` says from which winding temperature a segment needs
+    powered braking (:meth:`EnvelopeMap.means_at`)."""
     edges = segment_edges_m(line, segment_m)
     n = len(edges) - 1
     prof = line.profile(0.5 * (edges[:-1] + edges[1:]))
     slopes = np.asarray(prof.slope_angle_rad, dtype=float)
-    steepest_down, steepest_up = _steepest_slopes(line, edges, slopes)
     threshold = brake_threshold_n(model)
     caps = _Capacities.of(model, adhesion_coefficient, speed_tolerance)
-    names = ("need", "nominal", "unpowered", "servo", "decel")
+    where = (
+        sorted(line.slope_jumps_m),
+        list(line.tower_arc_positions_m),
+        0.5 * model.dt.robot.wheelbase_m,
+    )
+    names = ("need", "nominal", "unpowered", "servo", "decel", "powered_from")
     out = {name: np.zeros(n) for name in (*names, "speed", "back", "slope")}
     braking = np.zeros(n, dtype=bool)
-    means = np.zeros(n, dtype=int)
+    means, cool = np.zeros(n, dtype=int), np.zeros(n, dtype=int)
     for k, mid in enumerate(slopes.tolist()):
         ref = model.reference_speed_m_per_s(mid)
         braking[k] = -model.required_force_n(mid, ref) > threshold  # the strategies brake here
@@ -309,13 +386,14 @@ def build_envelope(
                 ref = max(float(descent_speed_m_per_s[k]), ref)
             values = caps.braking(slope, ref)
         else:
-            slope = float(steepest_up[k]) if mid >= 0.0 else float(steepest_down[k])
-            values = caps.driving(slope, ref)
+            segment = (float(edges[k]), float(edges[k + 1]))
+            values, slope = caps.driving(line, _load_positions(segment, *where), ref)
         for name, value in zip(names, values, strict=True):
             out[name][k] = value
         out["speed"][k], out["slope"][k] = ref, slope
         need, nominal, unpowered, servo = values[:4]
         means[k] = _means(need, nominal, unpowered, servo, bool(braking[k]), servo_margin)
+        cool[k] = _means(need, nominal, math.inf, servo, bool(braking[k]), servo_margin)
         power, v_back = _return_power_w(model, slope)
         out["back"][k] = power * (edges[k + 1] - edges[k]) / v_back
     spans = np.asarray(prof.span_index, dtype=int)
@@ -323,6 +401,18 @@ def build_envelope(
     for k in range(1, n):  # cumulative from each span's first tower
         if spans[k] == spans[k - 1]:
             back[k] += back[k - 1]
+    return _map(edges, spans, out, braking, means, cool)
+
+
+def _map(
+    edges: np.ndarray,
+    spans: np.ndarray,
+    out: dict[str, np.ndarray],
+    braking: np.ndarray,
+    means: np.ndarray,
+    cool: np.ndarray,
+) -> EnvelopeMap:
+    """The map of :func:`build_envelope`'s per-segment values (at the windings' limit)."""
     # the stop before a BEYOND segment plans with half of the deceleration the model gives
     decel = STOP_DECELERATION_SHARE * out["decel"]
     nxt, approach = _approach(means, decel)
@@ -339,9 +429,13 @@ def build_envelope(
         servo_n=out["servo"],
         means=means,
         stop_deceleration_m_per_s2=decel,
-        return_energy_j=back,
+        return_energy_j=out["back"],
         next_beyond_index=nxt,
         approach_deceleration_m_per_s2=approach,
+        limit_means=means.copy(),
+        powered_from_c=out["powered_from"],
+        unpowered_means=cool,
+        winding_bound_c=np.full(len(means), np.nan),
     )
 
 

@@ -105,7 +105,9 @@ P_N_SEG = 93
 P_ZR_RTH = 94
 P_ZR_C = 95
 P_ZR_HANDBACK = 96
-P_SIZE = 97
+P_SP_BOUND_MARGIN = 97
+P_SP_PREVIEW_HEAT = 98
+P_SIZE = 99
 
 X_T = 0
 X_STEPS = 1
@@ -209,7 +211,11 @@ X_WIRE_J = 94
 #: the brake resistor's temperature and its peak over the run [°C]
 X_TBR = 95
 X_PEAK_TBR = 96
-X_SIZE = 97
+#: the supervisor's bound on the windings at its last guard [°C] (Supervisor.winding_bound_c)
+X_BOUND = 97
+#: the bound held while the preview holds a stretch needing powered braking at the limit
+X_HELD_BOUND = 98
+X_SIZE = 99
 
 #: the energy terms of a step or a span, in the order of EnergyFlows' fields
 E_POTENTIAL_RELEASED = 0
@@ -248,7 +254,9 @@ V_SPEED = 3
 V_BRAKING = 4
 V_RETURN_J = 5
 V_SPAN = 6
-V_SIZE = 7
+V_POWERED_FROM = 7
+V_UNPOWERED_MEANS = 8
+V_SIZE = 9
 
 L_START_ARC = 0
 L_START_ELEV = 1

@@ -313,7 +313,7 @@ def simulate(
         supervised.inner,
     )
     return SimulationResult(
-        run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.envelope
+        run.recorder.signals(), tuple(run.log.events), audit, metadata, sup.run_envelope()
     )
 
 
