@@ -4,12 +4,16 @@ resistance the model does not know, flags an implausible one, and the planner pl
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 from conftest import make_mission
 
-from linewalk.control.estimation.housing_adaptation import AdaptationTuning
+from linewalk.control.estimation.housing_adaptation import (
+    AdaptationTuning,
+    HousingResistanceTracker,
+)
 from linewalk.control.estimation.observer import WindingObserver
 from linewalk.control.optimal import build_optimal_controller
 from linewalk.core.models.thermal import held_loss_coefficients
@@ -108,3 +112,17 @@ def test_the_planner_plans_with_the_adapted_value(mission):
         planned = getattr(ctrl.allocator.dt, motor).thermal.housing_ambient_resistance_k_per_w
         assert planned == pytest.approx(1.4 * DATASHEET_R2, rel=0.05)
     assert result.summary()["max_abs_winding_temperature_difference_k"] <= 2.1
+
+
+def test_a_value_hovering_at_the_band_edge_is_one_event(mission):
+    """The flag clears only once the value is back inside by the clear margin: a value that
+    hovers about 2 × (2.10, 1.99, 2.02, 1.98, 2.01) raises one event, and one below the
+    margin (1.85 ×) clears it so that the next exit is a new event."""
+    unit = mission.drivetrain().rear
+    tracker = HousingResistanceTracker(unit, (25.0, 25.0, 25.0), 10.0)
+    tracker.p[3, 3] = 0.01**2  # settled
+    entered = []
+    for ratio in (2.10, 1.99, 2.02, 1.98, 2.01, 1.85, 2.05):
+        tracker.x[3] = math.log(ratio)
+        entered.append(tracker.check_range() is not None)
+    assert entered == [True, False, False, False, False, False, True]

@@ -12,8 +12,9 @@ winding thermometer's readings (y = T_w).
 
 A value outside :attr:`AdaptationTuning.plausible_range` × R_model, once θ is known to
 :attr:`AdaptationTuning.settled_std` or better, is flagged (an event); the flag clears when the
-value is back inside. The filter runs beside the observer's; once settled, the observer steps
-its own filter with the adapted value (:meth:`WindingObserver._retune_housing`).
+value is back inside by :attr:`AdaptationTuning.clear_margin`. The filter runs beside the
+observer's; once settled, the observer steps its own filter with the adapted value
+(:meth:`WindingObserver._retune_housing`).
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ class AdaptationTuning:
     housing_rate_std_k_per_s: float = 5e-4
     plausible_range: tuple[float, float] = (0.5, 2.0)  # × the model's R_th2,mod
     settled_std: float = 0.1  # θ's σ below which a value outside the band is flagged
+    #: a flag clears only once the value is this far back inside the band (relative): a value
+    #: hovering at the band's edge raises one event, not one per crossing
+    clear_margin: float = 0.05
 
 
 class HousingResistanceTracker:
@@ -155,7 +159,8 @@ class HousingResistanceTracker:
         ratio = math.exp(float(self.x[3]))
         outside = not (low <= ratio <= high) and self.relative_std <= self.tuning.settled_std
         entered = outside and not self.out_of_range
-        if not outside and low <= ratio <= high:
+        margin = 1.0 + self.tuning.clear_margin
+        if low * margin <= ratio <= high / margin:
             self.out_of_range = False
         elif outside:
             self.out_of_range = True
