@@ -110,7 +110,10 @@ def test_the_rear_chopper_is_replayed_from_the_duty_not_inverted(short):
     logged = np.abs(result.signals["current_rear_a"])
     assert np.max(np.abs(run.chopper_mean_a[chopped] - logged[chopped])) < 1e-8
     true = result.signals["winding_temperature_rear_c"]
-    assert np.max(np.abs(run.winding_c[:-1] - true[:-1])) < 1e-7
+    # to rounding, and to the replay's speed taken linear between rows: the chopper now brakes
+    # from the start (the scheduled envelope), while the robot accelerates from rest, where
+    # that is exact to ~1e-6 K (2 s in), not the 1e-7 K of a chopper that starts at speed
+    assert np.max(np.abs(run.winding_c[:-1] - true[:-1])) < 1e-6
     assert np.max(run.chopper_rms_a) < 3.0 * np.max(logged)
 
 
@@ -693,14 +696,14 @@ def test_single_missing_cells_are_bridged_not_cut(true_run):
     _, motors, result = true_run
     cols = dict(result.signals)
     n = len(cols["time_s"])
-    rows = np.arange(5, n - 5, 50)
+    rows = np.arange(5, n - 20, 50)  # inner rows only: the last row + 14 stays inside the log
     for name in ("position_m", "current_rms_front_a", "current_rms_rear_a"):
         cols[name] = cols[name].copy()
         cols[name][rows] = math.nan
         rows = rows + 7
     part = split(segment(LogTable("cells", cols, 25.0), _default_drivetrain()))
     assert len(part.segments) == 1 and part.missing_steps == 0
-    assert part.bridged == 3 * len(np.arange(5, n - 5, 50))
+    assert part.bridged == 3 * len(np.arange(5, n - 20, 50))
     cal = calibrate([LogTable("cells", cols, 25.0)], "default")
     assert any("interpolated over runs of at most 2 missing rows" in c for c in cal.cuts)
     assert "interpolated" in cal.text()
