@@ -24,6 +24,7 @@ from linewalk.core.models.thermal import (
     steady_state,
     step,
     time_constants_s,
+    transition_step,
 )
 from linewalk.core.params import presets
 from linewalk.core.params.records import MotorParams
@@ -424,3 +425,28 @@ def test_linear2_step_with_a_positive_eigenvalue_matches_expm() -> None:
     rng = np.random.default_rng(3)
     a = random_real_spectrum_matrix(rng, 0.003, -0.05)
     assert_linear2_matches(a, np.array([1.0, 0.5]), np.array([30.0, 25.0]), 400.0)
+
+
+@pytest.mark.parametrize(
+    "current_a, loss_w, dt_s", [(0.0, 0.0, 0.5), (2.5, 0.3, 0.5), (4.0, 1.0, 60.0)]
+)
+def test_the_transition_step_is_the_exact_step_and_its_matrix(current_a, loss_w, dt_s):
+    """The filters' step (state and transition matrix) agrees with :func:`step` and with the
+    matrix exponential of a finite-difference Jacobian."""
+    net = network()
+    tw, ts = 70.0, 55.0
+    got = transition_step(net, tw, ts, current_a * current_a, loss_w, 30.0, dt_s)
+    exact = step(net, tw, ts, current_a, 30.0, dt_s, loss_w)
+    assert got[0] == pytest.approx(exact.winding_temperature_c, abs=1e-9)
+    assert got[1] == pytest.approx(exact.housing_temperature_c, abs=1e-9)
+    eps = 1e-4
+    cols = []
+    for dw, ds in ((eps, 0.0), (0.0, eps)):
+        plus = step(net, tw + dw, ts + ds, current_a, 30.0, dt_s, loss_w)
+        cols.append(
+            [
+                (plus.winding_temperature_c - exact.winding_temperature_c) / eps,
+                (plus.housing_temperature_c - exact.housing_temperature_c) / eps,
+            ]
+        )
+    assert got[2:] == pytest.approx((cols[0][0], cols[1][0], cols[0][1], cols[1][1]), abs=1e-6)

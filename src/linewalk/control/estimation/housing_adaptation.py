@@ -27,7 +27,7 @@ import numpy as np
 
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
 from linewalk.core.interface import ControlEvent, Measurement
-from linewalk.core.models.thermal import ThermalNetwork, system_matrices, transition
+from linewalk.core.models.thermal import ThermalNetwork, transition_step
 from linewalk.core.vocabulary import EventKind
 
 THETA_STEP = 1e-4  # finite-difference step of θ
@@ -96,11 +96,8 @@ class HousingResistanceTracker:
         self, theta: float, h: float, i2: float, loss_w: float, ambient_c: float, air: float
     ) -> tuple[float, float, float, float, float, float]:
         """(T_w⁺, T_s⁺) from the current state and the transition's f11..f22 at θ."""
-        f11, f12, f21, f22, g1, g2 = transition(
-            *system_matrices(self._network(theta, air), i2, loss_w, ambient_c), h
-        )
-        tw, ts = float(self.x[0]), float(self.x[1])
-        return f11 * tw + f12 * ts + g1, f21 * tw + f22 * ts + g2, f11, f12, f21, f22
+        net = self._network(theta, air)
+        return transition_step(net, float(self.x[0]), float(self.x[1]), i2, loss_w, ambient_c, h)
 
     def predict(
         self,

@@ -34,7 +34,7 @@ import numpy as np
 
 from linewalk.core.drivetrain import Drivetrain, MotorUnit
 from linewalk.core.interface import ControlEvent, Measurement
-from linewalk.core.models.thermal import ThermalNetwork, system_matrices, transition
+from linewalk.core.models.thermal import ThermalNetwork, transition_step
 from linewalk.core.params.estimation import LearningTuning
 from linewalk.core.vocabulary import EventKind
 
@@ -150,9 +150,7 @@ class MotorLearner:
         """(T_w⁺, T_s⁺, f11, f12, f21, f22) of the step at θ (inputs: I², loss, ambient, air)."""
         i2, loss_w, ambient_c, air = inputs
         net = self._network(theta, air)
-        f11, f12, f21, f22, g1, g2 = transition(*system_matrices(net, i2, loss_w, ambient_c), h)
-        tw, ts = float(self.x[0]), float(self.x[1])
-        return f11 * tw + f12 * ts + g1, f21 * tw + f22 * ts + g2, f11, f12, f21, f22
+        return transition_step(net, float(self.x[0]), float(self.x[1]), i2, loss_w, ambient_c, h)
 
     def predict(
         self,

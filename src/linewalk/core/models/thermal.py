@@ -166,6 +166,24 @@ def transition(
     return f11, f12, f21, f22, c1, c2
 
 
+def transition_step(
+    net: ThermalNetwork,
+    winding_temperature_c: float,
+    housing_temperature_c: float,
+    current_rms_sq_a2: float,
+    extra_loss_w: float,
+    ambient_c: float,
+    dt_s: float,
+) -> tuple[float, float, float, float, float, float]:
+    """(T_w⁺, T_s⁺, f11, f12, f21, f22): the exact held step by :func:`transition` with its
+    transition matrix, for the filters that also propagate a covariance through it."""
+    f11, f12, f21, f22, g1, g2 = transition(
+        *system_matrices(net, current_rms_sq_a2, extra_loss_w, ambient_c), dt_s
+    )
+    tw, ts = winding_temperature_c, housing_temperature_c
+    return f11 * tw + f12 * ts + g1, f21 * tw + f22 * ts + g2, f11, f12, f21, f22
+
+
 def held_loss_coefficients(
     net: ThermalNetwork, dt_s: float
 ) -> tuple[float, float, float, float, float, float]:
