@@ -37,6 +37,7 @@ resistor's guard) and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -111,6 +112,10 @@ class CheckResult:
     stretches: tuple[CheckStretch, ...]
     prediction: dict[str, Any]  # the twin run's figures (empty if it was not run)
     run: SimulationResult | None = None  # the twin run itself (not exported)
+    #: with a ``[plant]`` robot (``--plant-robot``): the same check's exit code with the plant
+    #: the robot the controller believes (the datasheet), and the plant robot's name
+    datasheet_exit_code: int | None = None
+    plant_robot: str | None = None
 
     @property
     def feasible(self) -> bool:
@@ -136,7 +141,17 @@ class CheckResult:
             "exit_code": self.exit_code,
             "prediction": self.prediction,
             "stretches": [s.to_dict() for s in self.stretches],
+            **(
+                {"plant_robot": self.plant_robot, "datasheet_exit_code": self.datasheet_exit_code}
+                if self.datasheet_exit_code is not None
+                else {}
+            ),
         }
+
+    @property
+    def worse_than_the_datasheet(self) -> bool:
+        """The plant robot needs more than the datasheet robot (a higher exit code)."""
+        return self.datasheet_exit_code is not None and self.exit_code > self.datasheet_exit_code
 
     def to_dataframe(self) -> pd.DataFrame:
         """One row per stretch: ``start_m``, ``end_m``, ``span``, ``kind`` (a categorical of
@@ -172,7 +187,23 @@ class CheckResult:
         ):
             verdict += " (and the brake resistor's guard: more to the front, powered braking)"
         out.append(f"verdict: {verdict}")
+        if self.datasheet_exit_code is not None:
+            out.append(self._plant_line())
         return out
+
+    def _plant_line(self) -> str:
+        """What the plant robot changes against the datasheet robot's check."""
+        names = {
+            EXIT_FEASIBLE: "feasible",
+            EXIT_NEEDS_HELP: "needs help",
+            EXIT_NOT_FEASIBLE: "not feasible",
+        }
+        on_sheet = names[self.datasheet_exit_code or EXIT_FEASIBLE]
+        here = f"on the robot file (datasheet): {on_sheet} (exit {self.datasheet_exit_code}); "
+        here += f"on the plant robot {self.plant_robot}: {names[self.exit_code]} (exit {self.exit_code})"
+        if self.worse_than_the_datasheet:
+            return here + f" - {on_sheet} on the datasheet but not on this robot"
+        return here
 
 
 def _span_name(mission: Mission, index: int) -> str:
@@ -326,7 +357,19 @@ def check_mission(
         if lateness is not None:
             prediction["forecast_lateness_s"] = lateness
     stretches.sort(key=lambda s: (s.start_m, KINDS.index(s.kind)))
-    return CheckResult(cfg.name, strategy, ambient, tuple(stretches), prediction, run)
+    result = CheckResult(cfg.name, strategy, ambient, tuple(stretches), prediction, run)
+    if mission.plant is None or given is not None or not simulate_run:
+        return result
+    # issue 22 item 4: the same check with the plant the robot the controller believes
+    sheet = check_mission(
+        dataclasses.replace(mission, plant=None),
+        ambient_c=ambient_c,
+        strategy=strategy,
+        late_s=late_s,
+    )
+    return dataclasses.replace(
+        result, datasheet_exit_code=sheet.exit_code, plant_robot=mission.robot_names()[1]
+    )
 
 
 def _from_run(mission: Mission, run: SimulationResult) -> list[CheckStretch]:
