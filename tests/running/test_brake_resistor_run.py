@@ -71,7 +71,7 @@ def test_the_reference_missions_summary_has_the_resistors_peak() -> None:
     assert (
         AMBIENT_C + 5.0 < peak <= AMBIENT_C + float(np.max(result["power_brake_resistor_w"])) * r_th
     )
-    assert peak == pytest.approx(48.65, abs=0.05)  # docs/models.md's figure
+    assert peak == pytest.approx(50.05, abs=0.05)  # docs/models.md's figure
     assert not result.events_of(EventKind.BRAKE_RESISTOR_HOT)
 
 

@@ -137,9 +137,11 @@ def test_optimal_strategy_telemetry_is_accepted_by_the_schema(tmp_path: Path) ->
     for record in records:
         validate_record(record)  # raises on a rejected one
     bindings = {r["binding"] for r in telemetry}
-    # the allocator's split and the supervisor's escalation (the steep top of #115-#116,
-    # where the plans would otherwise have run into bound_infeasible) travel too
-    assert {"servo_split", "powered_braking"} <= bindings
+    # the allocator's split and its bound_infeasible details travel (the supervisor's powered
+    # braking at the steep top of #115-#116 did too, before the temperature-scheduled envelope
+    # left that top to unpowered braking; every binding's wire name is pinned in test_schema)
+    assert "servo_split" in bindings
+    assert any(b.startswith("bound_infeasible:") for b in bindings), ",".join(sorted(bindings))
     shares = [r["servo_front_share"] for r in telemetry if r["mode"] == "servo"]
     assert any(s is not None and 0.0 <= s <= 1.0 for s in shares)
     assert all(r["servo_front_share"] is None for r in telemetry if r["mode"] != "servo")
