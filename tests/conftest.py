@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 from typing import Any
@@ -9,7 +10,8 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, settings
 
-from linewalk.core.mission import Mission, load_mission, mission_from_dict
+from linewalk.core.mission import Mission, PlantRobot, load_mission, mission_from_dict
+from linewalk.core.params.mismatch import scaled_motor
 from linewalk.running.sim.result import SimulationResult
 from linewalk.running.sim.simulator import simulate
 
@@ -64,3 +66,16 @@ settings.register_profile(
     "fuzz", max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def with_plant_motors(mission: Mission, front: dict[str, float], rear: dict[str, float]) -> Mission:
+    """``mission`` with a ``[plant]`` robot whose motors are the mission's scaled by the
+    factors of :func:`linewalk.core.params.mismatch.scaled_motor` (the controller keeps the
+    mission's)."""
+    plant = PlantRobot(
+        mission.robot,
+        scaled_motor(mission.front_motor, front),
+        scaled_motor(mission.rear_motor, rear),
+        mission.gearhead,
+    )
+    return dataclasses.replace(mission, plant=plant)

@@ -3,15 +3,13 @@ a batch-means t-test on the flange innovations (:mod:`linewalk.control.estimatio
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
+from conftest import with_plant_motors
 
 from linewalk.control.estimation.mismatch import InnovationMismatchTest, batch_means_t
-from linewalk.core.mission import Mission, PlantRobot
+from linewalk.core.mission import Mission
 from linewalk.core.params.estimation import MismatchSettings
-from linewalk.core.params.mismatch import scaled_motor
 from linewalk.core.vocabulary import RUN_EVENT_KINDS, EventKind
 from linewalk.running.sim.simulator import simulate
 
@@ -49,16 +47,6 @@ def test_batch_means_t_and_settings() -> None:
     assert EventKind.MODEL_MISMATCH in RUN_EVENT_KINDS
 
 
-def _plant(mission: Mission, front: dict[str, float], rear: dict[str, float]) -> Mission:
-    plant = PlantRobot(
-        mission.robot,
-        scaled_motor(mission.front_motor, front),
-        scaled_motor(mission.rear_motor, rear),
-        mission.gearhead,
-    )
-    return dataclasses.replace(mission, plant=plant)
-
-
 def _mismatch_motors(mission: Mission) -> list[str]:
     result = simulate(mission, "paper", ambient_c=25.0, estimator="observer")
     # each motor once: the innovation test names the motor, the learning also each parameter
@@ -69,7 +57,7 @@ def test_raised_on_a_robot_20_percent_off_in_opposite_directions(
     reference_mission: Mission,
 ) -> None:
     hot, cold = dict.fromkeys(THERMAL, 1.2), dict.fromkeys(THERMAL, 0.8)
-    assert _mismatch_motors(_plant(reference_mission, hot, cold)) == ["front", "rear"]
+    assert _mismatch_motors(with_plant_motors(reference_mission, hot, cold)) == ["front", "rear"]
 
 
 @pytest.mark.slow
@@ -82,4 +70,7 @@ def test_not_raised_on_the_datasheet_robot_nor_inside_2_percent(
     for _ in range(3):
         front = {k: float(rng.uniform(0.98, 1.02)) for k in keys}
         rear = {k: float(rng.uniform(0.98, 1.02)) for k in keys}
-        assert _mismatch_motors(_plant(reference_mission, front, rear)) == [], (front, rear)
+        assert _mismatch_motors(with_plant_motors(reference_mission, front, rear)) == [], (
+            front,
+            rear,
+        )

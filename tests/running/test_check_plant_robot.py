@@ -3,24 +3,15 @@ the given robot (issue 22 item 4)."""
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
-from linewalk.core.mission import Mission, PlantRobot, load_mission
-from linewalk.core.params.mismatch import scaled_motor
+from conftest import with_plant_motors
+
+from linewalk.core.mission import load_mission
 from linewalk.running.planning.check import EXIT_FEASIBLE, EXIT_NEEDS_HELP, check_mission
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def _with_plant(mission: Mission, factors: dict[str, float]) -> Mission:
-    plant = PlantRobot(
-        mission.robot,
-        scaled_motor(mission.front_motor, factors),
-        scaled_motor(mission.rear_motor, factors),
-        mission.gearhead,
-    )
-    return dataclasses.replace(mission, plant=plant)
+HOUSINGS_4X = {"R_th2": 4.0, "R_th1": 1.1}
 
 
 def test_a_plant_robot_that_needs_stops_where_the_datasheet_does_not_is_said():
@@ -28,7 +19,7 @@ def test_a_plant_robot_that_needs_stops_where_the_datasheet_does_not_is_said():
     cool four times worse the twin must stop to cool: exit 3, and the check says that the
     datasheet robot would not need it."""
     mission = load_mission(ROOT / "examples" / "reference-114-119.toml")
-    check = check_mission(_with_plant(mission, {"R_th2": 4.0, "R_th1": 1.1}))
+    check = check_mission(with_plant_motors(mission, HOUSINGS_4X, HOUSINGS_4X))
     assert check.datasheet_exit_code == EXIT_FEASIBLE
     assert check.exit_code == EXIT_NEEDS_HELP
     assert check.worse_than_the_datasheet
