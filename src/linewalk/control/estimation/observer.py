@@ -271,7 +271,7 @@ class WindingObserver:
         faulted = {motor for motor in MOTORS if self.monitor.faulted(motor)}
         learning.observe(m, self.noise_var_k2, self.winding_reading_var_k2, faulted)
         fraction = learning.tuning.retune_fraction
-        learned: dict[str, tuple[float, ...]] = {}
+        learned: dict[str, float] = {}  # WindingEstimate's per-motor fields, by name
         for motor, learner in learning.learners.items():
             filt = self.filters[motor]
             r1, r2, cs = learner.value(0), learner.value(1), learner.value(2)
@@ -288,23 +288,15 @@ class WindingObserver:
             if motor in faulted or not math.isfinite(std):
                 std = self.winding_std_k(motor)
             one, two = learner.learned(0), learner.learned(1)
-            learned[motor] = (std, one.value, one.std, two.value, two.std, cs)
-        f, r = learned["front"], learned["rear"]
-        return WindingEstimate(
-            *reported,
-            housing_ambient_resistance_front_k_per_w=f[3],
-            housing_ambient_resistance_rear_k_per_w=r[3],
-            winding_std_front_k=f[0],
-            winding_std_rear_k=r[0],
-            winding_housing_resistance_front_k_per_w=f[1],
-            winding_housing_resistance_rear_k_per_w=r[1],
-            winding_housing_resistance_std_front_k_per_w=f[2],
-            winding_housing_resistance_std_rear_k_per_w=r[2],
-            housing_ambient_resistance_std_front_k_per_w=f[4],
-            housing_ambient_resistance_std_rear_k_per_w=r[4],
-            housing_capacity_front_j_per_k=f[5],
-            housing_capacity_rear_j_per_k=r[5],
-        )
+            learned |= {
+                f"winding_std_{motor}_k": std,
+                f"winding_housing_resistance_{motor}_k_per_w": one.value,
+                f"winding_housing_resistance_std_{motor}_k_per_w": one.std,
+                f"housing_ambient_resistance_{motor}_k_per_w": two.value,
+                f"housing_ambient_resistance_std_{motor}_k_per_w": two.std,
+                f"housing_capacity_{motor}_j_per_k": cs,
+            }
+        return WindingEstimate(*reported, **learned)
 
     def _retune_housing(self) -> None:
         """Step the filter and its envelope runs with the adapted R_th2,mod once it is known
